@@ -1,0 +1,208 @@
+"""Closed-form force/moment vector G and grasp stiffness matrix H (paper Section II.D, NOTES.md).
+
+Every formula is written once in scalar arithmetic (:func:`contact_terms`), so the same code evaluates on
+Python floats, on numpy arrays of any shape (a batch of contacts, broadcast element by element) and on
+CasADi SX/MX symbols (the optimizer differentiates through it).
+
+Notation (all in the object frame unless said otherwise): ``R = Rot(theta)`` is the orientation of ``L_f``,
+``W = [R ; p x R]`` (3x2), ``S_L = Rot(phi) S Rot(phi)^T`` (N/m), ``f_L = (f_x, f_y)`` (N),
+``^{L}p_o = -R^T p`` (m), ``K = kappa_o + kappa_f`` (1/m), ``v_z = (0, 0, 1)``.
+
+* rolling, eqs. (15), (17): ``G = W f_L``,
+  ``H^fr = W S_L W^T + f_L . (^{L}p_o - u1 / K) v_z v_z^T``
+* sliding, eqs. (21), (22 corrected in NOTES): ``G = W u1 f_x`` (f_y = 0) and
+  ``H^fs = H^fr - X X^T / s'22`` with ``X = W S_L u2 - (kappa_f f_x / K) v_z`` (25) and
+  ``s'22 = u2^T S_L u2 + (kappa_o kappa_f / K) f_x`` (20).
+
+Units: G = (N, N, N m); H blocks: translation N/m, coupling N, rotation N m/rad.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .model import Contact, Load
+
+__all__ = [
+    "contact_terms",
+    "sliding_margin_terms",
+    "friction_direction_terms",
+    "contact_gradient_hessian",
+    "sliding_margin",
+    "friction_direction",
+    "friction_difference",
+    "load_gradient_hessian",
+    "grasp_gradient_hessian",
+    "is_symbolic",
+]
+
+
+def is_symbolic(*values: Any) -> bool:
+    """True when any value is a CasADi symbol or matrix (SX, MX, DM)."""
+    return any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values)
+
+
+def _trig(*values: Any):
+    if is_symbolic(*values):
+        return ca.sin, ca.cos
+    return np.sin, np.cos
+
+
+def _w_columns(px, py, theta):
+    """Columns of ``W = [R ; p x R]`` (eq. (15)): two 3-vectors as tuples of scalars."""
+    sin, cos = _trig(px, py, theta)
+    c, s = cos(theta), sin(theta)
+    # R = [[c, -s], [s, c]]; column j: (R0j, R1j, px R1j - py R0j)
+    w1 = (c, s, px * s - py * c)
+    w2 = (-s, c, px * c + py * s)
+    return w1, w2
+
+
+def _stiffness_local(sx, sy, phi):
+    """``S_L = Rot(phi) diag(sx, sy) Rot(phi)^T`` (N/m) as (S11, S12, S22)."""
+    sin, cos = _trig(sx, sy, phi)
+    c, s = cos(phi), sin(phi)
+    s11 = sx * c * c + sy * s * s
+    s22 = sx * s * s + sy * c * c
+    s12 = (sx - sy) * c * s
+    return s11, s12, s22
+
+
+def sliding_margin_terms(kappa_o, kappa_f, sx, sy, phi, fx):
+    """``s'22 = u2^T S_L u2 + kappa_o kappa_f / (kappa_o + kappa_f) f_x`` (N/m), eq. (20)."""
+    _, _, s22 = _stiffness_local(sx, sy, phi)
+    return s22 + kappa_o * kappa_f / (kappa_o + kappa_f) * fx
+
+
+def friction_direction_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx):
+    """``X = W S_L u2 - (kappa_f f_x / K) v_z`` (eq. (25)) as a tuple of 3 scalars."""
+    w1, w2 = _w_columns(px, py, theta)
+    _, s12, s22 = _stiffness_local(sx, sy, phi)
+    K = kappa_o + kappa_f
+    return tuple(w1[i] * s12 + w2[i] * s22 for i in range(2)) + (
+        w1[2] * s12 + w2[2] * s22 - kappa_f * fx / K,
+    )
+
+
+def contact_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding=False):
+    """G_k and H_k of one contact in scalar arithmetic; floats, numpy arrays or CasADi symbols.
+
+    Args:
+        px, py: contact position ``^o p_{Lf}`` (m).
+        theta: angle of ``L_f`` (rad). kappa_o, kappa_f: curvatures (1/m). sx, sy: stiffness (N/m).
+        phi: stiffness angle (rad). fx, fy: contact force in ``L_f`` (N).
+        sliding: False (rolling, (15)/(17)), True (sliding, (21)/(22 corrected)), or, for numpy batches,
+            an array of 0/1 selecting the mode element by element. For sliding, fy must be 0 (eq. (19)).
+
+    Returns:
+        ``(G, H)``: G a tuple of 3 scalars, H a 3x3 nested tuple (symmetric).
+    """
+    w1, w2 = _w_columns(px, py, theta)
+    s11, s12, s22 = _stiffness_local(sx, sy, phi)
+    K = kappa_o + kappa_f
+    # W S_L = [w1 s11 + w2 s12, w1 s12 + w2 s22]
+    a = tuple(w1[i] * s11 + w2[i] * s12 for i in range(3))
+    b = tuple(w1[i] * s12 + w2[i] * s22 for i in range(3))
+    G = tuple(w1[i] * fx + w2[i] * fy for i in range(3))
+    # ^{L}p_o = -R^T p: (-(c px + s py), s px - c py); (c, s) = (w1[0], w1[1])
+    c, s = w1[0], w1[1]
+    lpo1 = -(c * px + s * py)
+    lpo2 = s * px - c * py
+    geometric = fx * (lpo1 - 1.0 / K) + fy * lpo2
+    H = [[a[i] * w1[j] + b[i] * w2[j] for j in range(3)] for i in range(3)]
+    H[2][2] = H[2][2] + geometric
+    if sliding is not False and sliding is not None:
+        X = (b[0], b[1], b[2] - kappa_f * fx / K)
+        margin = s22 + kappa_o * kappa_f / K * fx
+        scale = (1.0 / margin) if sliding is True else (sliding / margin)
+        H = [[H[i][j] - scale * X[i] * X[j] for j in range(3)] for i in range(3)]
+    return G, tuple(tuple(row) for row in H)
+
+
+def _contact_args(contact: Contact):
+    px, py = contact.position
+    sx, sy = contact.stiffness
+    fx, fy = contact.force
+    return (px, py, contact.angle, contact.object_curvature, contact.finger_curvature, sx, sy,
+            contact.stiffness_angle, fx, fy)
+
+
+def contact_gradient_hessian(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
+    """G_k (3,) and H_k (3, 3) of one contact as numpy arrays, eqs. (15)/(17) or (21)/(22 corrected).
+
+    G is in (N, N, N m); H in N/m (translation), N (coupling), N m/rad (rotation).
+    """
+    G, H = contact_terms(*_contact_args(contact), sliding=contact.mode == "sliding")
+    return np.array(G, dtype=float), np.array(H, dtype=float)
+
+
+def sliding_margin(contact: Contact) -> float:
+    """s'22 of eq. (20) (N/m), defined for any mode; a sliding contact is feasible only where it is > 0."""
+    return float(
+        sliding_margin_terms(contact.object_curvature, contact.finger_curvature, *contact.stiffness,
+                             contact.stiffness_angle, contact.force[0])
+    )
+
+
+def friction_direction(contact: Contact) -> np.ndarray:
+    """X of eq. (25), the direction in which losing friction costs stiffness: (N/m, N/m, N)."""
+    px, py, theta, ko, kf, sx, sy, phi, fx, _ = _contact_args(contact)
+    return np.array(friction_direction_terms(px, py, theta, ko, kf, sx, sy, phi, fx), dtype=float)
+
+
+def friction_difference(contact: Contact) -> np.ndarray:
+    """``H^fd = H^fr - H^fs = X X^T / s'22`` (eq. (24)) at the contact's parameters with f_y = 0."""
+    X = friction_direction(contact)
+    return np.outer(X, X) / sliding_margin(contact)
+
+
+def load_gradient_hessian(load: Load | None) -> tuple[np.ndarray, np.ndarray]:
+    """G_e and H_e of an external dead load (see :class:`graspopt.model.Load`).
+
+    ``U_e = -F . (Rot(zeta) q + t - q) - M zeta``:  ``G_e = -(F_x, F_y, q x F + M)``,
+    ``H_e = (F . q) v_z v_z^T``.
+    """
+    G = np.zeros(3)
+    H = np.zeros((3, 3))
+    if load is None:
+        return G, H
+    (Fx, Fy), (qx, qy) = load.force, load.point
+    G[:] = (-Fx, -Fy, -(qx * Fy - qy * Fx + load.moment))
+    H[2, 2] = Fx * qx + Fy * qy
+    return G, H
+
+
+def load_terms(Fx, Fy, qx, qy, moment):
+    """Scalar-arithmetic form of :func:`load_gradient_hessian` (floats, numpy or CasADi)."""
+    zero = 0 * Fx
+    G = (-Fx, -Fy, -(qx * Fy - qy * Fx + moment))
+    H = ((zero, zero, zero), (zero, zero, zero), (zero, zero, Fx * qx + Fy * qy))
+    return G, H
+
+
+def grasp_gradient_hessian(
+    contacts: Iterable[Contact] | Sequence[Contact], load: Load | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Grasp totals ``G = G_e + sum G_k``, ``H = H_e + sum H_k`` (eq. (12)) as numpy arrays."""
+    G, H = load_gradient_hessian(load)
+    for contact in contacts:
+        Gk, Hk = contact_gradient_hessian(contact)
+        G = G + Gk
+        H = H + Hk
+    return G, H
+
+
+def to_casadi(G, H):
+    """Stack scalar-arithmetic (G, H) from :func:`contact_terms` into CasADi column / matrix."""
+    return ca.vertcat(*G), ca.vertcat(*[ca.horzcat(*row) for row in H])
+
+
+def to_numpy(G, H):
+    """Stack scalar-arithmetic (G, H) into numpy arrays of shape (..., 3) and (..., 3, 3)."""
+    G = np.stack(np.broadcast_arrays(*G), axis=-1)
+    rows = [np.stack(np.broadcast_arrays(*row), axis=-1) for row in H]
+    return G, np.stack(rows, axis=-2)

@@ -1,0 +1,355 @@
+"""In-code description of a grasp design problem: what is fixed, what is free, and the constraints.
+
+A :class:`Problem` is what :func:`graspopt.solve` optimizes and what a problem file (TOML) is read into.
+All values are SI: m, rad, N, N/m, 1/m. Frozen dataclasses, validated on construction.
+
+Each finger is a :class:`FingerSpec`. Its contact location is either a parameter ``location`` on the object's
+shape (``Problem.shape``; the contact frame then follows from the shape, see :mod:`graspopt.shapes`) or a
+directly given contact ``frame`` = (position (m), angle (rad), object curvature (1/m)) when there is no shape.
+Each of ``location``, ``stiffness``, ``force`` and ``stiffness_angle`` is a :class:`Variable`: fixed (no bounds)
+or free (``lower``/``upper`` given, ``value`` is the initial guess).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from .model import MODES, GraspInputError, Load, _finite_scalar
+
+__all__ = ["Variable", "FingerSpec", "Constraints", "SolverOptions", "Problem", "finger_contact", "initial_contacts",
+           "characteristic_length"]
+
+
+def _vector(name: str, value: Any) -> tuple[float, ...]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = (value,)
+    try:
+        values = tuple(value)
+    except TypeError:
+        raise GraspInputError(name, value, "expected a number or a sequence of numbers") from None
+    return tuple(_finite_scalar(f"{name}[{i}]", v) for i, v in enumerate(values))
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A scalar or vector design quantity: fixed at ``value``, or free within ``[lower, upper]``.
+
+    Attributes:
+        value: the fixed value, or the initial guess of a free variable (tuple, one entry per component).
+        lower, upper: component-wise bounds of a free variable; both ``None`` for a fixed one.
+    """
+
+    value: tuple[float, ...]
+    lower: tuple[float, ...] | None = None
+    upper: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        value = _vector("value", self.value)
+        object.__setattr__(self, "value", value)
+        if (self.lower is None) != (self.upper is None):
+            raise GraspInputError("lower/upper", (self.lower, self.upper), "give both bounds or neither")
+        if self.lower is not None:
+            lower, upper = _vector("lower", self.lower), _vector("upper", self.upper)
+            if not len(lower) == len(upper) == len(value):
+                raise GraspInputError("lower/upper", (lower, upper), f"expected {len(value)} components")
+            for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
+                if lo > hi:
+                    raise GraspInputError(f"min[{i}]", lo, f"min > max ({hi})")
+            object.__setattr__(self, "lower", lower)
+            object.__setattr__(self, "upper", upper)
+
+    @classmethod
+    def fixed(cls, value) -> Variable:
+        return cls(_vector("value", value))
+
+    @classmethod
+    def free(cls, init, lower, upper) -> Variable:
+        return cls(_vector("init", init), _vector("min", lower), _vector("max", upper))
+
+    @property
+    def is_free(self) -> bool:
+        return self.lower is not None
+
+    @property
+    def size(self) -> int:
+        return len(self.value)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"value": list(self.value),
+                "lower": None if self.lower is None else list(self.lower),
+                "upper": None if self.upper is None else list(self.upper)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Variable:
+        return cls(tuple(data["value"]), None if data.get("lower") is None else tuple(data["lower"]),
+                   None if data.get("upper") is None else tuple(data["upper"]))
+
+
+def _as_variable(name: str, value: Any, size: int) -> Variable:
+    if not isinstance(value, Variable):
+        value = Variable.fixed(value)
+    if value.size != size:
+        raise GraspInputError(name, value.value, f"expected {size} component(s)")
+    return value
+
+
+@dataclass(frozen=True)
+class FingerSpec:
+    """One finger of a design problem.
+
+    Attributes:
+        stiffness: (s_x, s_y) (N/m) in the finger frame b_f, a :class:`Variable` of size 2.
+        force: (f_x, f_y) (N) in the contact frame L_f (f_x < 0 pushes), a :class:`Variable` of size 2.
+            For sliding fingers f_y is held at 0 whatever the bounds say (eq. (19)).
+        location: contact-location parameter t on the problem's shape (size 1), or ``None`` with ``frame``.
+        frame: (position (m, 2-tuple), angle (rad, L_f x axis, into the object), object curvature (1/m))
+            when there is no shape; ``None`` with ``location``.
+        stiffness_angle: phi (rad), ``^{Lf}R_{bf} = Rot(phi)``; default fixed at pi (the paper's -I_2).
+        mode: "rolling" or "sliding".
+        friction: Coulomb coefficient mu (-) of the friction cone ``|f_y| <= mu (-f_x)`` for rolling fingers.
+        tip_curvature: kappa_f (1/m) of the fingertip: 1/r for a hemispherical tip of radius r, 0 flat,
+            < 0 concave. Default 100 1/m (10 mm tip).
+    """
+
+    stiffness: Variable
+    force: Variable
+    location: Variable | None = None
+    frame: tuple[tuple[float, float], float, float] | None = None
+    stiffness_angle: Variable = field(default_factory=lambda: Variable.fixed(math.pi))
+    mode: str = "rolling"
+    friction: float = 0.5
+    tip_curvature: float = 100.0
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "stiffness", _as_variable("stiffness", self.stiffness, 2))
+        set_(self, "force", _as_variable("force", self.force, 2))
+        set_(self, "stiffness_angle", _as_variable("stiffness_angle", self.stiffness_angle, 1))
+        if (self.location is None) == (self.frame is None):
+            raise GraspInputError("location/frame", (self.location, self.frame),
+                                  "give exactly one of a location on the shape or a contact frame")
+        if self.location is not None:
+            set_(self, "location", _as_variable("location", self.location, 1))
+        if self.frame is not None:
+            try:
+                position, angle, kappa_o = self.frame
+            except (TypeError, ValueError):
+                raise GraspInputError("frame", self.frame, "expected (position, angle, object_curvature)") \
+                    from None
+            position = _vector("position", position)
+            if len(position) != 2:
+                raise GraspInputError("position", position, "expected 2 components (m)")
+            set_(self, "frame", ((position[0], position[1]), _finite_scalar("angle", angle),
+                                 _finite_scalar("object_curvature", kappa_o)))
+        if self.mode not in MODES:
+            raise GraspInputError("mode", self.mode, f"must be one of {MODES}")
+        mu = _finite_scalar("friction", self.friction)
+        if mu < 0:
+            raise GraspInputError("friction", mu, "must be >= 0")
+        set_(self, "friction", mu)
+        set_(self, "tip_curvature", _finite_scalar("tip_curvature", self.tip_curvature))
+        s = self.stiffness
+        for bound in (s.value, s.lower or s.value):
+            if min(bound) <= 0:
+                raise GraspInputError("stiffness", bound, "stiffnesses must be > 0 (N/m)")
+        f = self.force
+        for bound in (f.value, f.upper or f.value):
+            if bound[0] >= 0:
+                raise GraspInputError("force", bound, "f_x must be < 0 (N): a finger can only push (eq. (16))")
+
+    def with_mode(self, mode: str) -> FingerSpec:
+        return replace(self, mode=mode)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "stiffness": self.stiffness.to_dict(),
+            "force": self.force.to_dict(),
+            "location": None if self.location is None else self.location.to_dict(),
+            "frame": None if self.frame is None else [list(self.frame[0]), self.frame[1], self.frame[2]],
+            "stiffness_angle": self.stiffness_angle.to_dict(),
+            "mode": self.mode,
+            "friction": self.friction,
+            "tip_curvature": self.tip_curvature,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> FingerSpec:
+        frame = data.get("frame")
+        return cls(
+            stiffness=Variable.from_dict(data["stiffness"]),
+            force=Variable.from_dict(data["force"]),
+            location=None if data.get("location") is None else Variable.from_dict(data["location"]),
+            frame=None if frame is None else (tuple(frame[0]), frame[1], frame[2]),
+            stiffness_angle=Variable.from_dict(data["stiffness_angle"]),
+            mode=data["mode"],
+            friction=data["friction"],
+            tip_curvature=data["tip_curvature"],
+        )
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Optional design constraints (all SI).
+
+    Attributes:
+        min_normal_force: f_min (N): every finger pushes with ``-f_x >= f_min`` (eq. (16)).
+        stiffness_budget: upper bound (N/m) on ``sum_k (s_xk + s_yk)``, or None.
+        force_budget: upper bound (N) on ``sum_k -f_xk``, or None.
+        sliding_margin: lower bound (N/m) on ``s'22`` of every sliding finger (eq. (20)).
+        min_contact_distance: minimum distance (m) between any two contact points, or None.
+    """
+
+    min_normal_force: float = 0.01
+    stiffness_budget: float | None = None
+    force_budget: float | None = None
+    sliding_margin: float = 1.0
+    min_contact_distance: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("min_normal_force", "sliding_margin"):
+            value = _finite_scalar(name, getattr(self, name))
+            if value < 0:
+                raise GraspInputError(name, value, "must be >= 0")
+            object.__setattr__(self, name, value)
+        for name in ("stiffness_budget", "force_budget", "min_contact_distance"):
+            value = getattr(self, name)
+            if value is not None:
+                value = _finite_scalar(name, value)
+                if value <= 0:
+                    raise GraspInputError(name, value, "must be > 0")
+                object.__setattr__(self, name, value)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options of the NLP solve (IPOPT through CasADi).
+
+    Attributes:
+        multistart: number of seeded starts spread over the bounds (the problem's own initial guess is the
+            first).
+        seed: seed of the start generator (deterministic for a seed).
+        tol: IPOPT ``tol``.
+        max_iter: IPOPT ``max_iter``.
+    """
+
+    multistart: int = 10
+    seed: int = 0
+    tol: float = 1e-8
+    max_iter: int = 500
+
+    def __post_init__(self) -> None:
+        for name in ("multistart", "max_iter"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise GraspInputError(name, value, "must be an integer >= 1")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise GraspInputError("seed", self.seed, "must be an integer")
+        tol = _finite_scalar("tol", self.tol)
+        if tol <= 0:
+            raise GraspInputError("tol", tol, "must be > 0")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A grasp design problem.
+
+    Attributes:
+        fingers: the fingers (:class:`FingerSpec`), at least one.
+        shape: the object's boundary (a :class:`graspopt.shapes.Shape`) or None when every finger gives its
+            contact frame directly.
+        load: external dead load on the object (:class:`graspopt.model.Load`), default none.
+        characteristic_length: L_c (m) of the scaling D = diag(1, 1, 1/L_c) that puts all eigenvalues of
+            D H D in N/m; None means: the shape's ``characteristic_length`` (sqrt(area/pi)), or without a
+            shape the RMS distance of the contact points from the origin.
+        constraints: :class:`Constraints`.
+        solver: :class:`SolverOptions`.
+        name: names the results folder.
+        description: free text.
+        source: the problem file it was read from, if any (for messages).
+    """
+
+    fingers: tuple[FingerSpec, ...]
+    shape: Any = None
+    load: Load = field(default_factory=Load)
+    characteristic_length: float | None = None
+    constraints: Constraints = field(default_factory=Constraints)
+    solver: SolverOptions = field(default_factory=SolverOptions)
+    name: str = "problem"
+    description: str = ""
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        fingers = tuple(self.fingers)
+        if not fingers:
+            raise GraspInputError("fingers", fingers, "a problem needs at least one finger")
+        object.__setattr__(self, "fingers", fingers)
+        for i, finger in enumerate(fingers):
+            if finger.location is not None and self.shape is None:
+                raise GraspInputError(f"fingers[{i}].location", finger.location.value,
+                                      "a location needs an object shape")
+        if self.load is None:
+            object.__setattr__(self, "load", Load())
+        if self.characteristic_length is not None:
+            value = _finite_scalar("characteristic_length", self.characteristic_length)
+            if value <= 0:
+                raise GraspInputError("characteristic_length", value, "must be > 0 (m)")
+            object.__setattr__(self, "characteristic_length", value)
+
+    def with_modes(self, mode: str | tuple[str, ...]) -> Problem:
+        """The same problem with every finger in ``mode`` (or one mode per finger)."""
+        modes = (mode,) * len(self.fingers) if isinstance(mode, str) else tuple(mode)
+        return replace(self, fingers=tuple(f.with_mode(m) for f, m in zip(self.fingers, modes, strict=True)))
+
+    def replace(self, **changes: Any) -> Problem:
+        return replace(self, **changes)
+
+
+def finger_contact(problem: Problem, index: int, *, location: float | None = None,
+                   stiffness=None, force=None, stiffness_angle: float | None = None):
+    """The :class:`graspopt.model.Contact` of finger ``index`` at given values (default: its initial values).
+
+    The contact frame comes from the shape at the location parameter (``shape.contact_frame(t)``) or from the
+    finger's ``frame``. Sliding fingers get ``f_y = 0``.
+    """
+    from .model import Contact
+
+    finger = problem.fingers[index]
+    if finger.frame is not None:
+        position, angle, kappa_o = finger.frame
+    else:
+        t = finger.location.value[0] if location is None else float(location)
+        position, angle, kappa_o = problem.shape.contact_frame(t)
+        position = tuple(float(v) for v in position)
+    stiffness = finger.stiffness.value if stiffness is None else tuple(stiffness)
+    force = list(finger.force.value if force is None else force)
+    if finger.mode == "sliding":
+        force[1] = 0.0
+    phi = finger.stiffness_angle.value[0] if stiffness_angle is None else float(stiffness_angle)
+    return Contact(position=position, angle=float(angle), object_curvature=float(kappa_o),
+                   finger_curvature=finger.tip_curvature, stiffness=stiffness, force=tuple(force),
+                   stiffness_angle=phi, mode=finger.mode, friction=finger.friction)
+
+
+def initial_contacts(problem: Problem):
+    """All fingers' contacts at the problem's initial (or fixed) values."""
+    return [finger_contact(problem, i) for i in range(len(problem.fingers))]
+
+
+def characteristic_length(problem: Problem, contacts=None) -> float:
+    """L_c (m) used in D = diag(1, 1, 1/L_c): the problem's value, else the shape's, else the RMS contact
+    distance from the origin (at the given contacts, default the initial ones)."""
+    if problem.characteristic_length is not None:
+        return problem.characteristic_length
+    if problem.shape is not None:
+        return float(problem.shape.characteristic_length)
+    contacts = initial_contacts(problem) if contacts is None else contacts
+    rms = math.sqrt(sum(c.position[0] ** 2 + c.position[1] ** 2 for c in contacts) / len(contacts))
+    return rms if rms > 0 else 1.0
