@@ -113,14 +113,16 @@ def contact_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding=
     lpo1 = -(c * px + s * py)
     lpo2 = s * px - c * py
     geometric = fx * (lpo1 - 1.0 / K) + fy * lpo2
-    H = [[a[i] * w1[j] + b[i] * w2[j] for j in range(3)] for i in range(3)]
-    H[2][2] = H[2][2] + geometric
+    # upper triangle only, mirrored below: H is exactly symmetric in floating point
+    upper = {(i, j): a[i] * w1[j] + b[i] * w2[j] for i in range(3) for j in range(i, 3)}
+    upper[2, 2] = upper[2, 2] + geometric
     if sliding is not False and sliding is not None:
         X = (b[0], b[1], b[2] - kappa_f * fx / K)
         margin = s22 + kappa_o * kappa_f / K * fx
         scale = (1.0 / margin) if sliding is True else (sliding / margin)
-        H = [[H[i][j] - scale * X[i] * X[j] for j in range(3)] for i in range(3)]
-    return G, tuple(tuple(row) for row in H)
+        upper = {(i, j): h - scale * (X[i] * X[j]) for (i, j), h in upper.items()}
+    H = tuple(tuple(upper[min(i, j), max(i, j)] for j in range(3)) for i in range(3))
+    return G, H
 
 
 def _contact_args(contact: Contact):

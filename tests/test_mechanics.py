@@ -66,7 +66,7 @@ def test_sliding_margin_is_energy_curvature_along_slide(contact):
 def test_hessian_is_symmetric_and_friction_difference_is_rank_one(contact):
     assume(well_conditioned(contact))
     _, H = graspopt.contact_gradient_hessian(contact)
-    assert np.array_equal(H, H.T) or relative_error(H, H.T) <= 1e-15
+    assert np.array_equal(H, H.T)  # exactly: the code mirrors the upper triangle
     rolling = contact.replace(mode="rolling", force=(contact.force[0], 0.0))
     sliding = contact.replace(mode="sliding", force=(contact.force[0], 0.0))
     H_fd = graspopt.contact_gradient_hessian(rolling)[1] - graspopt.contact_gradient_hessian(sliding)[1]

@@ -1,0 +1,1126 @@
+"""Grasp optimizer: maximize the minimum eigenvalue of the scaled grasp stiffness matrix (IPOPT via CasADi).
+
+Formulation (see docs/optimizer.md). Decision variables, per finger, whatever the :class:`Problem` marks free:
+the contact-location parameter t on the shape (contact frame from ``shape.contact_frame(t)``), the stiffness
+(s_x, s_y) (N/m), the force (f_x, f_y) in L_f (N; f_y = 0 for sliding fingers, eq. (19)), the stiffness angle
+phi (rad); plus an epigraph variable t and a lower-triangular slack L::
+
+    maximize    t
+    subject to  D H D / s_ref - t I = L L^T,  diag(L) >= 0          (D H D - t s_ref I is PSD)
+                D (G_e + sum_k G_k) / f_ref = 0                       (equilibrium, eqs. (12), (15)/(21))
+                -f_xk >= f_min                                         (pushing, eq. (16))
+                |f_yk| <= mu_k (-f_xk)             rolling fingers      (friction cone)
+                m_k = s'22,k >= sliding_margin     sliding fingers      (eq. (20))
+                sum (s_xk + s_yk) <= stiffness budget, sum -f_xk <= force budget (optional)
+                |p_i - p_j| >= min contact distance (optional)
+                bounds of every free variable
+
+with ``D = diag(1, 1, 1/L_c)`` (L_c = :func:`graspopt.problem.characteristic_length`), H the grasp stiffness
+matrix (rolling (17); sliding (22) corrected: ``H^fr - X X^T / m_k`` with X of (25)). Stiffnesses, the slack
+m_k and t are divided by a reference stiffness s_ref, forces by a reference force f_ref.
+
+The NLP (SX graphs, exact Hessian) is built once per problem *structure* (:func:`structure_key`): everything a
+study varies (load, bounds, budgets, margins, friction, fixed values, tip curvatures, L_c, scales) is in the
+parameter vector p or in the bounds, so :meth:`GraspOptimizer.solve` never rebuilds. :func:`solve` caches
+optimizers by structure key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import math
+import os
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .mechanics import (
+    contact_terms,
+    friction_direction_terms,
+    grasp_gradient_hessian,
+    load_terms,
+    sliding_margin,
+    sliding_margin_terms,
+)
+from .model import Contact, GraspInputError
+from .problem import Problem, characteristic_length
+from .result import MultistartSummary, SolveResult
+
+__all__ = [
+    "GraspOptimizer",
+    "solve",
+    "structure_key",
+    "STATUS_TABLE",
+    "constraint_rows",
+    "clear_cache",
+    "StructureError",
+    "FEASIBILITY_RTOL",
+]
+
+#: IPOPT ``return_status`` -> graspopt status. Anything not listed maps to "error".
+STATUS_TABLE: dict[str, str] = {
+    "Solve_Succeeded": "optimal",
+    "Solved_To_Acceptable_Level": "acceptable",
+    "Feasible_Point_Found": "acceptable",
+    "Infeasible_Problem_Detected": "infeasible",
+    "Maximum_Iterations_Exceeded": "iteration_limit",
+    "Maximum_CpuTime_Exceeded": "iteration_limit",
+    "Maximum_WallTime_Exceeded": "iteration_limit",
+    "Restoration_Failed": "error",
+    "Search_Direction_Becomes_Too_Small": "error",
+    "Diverging_Iterates": "error",
+    "User_Requested_Stop": "error",
+    "Error_In_Step_Computation": "error",
+    "Not_Enough_Degrees_Of_Freedom": "error",
+    "Invalid_Problem_Definition": "error",
+    "Invalid_Option": "error",
+    "Invalid_Number_Detected": "error",
+    "Unrecoverable_Exception": "error",
+    "NonIpopt_Exception_Thrown": "error",
+    "Insufficient_Memory": "error",
+    "Internal_Error": "error",
+}
+
+#: A constraint counts as satisfied when its violation is at most this times the size of its bound.
+FEASIBILITY_RTOL = 1e-6
+#: Relative tolerance for "a start reached the best value".
+BEST_RTOL = 1e-6
+#: Constraints within this relative distance of a bound are reported active.
+ACTIVE_RTOL = 1e-6
+
+_TRI = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))
+_SUCCESS = ("optimal", "acceptable")
+
+
+class StructureError(ValueError):
+    """A problem given to :meth:`GraspOptimizer.solve` does not have the optimizer's structure."""
+
+
+# ----------------------------------------------------------------------------------------------- structure
+
+def _finger_structure(finger) -> tuple:
+    if finger.frame is not None:
+        location = "frame"
+    else:
+        location = "free" if finger.location.is_free else "fixed"
+    return (location, finger.stiffness.is_free, finger.force.is_free, finger.stiffness_angle.is_free, finger.mode)
+
+
+#: Shapes whose size fields enter the NLP as parameters (exact types only; their formulas are plain arithmetic
+#: on these fields). Other shapes are part of the structure key with all their numbers.
+_SIZE_FIELDS: dict[str, tuple[str, ...]] = {"circle": ("radius",), "ellipse": ("semi_axes",),
+                                            "superellipse": ("semi_axes",)}
+
+
+def _parametric_shape(shape) -> bool:
+    from . import shapes
+
+    return type(shape) in (shapes.Circle, shapes.Ellipse, shapes.Superellipse)
+
+
+def _shape_sizes(shape) -> dict[str, float]:
+    """Size parameters of a parametric shape, flattened: {"shape.radius": r} or {"shape.semi_axes0": a, ...}."""
+    values = {}
+    for name in _SIZE_FIELDS[shape.kind]:
+        value = getattr(shape, name)
+        if isinstance(value, (tuple, list)):
+            values.update({f"shape.{name}{i}": float(v) for i, v in enumerate(value)})
+        else:
+            values[f"shape.{name}"] = float(value)
+    return values
+
+
+def _shape_key(shape) -> Any:
+    if shape is None:
+        return None
+    try:
+        data = dict(shape.to_dict())
+    except AttributeError:  # a shape without to_dict: identity
+        return (type(shape).__name__, id(shape))
+    if _parametric_shape(shape):
+        for name in _SIZE_FIELDS[shape.kind]:
+            data.pop(name, None)
+        return (type(shape).__name__, "sizes are parameters", _freeze(data))
+    return (type(shape).__name__, _freeze(data))
+
+
+def _piece_indices(problem: Problem) -> tuple:
+    shape = problem.shape
+    if shape is None or not getattr(shape, "is_piecewise", False):
+        return ()
+    return tuple(shape.piece_index(f.location.value[0]) if f.location is not None and f.location.is_free
+                 else None for f in problem.fingers)
+
+
+def _freeze(value: Any) -> Any:
+    if isinstance(value, dict):
+        return tuple(sorted((k, _freeze(v)) for k, v in value.items()))
+    if isinstance(value, (list, tuple)):
+        return tuple(_freeze(v) for v in value)
+    if isinstance(value, np.ndarray):
+        return tuple(_freeze(v) for v in value.tolist())
+    return value
+
+
+def structure_key(problem: Problem) -> tuple:
+    """Hashable key of what the NLP's *structure* depends on (cheap: no CasADi).
+
+    Per finger: location free/fixed/frame-given, stiffness/force/stiffness-angle free or fixed, mode; the shape
+    (type and size: shape sizes are not NLP parameters); which optional constraints exist (stiffness budget,
+    force budget, minimum contact distance); IPOPT's tol and max_iter. Circle, Ellipse and Superellipse sizes are
+    NLP parameters (only the superellipse exponent is structure); other shapes enter with all their numbers, and
+    for piecewise shapes (RoundedRectangle) the piece of each free location's initial value. Two problems with the
+    same key are solved by the same :class:`GraspOptimizer`; every other number is a parameter or a bound.
+    """
+    c = problem.constraints
+    return (
+        tuple(_finger_structure(f) for f in problem.fingers),
+        _shape_key(problem.shape),
+        _piece_indices(problem),
+        c.stiffness_budget is not None,
+        c.force_budget is not None,
+        c.min_contact_distance is not None,
+        problem.solver.tol,
+        problem.solver.max_iter,
+    )
+
+
+def _describe_key_difference(a: tuple, b: tuple) -> str:
+    labels = ("fingers (location/stiffness/force/angle free, mode)", "shape", "pieces of free locations",
+              "stiffness_budget present",
+              "force_budget present", "min_contact_distance present", "solver.tol", "solver.max_iter")
+    diffs = [label for label, x, y in zip(labels, a, b, strict=True) if x != y]
+    return ", ".join(diffs)
+
+
+# ------------------------------------------------------------------------------------------------- scales
+
+@dataclass(frozen=True)
+class _Scales:
+    s_ref: float  # N/m
+    f_ref: float  # N
+    L_c: float  # m
+
+
+def _scales(problem: Problem) -> _Scales:
+    L_c = characteristic_length(problem)
+    stiff = []
+    forces = [problem.constraints.min_normal_force]
+    for f in problem.fingers:
+        stiff.extend(f.stiffness.value)
+        if f.stiffness.is_free:
+            stiff.extend(f.stiffness.upper)
+        forces.extend(abs(v) for v in f.force.value)
+        if f.force.is_free:
+            forces.extend(abs(v) for v in f.force.lower + f.force.upper)
+    s_ref = max(stiff)
+    if problem.constraints.stiffness_budget is not None:
+        s_ref = min(s_ref, problem.constraints.stiffness_budget)
+    load = problem.load
+    forces.extend([abs(load.force[0]), abs(load.force[1]), abs(load.moment) / L_c])
+    f_ref = max(max(forces), 1e-6)
+    return _Scales(s_ref=float(s_ref), f_ref=float(f_ref), L_c=float(L_c))
+
+
+# ---------------------------------------------------------------------------------------- piece bounds
+
+def _piece_offset(problem: Problem, index: int) -> float:
+    """Whole periods between a free location's initial value and the shape's base range ``[0, period)``."""
+    shape = problem.shape
+    t0 = problem.fingers[index].location.value[0]
+    return math.floor(t0 / shape.period) * shape.period
+
+
+def _location_bounds(problem: Problem, index: int) -> tuple[float, float]:
+    """Bounds of a free location, intersected with the shape piece of its initial value (piecewise shapes)."""
+    finger = problem.fingers[index]
+    lo, hi = finger.location.lower[0], finger.location.upper[0]
+    shape = problem.shape
+    if getattr(shape, "is_piecewise", False):
+        a, b = shape.piece_bounds(finger.location.value[0])
+        offset = _piece_offset(problem, index)
+        lo, hi = max(lo, float(a) + offset), min(hi, float(b) + offset)
+    return lo, hi
+
+
+def _symbolic_shape(shape, p: _Slots):
+    """A copy of a parametric shape whose size fields are SX parameters (validation bypassed on purpose)."""
+    if shape is None or not _parametric_shape(shape):
+        return shape
+    proxy = object.__new__(type(shape))
+    for f in dataclasses.fields(shape):
+        object.__setattr__(proxy, f.name, getattr(shape, f.name))
+    for name in _SIZE_FIELDS[shape.kind]:
+        value = getattr(shape, name)
+        if isinstance(value, (tuple, list)):
+            object.__setattr__(proxy, name, tuple(p.add(f"shape.{name}{i}") for i in range(len(value))))
+        else:
+            object.__setattr__(proxy, name, p.add(f"shape.{name}"))
+    return proxy
+
+
+# -------------------------------------------------------------------------------------------- NLP builder
+
+class _Slots:
+    """Named scalar SX symbols stacked into one vector."""
+
+    def __init__(self) -> None:
+        self.names: list[str] = []
+        self.syms: list[ca.SX] = []
+
+    def add(self, name: str) -> ca.SX:
+        sym = ca.SX.sym(name)
+        self.names.append(name)
+        self.syms.append(sym)
+        return sym
+
+    def vector(self) -> ca.SX:
+        return ca.vertcat(*self.syms) if self.syms else ca.SX(0, 1)
+
+    def index(self) -> dict[str, int]:
+        return {n: i for i, n in enumerate(self.names)}
+
+
+@dataclass(frozen=True)
+class _Row:
+    name: str
+    group: str
+    kind: str  # "eq0", "sdp", "cone", "margin", "stiffness_budget", "force_budget", "distance"
+    finger: int | None = None
+    pair: tuple[int, int] | None = None
+
+
+def _depends(expr, x) -> bool:
+    return bool(ca.depends_on(expr, x)) if x.numel() else False
+
+
+class GraspOptimizer:
+    """The max-min-eigenvalue NLP of one problem structure, built once and re-solved with new numbers.
+
+    ``GraspOptimizer(problem)`` builds the CasADi/IPOPT NLP (SX, exact Hessian). :meth:`solve` accepts any
+    problem with the same :func:`structure_key` and raises :class:`StructureError` otherwise.
+
+    Attributes:
+        key: the structure key.
+        build_time: wall time (s) of the NLP construction.
+        x_names, p_names, g_names: names of the NLP's variables, parameters and constraint rows.
+    """
+
+    def __init__(self, problem: Problem) -> None:
+        if not isinstance(problem, Problem):
+            raise TypeError(f"GraspOptimizer needs a graspopt.problem.Problem, got {type(problem).__name__}")
+        start = time.perf_counter()
+        self.key = structure_key(problem)
+        self._n = len(problem.fingers)
+        self._structure = tuple(_finger_structure(f) for f in problem.fingers)
+        self._build(problem)
+        self.build_time = time.perf_counter() - start
+
+    # ---- construction
+    def _build(self, problem: Problem) -> None:
+        x, p = _Slots(), _Slots()
+        s_ref, f_ref, L_c = p.add("s_ref"), p.add("f_ref"), p.add("L_c")
+        load = [p.add(n) for n in ("load.force_x", "load.force_y", "load.point_x", "load.point_y", "load.moment")]
+        G_e, H_e = load_terms(*load)
+        G = [G_e[i] for i in range(3)]
+        H = [[H_e[i][j] for j in range(3)] for i in range(3)]
+        finger_values = []
+        margin_exprs = []  # per sliding finger: s'22 expression (N/m)
+        rows: list[_Row] = []
+        g: list[ca.SX] = []
+        self._x_kind: list[tuple[str, int | None, int]] = []  # (kind, finger, component)
+
+        def free(name, kind, k, comp=0):
+            self._x_kind.append((kind, k, comp))
+            return x.add(name)
+
+        positions = []
+        shape = _symbolic_shape(problem.shape, p)
+        for k, finger in enumerate(problem.fingers):
+            loc_mode, s_free, f_free, a_free, mode = self._structure[k]
+            tag = f"finger{k}"
+            t_loc = ca.SX(math.nan)
+            if loc_mode == "frame":
+                px, py, theta, kappa_o = (p.add(f"{tag}.{n}") for n in ("px", "py", "theta", "kappa_o"))
+            else:
+                t_loc = free(f"{tag}.location", "location", k) if loc_mode == "free" else p.add(f"{tag}.location")
+                if loc_mode == "free" and getattr(shape, "is_piecewise", False):
+                    # a free location stays in one piece: that piece's own (smooth) expression
+                    offset = p.add(f"{tag}.location_offset")
+                    geo = shape.piece_expression(shape.piece_index(finger.location.value[0]), t_loc - offset)
+                    position, theta, kappa_o = geo.point, geo.normal_angle + math.pi, geo.curvature
+                else:
+                    position, theta, kappa_o = shape.contact_frame(t_loc)
+                px, py = position[0], position[1]
+            positions.append((px, py))
+            kappa_f = p.add(f"{tag}.tip_curvature")
+            mu = p.add(f"{tag}.friction")
+            if s_free:
+                sx = free(f"{tag}.stiffness_x", "stiffness", k, 0) * s_ref
+                sy = free(f"{tag}.stiffness_y", "stiffness", k, 1) * s_ref
+            else:
+                sx, sy = p.add(f"{tag}.stiffness_x"), p.add(f"{tag}.stiffness_y")
+            if f_free:
+                fx = free(f"{tag}.force_x", "force", k, 0) * f_ref
+                fy = free(f"{tag}.force_y", "force", k, 1) * f_ref if mode == "rolling" else ca.SX(0)
+            else:
+                fx = p.add(f"{tag}.force_x")
+                fy = p.add(f"{tag}.force_y") if mode == "rolling" else ca.SX(0)
+            phi = free(f"{tag}.stiffness_angle", "angle", k) if a_free else p.add(f"{tag}.stiffness_angle")
+            Gk, Hk = contact_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding=False)
+            if mode == "sliding":
+                s22 = sliding_margin_terms(kappa_o, kappa_f, sx, sy, phi, fx)
+                X = friction_direction_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx)
+                margin_exprs.append(s22)
+                if s_free or f_free or a_free or loc_mode == "free":
+                    m = free(f"{tag}.sliding_margin", "margin", k) * s_ref
+                    rows.append(_Row(f"{tag}.sliding_margin", "sliding_margin", "margin", k))
+                    g.append((m - s22) / s_ref)
+                else:
+                    m = s22
+                Hk = [[Hk[i][j] - X[i] * X[j] / m for j in range(3)] for i in range(3)]
+            elif f_free:
+                rows.append(_Row(f"{tag}.friction_cone+", "friction_cone", "cone", k))
+                g.append((fy + mu * fx) / f_ref)
+                rows.append(_Row(f"{tag}.friction_cone-", "friction_cone", "cone", k))
+                g.append((-fy + mu * fx) / f_ref)
+            for i in range(3):
+                G[i] = G[i] + Gk[i]
+                for j in range(3):
+                    H[i][j] = H[i][j] + Hk[i][j]
+            finger_values.append([px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, t_loc])
+
+        xs_design = x.vector()
+        # equilibrium (scaled: D G / f_ref)
+        eq = [G[0] / f_ref, G[1] / f_ref, G[2] / (L_c * f_ref)]
+        eq_rows = []
+        for i, axis in enumerate(("x", "y", "zeta")):
+            if _depends(eq[i], xs_design):
+                eq_rows.append(_Row(f"equilibrium.{axis}", "equilibrium", "eq0"))
+                g.append(eq[i])
+        rows.extend(eq_rows)
+        self._equilibrium_constant = not eq_rows
+
+        # budgets
+        c = problem.constraints
+        if c.stiffness_budget is not None and any(s[1] for s in self._structure):
+            total = sum(v[5] + v[6] for v in finger_values)
+            rows.append(_Row("stiffness_budget", "stiffness_budget", "stiffness_budget"))
+            g.append(total / s_ref)
+        if c.force_budget is not None and any(s[2] for s in self._structure):
+            total = sum(-v[8] for v in finger_values)
+            rows.append(_Row("force_budget", "force_budget", "force_budget"))
+            g.append(total / f_ref)
+        if c.min_contact_distance is not None:
+            for i in range(self._n):
+                for j in range(i + 1, self._n):
+                    d2 = (positions[i][0] - positions[j][0]) ** 2 + (positions[i][1] - positions[j][1]) ** 2
+                    if _depends(d2, xs_design):
+                        rows.append(_Row(f"min_contact_distance.{i}-{j}", "min_contact_distance", "distance",
+                                         pair=(i, j)))
+                        g.append(d2 / L_c**2)
+
+        # epigraph: D H D / s_ref - t I = L L^T
+        t = free("t", "t", None)
+        Lsym = {}
+        for i, j in _TRI:
+            Lsym[i, j] = free(f"L{i}{j}", "L", None, 3 * i + j)
+        D = (1.0, 1.0, 1.0 / L_c)
+        M = [[H[i][j] * D[i] * D[j] / s_ref for j in range(3)] for i in range(3)]
+        for i, j in _TRI:
+            llt = sum(Lsym[i, k] * Lsym[j, k] for k in range(j + 1))
+            rows.append(_Row(f"sdp.{i}{j}", "sdp", "sdp"))
+            g.append(M[i][j] - (t if i == j else 0) - llt)
+
+        xv, pv = x.vector(), p.vector()
+        gv = ca.vertcat(*g)
+        self.x_names, self.p_names = tuple(x.names), tuple(p.names)
+        self.g_names = tuple(r.name for r in rows)
+        self._rows = tuple(rows)
+        self._x_index, self._p_index = x.index(), p.index()
+        opts = {
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "ipopt.tol": problem.solver.tol,
+            "ipopt.max_iter": problem.solver.max_iter,
+            "error_on_fail": False,
+            # IPOPT relaxes every bound by 1e-8 relative by default; 1e-10 keeps the returned point feasible
+            # relative to small bounds (a friction cone at f_min) at no measured cost in robustness or speed.
+            "ipopt.bound_relax_factor": 1e-10,
+            # no residual check / iterative refinement of the KKT solves: 8-10 % faster, same iterates measured
+            "ipopt.fast_step_computation": "yes",
+        }
+        self._solver = ca.nlpsol("graspopt", "ipopt", {"x": xv, "p": pv, "f": -t, "g": gv}, opts)
+        Mm = ca.vertcat(*[ca.horzcat(*row) for row in M])
+        margins = ca.vertcat(*margin_exprs) if margin_exprs else ca.SX(0, 1)
+        self._aux = ca.Function("aux", [xv, pv], [Mm, margins, gv], ["x", "p"], ["M", "margins", "g"])
+        values = ca.vertcat(*[ca.horzcat(*v) for v in finger_values])
+        self._unpack = ca.Function("unpack", [xv, pv], [values], ["x", "p"], ["values"])
+        self._sliding = tuple(k for k, s in enumerate(self._structure) if s[4] == "sliding")
+        # constraints that no decision variable can change: checked before solving
+        constant = set()
+        if self._equilibrium_constant:
+            constant.add("equilibrium")
+        for k, (loc_mode, s_free, f_free, a_free, mode) in enumerate(self._structure):
+            if not f_free:
+                constant.update({f"finger{k}.min_normal_force", f"finger{k}.friction_cone"})
+            if mode == "sliding" and not (s_free or f_free or a_free or loc_mode == "free"):
+                constant.add(f"finger{k}.sliding_margin")
+        if not any(s[1] for s in self._structure):
+            constant.add("stiffness_budget")
+        if not any(s[2] for s in self._structure):
+            constant.add("force_budget")
+        for i in range(self._n):
+            for j in range(i + 1, self._n):
+                if self._structure[i][0] != "free" and self._structure[j][0] != "free":
+                    constant.add(f"min_contact_distance.{i}-{j}")
+        self._constant_rows = frozenset(constant)
+
+    # ---- numbers of one problem
+    def _check_structure(self, problem: Problem) -> None:
+        if not isinstance(problem, Problem):
+            raise TypeError(f"expected a graspopt.problem.Problem, got {type(problem).__name__}")
+        key = structure_key(problem)
+        if key != self.key:
+            raise StructureError(
+                "problem structure differs from the optimizer's (" + _describe_key_difference(key, self.key)
+                + "); build a new GraspOptimizer(problem) or use graspopt.solve")
+
+    def _parameters(self, problem: Problem, sc: _Scales) -> np.ndarray:
+        p = np.zeros(len(self.p_names))
+        idx = self._p_index
+        load = problem.load
+        values = {"s_ref": sc.s_ref, "f_ref": sc.f_ref, "L_c": sc.L_c,
+                  "load.force_x": load.force[0], "load.force_y": load.force[1],
+                  "load.point_x": load.point[0], "load.point_y": load.point[1], "load.moment": load.moment}
+        for k, finger in enumerate(problem.fingers):
+            tag = f"finger{k}"
+            if finger.frame is not None:
+                (px, py), theta, kappa_o = finger.frame
+                values.update({f"{tag}.px": px, f"{tag}.py": py, f"{tag}.theta": theta, f"{tag}.kappa_o": kappa_o})
+            else:
+                values[f"{tag}.location"] = finger.location.value[0]
+                if finger.location.is_free and getattr(problem.shape, "is_piecewise", False):
+                    values[f"{tag}.location_offset"] = _piece_offset(problem, k)
+            values[f"{tag}.tip_curvature"] = finger.tip_curvature
+            values[f"{tag}.friction"] = finger.friction
+            values[f"{tag}.stiffness_x"], values[f"{tag}.stiffness_y"] = finger.stiffness.value
+            values[f"{tag}.force_x"], values[f"{tag}.force_y"] = finger.force.value
+            values[f"{tag}.stiffness_angle"] = finger.stiffness_angle.value[0]
+        if problem.shape is not None and _parametric_shape(problem.shape):
+            values.update(_shape_sizes(problem.shape))
+        for name, i in idx.items():
+            p[i] = values[name]
+        return p
+
+    def _design_bounds(self, problem: Problem, sc: _Scales):
+        """Physical bounds (lo, hi) per design x entry (excluding t and L), and of the margin slacks."""
+        c = problem.constraints
+        f_min = max(c.min_normal_force, 1e-9 * sc.f_ref)
+        lo, hi = np.full(len(self.x_names), -np.inf), np.full(len(self.x_names), np.inf)
+        conflicts = []
+        for i, (kind, k, comp) in enumerate(self._x_kind):
+            if k is None:
+                if kind == "L" and comp in (0, 4, 8):
+                    lo[i] = 0.0
+                continue
+            finger = problem.fingers[k]
+            if kind == "location":
+                lo[i], hi[i] = _location_bounds(problem, k)
+            elif kind == "stiffness":
+                lo[i], hi[i] = finger.stiffness.lower[comp] / sc.s_ref, finger.stiffness.upper[comp] / sc.s_ref
+            elif kind == "force":
+                a, b = finger.force.lower[comp], finger.force.upper[comp]
+                if comp == 0:
+                    b = min(b, -f_min)
+                lo[i], hi[i] = a / sc.f_ref, b / sc.f_ref
+            elif kind == "angle":
+                lo[i], hi[i] = finger.stiffness_angle.lower[0], finger.stiffness_angle.upper[0]
+            elif kind == "margin":
+                lo[i] = max(c.sliding_margin, 1e-9 * sc.s_ref) / sc.s_ref
+            if lo[i] > hi[i]:
+                conflicts.append(f"{self.x_names[i]}: lower {lo[i]:.6g} > upper {hi[i]:.6g} (scaled)")
+        return lo, hi, conflicts
+
+    def _row_bounds(self, problem: Problem, sc: _Scales):
+        c = problem.constraints
+        lbg, ubg = np.zeros(len(self._rows)), np.zeros(len(self._rows))
+        for i, row in enumerate(self._rows):
+            if row.kind in ("eq0", "sdp", "margin"):
+                continue
+            if row.kind == "cone":
+                lbg[i], ubg[i] = -np.inf, 0.0
+            elif row.kind == "stiffness_budget":
+                lbg[i], ubg[i] = -np.inf, c.stiffness_budget / sc.s_ref
+            elif row.kind == "force_budget":
+                lbg[i], ubg[i] = -np.inf, c.force_budget / sc.f_ref
+            elif row.kind == "distance":
+                lbg[i], ubg[i] = (c.min_contact_distance / sc.L_c) ** 2, np.inf
+        return lbg, ubg
+
+    def _start_designs(self, problem: Problem, lo, hi, n_starts: int, seed: int, warm_start):
+        """Design part of x0 (scaled) for every start: start 0 = the problem's values (or the warm start)."""
+        sc = _scales(problem)
+        design = [i for i, (kind, _, _) in enumerate(self._x_kind) if kind in ("location", "stiffness", "force",
+                                                                                 "angle")]
+        base = np.zeros(len(self.x_names))
+        for i in design:
+            kind, k, comp = self._x_kind[i]
+            finger = problem.fingers[k]
+            if warm_start is not None:
+                contact = warm_start.contacts[k]
+                location, stiffness, force = warm_start.locations[k], contact.stiffness, contact.force
+                angle = contact.stiffness_angle
+            else:
+                location = None if finger.location is None else finger.location.value[0]
+                stiffness, force, angle = finger.stiffness.value, finger.force.value, finger.stiffness_angle.value[0]
+            if kind == "location":
+                value = location
+            elif kind == "stiffness":
+                value = stiffness[comp] / sc.s_ref
+            elif kind == "force":
+                value = force[comp] / sc.f_ref
+            else:
+                value = angle
+            base[i] = min(max(value, lo[i]), hi[i])
+        rng = np.random.default_rng(seed)
+        starts = [base]
+        for _ in range(1, n_starts):
+            z = base.copy()
+            u = rng.random(len(design))
+            for j, i in enumerate(design):
+                z[i] = lo[i] + u[j] * (hi[i] - lo[i])
+            starts.append(z)
+        return starts
+
+    def _complete_start(self, z: np.ndarray, p: np.ndarray, lo: np.ndarray) -> np.ndarray:
+        """Fill the margin slacks, t0 = lambda_min(M0) - 5 % and L0 = chol(M0 - t0 I) into a start."""
+        x0 = z.copy()
+        margin_slots = [i for i, (kind, _, _) in enumerate(self._x_kind) if kind == "margin"]
+        if margin_slots:
+            _, margins, _ = self._aux(x0, p)
+            margins = np.asarray(margins, dtype=float).ravel()
+            sliding_pos = {k: j for j, k in enumerate(self._sliding)}
+            s_ref = p[self._p_index["s_ref"]]
+            for i in margin_slots:
+                k = self._x_kind[i][1]
+                value = margins[sliding_pos[k]] / s_ref
+                floor = lo[i] * 1.5 + 1e-3
+                x0[i] = value if value > floor and math.isfinite(value) else floor
+        M0 = np.asarray(self._aux(x0, p)[0], dtype=float)
+        M0 = 0.5 * (M0 + M0.T)
+        if not np.all(np.isfinite(M0)):
+            M0 = np.eye(3)
+        eig = np.linalg.eigvalsh(M0)
+        lam = eig[0]
+        t0 = lam - 0.05 * max(abs(lam), 0.05 * np.max(np.abs(eig)), 1e-6)
+        Lc = np.linalg.cholesky(M0 - t0 * np.eye(3))
+        x0[self._x_index["t"]] = t0
+        for i, j in _TRI:
+            x0[self._x_index[f"L{i}{j}"]] = Lc[i, j]
+        return x0
+
+    # ---- solving
+    def solve(self, problem: Problem, *, multistart: int | None = None, seed: int | None = None,
+              warm_start: SolveResult | None = None) -> SolveResult:
+        """Solve ``problem`` (same structure as the optimizer's) from ``multistart`` seeded starts.
+
+        Args:
+            problem: a :class:`Problem` with ``structure_key(problem) == self.key``.
+            multistart: number of starts (default ``problem.solver.multistart``); start 0 is the problem's own
+                initial guess (or ``warm_start``'s solution), the others uniform over the bounds.
+            seed: seed of the start generator (default ``problem.solver.seed``); same seed, same result.
+            warm_start: a previous :class:`SolveResult` of a problem of this structure whose solution is used as
+                start 0 (sweeps).
+
+        Returns:
+            :class:`SolveResult`; failures are reported through its status, never raised (except a structure
+            mismatch or invalid arguments, which raise).
+        """
+        t_start = time.perf_counter()
+        self._check_structure(problem)
+        n_starts = problem.solver.multistart if multistart is None else multistart
+        if isinstance(n_starts, bool) or not isinstance(n_starts, (int, np.integer)) or n_starts < 1:
+            raise GraspInputError("multistart", n_starts, "must be an integer >= 1")
+        seed = problem.solver.seed if seed is None else seed
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise GraspInputError("seed", seed, "must be an integer")
+        n_starts, seed = int(n_starts), int(seed)
+        if warm_start is not None:
+            if not isinstance(warm_start, SolveResult) or len(warm_start.contacts) != self._n:
+                raise GraspInputError("warm_start", type(warm_start).__name__,
+                                      f"expected a SolveResult with {self._n} contacts")
+            for k, f in enumerate(problem.fingers):
+                if f.location is not None and f.location.is_free and warm_start.locations[k] is None:
+                    raise GraspInputError(f"warm_start.locations[{k}]", None, "finger has a free location")
+        sc = _scales(problem)
+        p = self._parameters(problem, sc)
+        lo, hi, conflicts = self._design_bounds(problem, sc)
+        lbg, ubg = self._row_bounds(problem, sc)
+        context = _Context(self, problem, sc, p, lo, hi, lbg, ubg, seed, t_start)
+
+        # infeasible before any solve: contradictory bounds or violated constraints nothing can change
+        if conflicts:
+            return context.failed("infeasible", "contradictory bounds", "bounds: " + "; ".join(conflicts))
+        starts = self._start_designs(problem, lo, hi, n_starts, seed, warm_start)
+        pre = context.constant_violations(starts[0])
+        if pre:
+            return context.failed("infeasible", "a constraint no free variable can change is violated", pre,
+                                  x=starts[0])
+        runs = []
+        for z in starts:
+            try:
+                x0 = self._complete_start(z, p, lo)
+            except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
+                runs.append(_Run(None, None, None, "error", f"no start point: {exc}", 0, 0.0, math.nan, math.inf))
+                continue
+            runs.append(context.run(x0))
+        try:
+            return context.finish(runs)
+        except (GraspInputError, np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
+            return context.failed("error", f"{type(exc).__name__}: {exc}", "the solution could not be evaluated",
+                                  runs=runs)
+
+
+@dataclass
+class _Run:
+    x: np.ndarray | None
+    lam_g: np.ndarray | None
+    lam_x: np.ndarray | None
+    status: str
+    message: str
+    iterations: int
+    time: float
+    value: float  # lambda_min (N/m) of the scaled H at x, NaN if none
+    violation: float  # max scaled NLP constraint/bound violation
+
+
+class _Context:
+    """Numbers of one solve call: runs the starts and translates the best into a SolveResult."""
+
+    def __init__(self, opt: GraspOptimizer, problem, sc, p, lo, hi, lbg, ubg, seed, t_start):
+        self.opt, self.problem, self.sc, self.p = opt, problem, sc, p
+        self.lo, self.hi, self.lbg, self.ubg = lo, hi, lbg, ubg
+        self.seed, self.t_start = seed, t_start
+
+    def run(self, x0: np.ndarray) -> _Run:
+        opt = self.opt
+        start = time.perf_counter()
+        try:
+            sol = opt._solver(x0=x0, p=self.p, lbx=self.lo, ubx=self.hi, lbg=self.lbg, ubg=self.ubg)
+            stats = opt._solver.stats()
+        except Exception as exc:  # noqa: BLE001 - any failure inside CasADi/IPOPT becomes status "error"
+            return _Run(None, None, None, "error", f"{type(exc).__name__}: {exc}", 0,
+                        time.perf_counter() - start, math.nan, math.inf)
+        elapsed = time.perf_counter() - start
+        message = str(stats.get("return_status", "unknown"))
+        status = STATUS_TABLE.get(message, "error")
+        x = np.asarray(sol["x"], dtype=float).ravel()
+        g = np.asarray(sol["g"], dtype=float).ravel()
+        violation = max(
+            float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0)),
+            float(np.max(np.maximum(self.lo - x, x - self.hi), initial=0.0)),
+        )
+        value = math.nan
+        if np.all(np.isfinite(x)):
+            M = np.asarray(opt._aux(x, self.p)[0], dtype=float)
+            if np.all(np.isfinite(M)):
+                value = float(np.linalg.eigvalsh(0.5 * (M + M.T))[0] * self.sc.s_ref)
+        else:
+            status, message = "error", message + " (non-finite point)"
+        iterations = stats.get("iter_count", 0)
+        if not isinstance(iterations, (int, np.integer)) or not 0 <= iterations <= 10 * self.problem.solver.max_iter:
+            iterations = 0  # IPOPT failed before iterating: the counter is garbage
+        iterations = int(iterations)
+        return _Run(x, np.asarray(sol["lam_g"], dtype=float).ravel(), np.asarray(sol["lam_x"], dtype=float).ravel(),
+                    status, message, iterations, elapsed, value, violation)
+
+    # ---- contacts from an NLP point
+    def design_values(self, x: np.ndarray) -> np.ndarray:
+        values = np.asarray(self.opt._unpack(x, self.p), dtype=float)
+        return values.reshape(self.opt._n, 11)
+
+    def contacts(self, x: np.ndarray):
+        """Contacts at x, with tiny bound violations clipped, and the equilibrium polished (see docs)."""
+        x = np.minimum(np.maximum(x, self.lo), self.hi)
+        values = self.design_values(x)
+        problem = self.problem
+        contacts = []
+        for k, finger in enumerate(problem.fingers):
+            px, py, theta, ko, kf, sx, sy, phi, fx, fy, _ = values[k]
+            if finger.mode == "sliding":
+                fy = 0.0
+            elif finger.force.is_free:  # clip a tiny friction-cone violation (the polish restores equilibrium)
+                fy = min(max(fy, finger.friction * fx), -finger.friction * fx)
+            contacts.append(Contact(position=(px, py), angle=theta, object_curvature=ko, finger_curvature=kf,
+                                    stiffness=(sx, sy), force=(fx, fy), stiffness_angle=phi, mode=finger.mode,
+                                    friction=finger.friction))
+        locations = tuple(None if finger.frame is not None else float(values[k, 10])
+                          for k, finger in enumerate(problem.fingers))
+        return self._polish(contacts), locations, x
+
+    def _polish(self, contacts):
+        """Remove the last ~1e-9 of equilibrium residual by a minimum-norm change of free, inactive forces.
+
+        Only applied when the change is below 1e-7 f_ref (IPOPT's own accuracy); a genuinely infeasible point
+        is left as it is.
+        """
+        problem, sc = self.problem, self.sc
+        G, _ = grasp_gradient_hessian(contacts, problem.load)
+        D = np.array([1.0, 1.0, 1.0 / sc.L_c])
+        r = D * G
+        if np.max(np.abs(r)) == 0.0:
+            return contacts
+        columns, slots = [], []
+        f_min = max(problem.constraints.min_normal_force, 1e-9 * sc.f_ref)
+        for k, (c, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
+            if not finger.force.is_free:
+                continue
+            comps = (0,) if c.mode == "sliding" else (0, 1)
+            for comp in comps:
+                lo = finger.force.lower[comp]
+                hi = min(finger.force.upper[comp], -f_min) if comp == 0 else finger.force.upper[comp]
+                v = c.force[comp]
+                if min(v - lo, hi - v) <= 1e-6 * max(abs(lo), abs(hi), sc.f_ref):
+                    continue  # at a bound: keep it there
+                if c.mode == "rolling" and finger.friction * abs(c.force[0]) - abs(c.force[1]) <= 1e-6 * sc.f_ref:
+                    continue  # on the friction cone
+                th = c.angle
+                R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+                u = R[:, comp]
+                columns.append(np.array([u[0], u[1], (c.position[0] * u[1] - c.position[1] * u[0]) / sc.L_c]))
+                slots.append((k, comp))
+        if not columns:
+            return contacts
+        A = np.array(columns).T
+        delta = np.linalg.lstsq(A, -r, rcond=None)[0]
+        if np.max(np.abs(delta)) > 1e-7 * sc.f_ref:
+            return contacts
+        new = [list(c.force) for c in contacts]
+        for (k, comp), d in zip(slots, delta, strict=True):
+            new[k][comp] += d
+        polished = [c.replace(force=tuple(f)) for c, f in zip(contacts, new, strict=True)]
+        G2, _ = grasp_gradient_hessian(polished, problem.load)
+        return polished if np.max(np.abs(D * G2)) < np.max(np.abs(r)) else contacts
+
+    def constant_violations(self, z: np.ndarray) -> str:
+        try:
+            contacts, locations, _ = self.contacts(z)
+        except GraspInputError as exc:
+            return f"the fixed data give no valid contact ({exc})"
+        rows = constraint_rows(self.problem, contacts, locations, scales=self.sc)
+        bad = [r for r in rows if _is_constant(r.name, self.opt._constant_rows) and r.relative_violation >
+               FEASIBILITY_RTOL]
+        return "; ".join(f"{r.name} violated by {r.violation:.3g} {r.unit}" for r in bad)
+
+    # ---- results
+    def _common(self):
+        import graspopt
+
+        return {"versions": _versions(graspopt), "seed": self.seed,
+                "timestamp": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+                "characteristic_length": self.sc.L_c, "problem": self.problem}
+
+    def failed(self, status, message, diagnosis, x=None, runs=()):
+        n = len(self.problem.fingers)
+        contacts, locations = (), tuple(None for _ in range(n))
+        if x is not None:
+            try:
+                contacts, locations, _ = self.contacts(x)
+            except GraspInputError:
+                contacts = ()
+        return self._result(status, message, diagnosis, contacts, locations, runs, None, None, best=None)
+
+    def finish(self, runs: list[_Run]) -> SolveResult:
+        values = [r.value for r in runs]
+        ok = [i for i, r in enumerate(runs) if r.status in _SUCCESS and math.isfinite(r.value)]
+        if ok:
+            best = max(ok, key=lambda i: values[i])
+        else:
+            finite = [i for i, r in enumerate(runs) if r.x is not None]
+            if not finite:
+                return self._result("error", runs[0].message, "IPOPT produced no point", (), (None,) * len(
+                    self.problem.fingers), runs, None, None, best=None)
+            best = min(finite, key=lambda i: runs[i].violation)
+        run = runs[best]
+        try:
+            contacts, locations, x = self.contacts(run.x)
+        except GraspInputError as exc:
+            return self._result("error", f"{run.message}; no valid contact at the solution: {exc}",
+                                f"contact could not be built: {exc}", (), (None,) * len(self.problem.fingers),
+                                runs, run, None, best=best)
+        if ok:
+            status, message = run.status, run.message
+        else:
+            statuses = {r.status for r in runs}
+            status = next(s for s in ("infeasible", "iteration_limit", "error") if s in statuses or s == "error")
+            message = run.message
+        return self._result(status, message, None, contacts, locations, runs, run, x, best=best)
+
+    def _result(self, status, message, diagnosis, contacts, locations, runs, run, x, *, best):
+        problem, sc = self.problem, self.sc
+        D = np.diag([1.0, 1.0, 1.0 / sc.L_c])
+        nan3, nan33 = np.full(3, np.nan), np.full((3, 3), np.nan)
+        G, H, SH, eigval, eigvec = nan3, nan33, nan33, nan3, nan33
+        residuals, groups, active, margins = {}, {}, (), ()
+        eq_res, min_eig = math.nan, math.nan
+        if contacts:
+            G, H = grasp_gradient_hessian(contacts, problem.load)
+            SH = D @ H @ D
+            SH = 0.5 * (SH + SH.T)
+            eigval, eigvec = np.linalg.eigh(SH)
+            min_eig = float(eigval[0])
+            eq_res = float(np.max(np.abs(np.diag(D) * G)))
+            rows = constraint_rows(problem, contacts, locations, scales=sc)
+            residuals = {r.name: r.violation for r in rows}
+            for r in rows:
+                groups[r.group] = max(groups.get(r.group, 0.0), r.relative_violation)
+            active = tuple(r.name for r in rows if r.active)
+            margins = tuple(sliding_margin(c) for c in contacts)
+            violated = sorted({r.group for r in rows if r.relative_violation > FEASIBILITY_RTOL})
+            if violated and status in _SUCCESS:
+                status = "infeasible"
+                message = message + " (but the returned point violates constraints)"
+            if status not in _SUCCESS and diagnosis is None:
+                diagnosis = _diagnosis(rows, status)
+        elif diagnosis is None:
+            diagnosis = "no point to diagnose"
+        multipliers = {}
+        if run is not None and run.lam_g is not None:
+            multipliers.update({n: float(v) for n, v in zip(self.opt.g_names, run.lam_g, strict=True)})
+            multipliers.update({f"bound:{n}": float(v) for n, v in zip(self.opt.x_names, run.lam_x, strict=True)})
+        epigraph = math.nan
+        if run is not None and run.x is not None:
+            epigraph = float(run.x[self.opt._x_index["t"]] * sc.s_ref)
+        solve_time = sum(r.time for r in runs)
+        ok_values = [r.value for r in runs if r.status in _SUCCESS and math.isfinite(r.value)]
+        if ok_values:
+            top = max(ok_values)
+            n_best = sum(1 for v in ok_values if abs(v - top) <= BEST_RTOL * max(abs(top), 1e-9 * sc.s_ref))
+        else:
+            n_best = 0
+        summary = MultistartSummary(
+            n_starts=len(runs), n_reached_best=n_best, values=tuple(r.value for r in runs),
+            statuses=tuple(r.status for r in runs), iterations=tuple(r.iterations for r in runs),
+            solve_times=tuple(r.time for r in runs), best_index=-1 if best is None else best, rtol=BEST_RTOL)
+        timings = {"build": self.opt.build_time, "solve": solve_time,
+                   "best_start": run.time if run is not None else 0.0,
+                   "total": time.perf_counter() - self.t_start}
+        success = status in _SUCCESS
+        return SolveResult(
+            status=status, success=success, min_eigenvalue=min_eig, contacts=tuple(contacts),
+            locations=tuple(locations), G=G, H=H, scaled_H=SH, eigenvalues=eigval, eigenvectors=eigvec,
+            epigraph=epigraph, residuals=residuals, residual_groups=groups, equilibrium_residual=eq_res,
+            active_constraints=active, multipliers=multipliers, sliding_margins=margins,
+            iterations=run.iterations if run is not None else 0, timings=timings, multistart=summary,
+            message=message, diagnosis=diagnosis, **self._common())
+
+
+def _is_constant(name: str, constant: frozenset) -> bool:
+    if name in constant:
+        return True
+    return name.split(".")[0] in constant  # e.g. "equilibrium.x" with "equilibrium"
+
+
+def _diagnosis(rows, status: str) -> str:
+    bad = [r for r in rows if r.relative_violation > FEASIBILITY_RTOL]
+    if not bad:
+        return f"status {status}; no constraint is violated at the returned point"
+    groups: dict[str, ConstraintRow] = {}
+    for r in bad:
+        if r.group not in groups or r.relative_violation > groups[r.group].relative_violation:
+            groups[r.group] = r
+    parts = [f"{g} (worst {r.name}: violated by {r.violation:.3g} {r.unit})" for g, r in groups.items()]
+    text = "violated at the least-infeasible point: " + "; ".join(parts)
+    active = [r.name for r in rows if r.active]
+    if active:
+        text += "; active there: " + ", ".join(active)
+    return text
+
+
+# ------------------------------------------------------------------------------------ constraint check
+
+@dataclass(frozen=True)
+class ConstraintRow:
+    """One constraint evaluated at contacts: ``lower <= value <= upper`` (units ``unit``).
+
+    ``scale`` is the bound's size used for relative violations and activity.
+    """
+
+    name: str
+    group: str
+    value: float
+    lower: float
+    upper: float
+    scale: float
+    unit: str
+
+    @property
+    def violation(self) -> float:
+        return max(self.lower - self.value, self.value - self.upper, 0.0)
+
+    @property
+    def relative_violation(self) -> float:
+        return self.violation / self.scale
+
+    @property
+    def active(self) -> bool:
+        if self.lower == self.upper:
+            return False  # equalities are always active: not reported
+        gap = min(abs(self.value - self.lower), abs(self.value - self.upper))
+        return gap <= ACTIVE_RTOL * self.scale
+
+
+def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scales | None = None
+                    ) -> list[ConstraintRow]:
+    """Every constraint of the design problem evaluated at physical contacts (independent of the NLP).
+
+    Groups: "equilibrium" (G_x, G_y in N, G_zeta / L_c in N; eq. (12)), "bounds" (each free variable),
+    "min_normal_force" (-f_x >= f_min, eq. (16)), "friction_cone" (rolling: |f_y| <= mu (-f_x)),
+    "sliding_margin" (sliding: s'22 >= margin, eq. (20)), "stiffness_budget", "force_budget",
+    "min_contact_distance". ``locations``: per finger the location parameter (None for frame fingers).
+    """
+    sc = _scales(problem) if scales is None else scales
+    c = problem.constraints
+    rows: list[ConstraintRow] = []
+    G, _ = grasp_gradient_hessian(contacts, problem.load)
+    for i, axis in enumerate(("x", "y", "zeta")):
+        value = G[i] / sc.L_c if i == 2 else G[i]
+        rows.append(ConstraintRow(f"equilibrium.{axis}", "equilibrium", float(value), 0.0, 0.0, sc.f_ref, "N"))
+    locations = locations if locations is not None else [None] * len(contacts)
+    for k, (contact, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
+        tag = f"finger{k}"
+
+        def bound(name, value, lo, hi, unit, tag=tag):
+            scale = max(abs(lo), abs(hi), 1e-12)
+            rows.append(ConstraintRow(f"{tag}.{name}", "bounds", float(value), lo, hi, scale, unit))
+
+        if finger.location is not None and finger.location.is_free and locations[k] is not None:
+            lo, hi = _location_bounds(problem, k)
+            bound("location", locations[k], lo, hi, "")
+        if finger.stiffness.is_free:
+            for comp, axis in enumerate("xy"):
+                bound(f"stiffness_{axis}", contact.stiffness[comp], finger.stiffness.lower[comp],
+                      finger.stiffness.upper[comp], "N/m")
+        if finger.force.is_free:
+            for comp, axis in enumerate("xy" if finger.mode == "rolling" else "x"):
+                bound(f"force_{axis}", contact.force[comp], finger.force.lower[comp], finger.force.upper[comp], "N")
+        if finger.stiffness_angle.is_free:
+            bound("stiffness_angle", contact.stiffness_angle, finger.stiffness_angle.lower[0],
+                  finger.stiffness_angle.upper[0], "rad")
+        fn = -contact.force[0]
+        rows.append(ConstraintRow(f"{tag}.min_normal_force", "min_normal_force", fn, c.min_normal_force, math.inf,
+                                  max(c.min_normal_force, 1e-9 * sc.f_ref), "N"))
+        if finger.mode == "rolling":
+            slack = finger.friction * fn - abs(contact.force[1])
+            rows.append(ConstraintRow(f"{tag}.friction_cone", "friction_cone", slack, 0.0, math.inf,
+                                      max(finger.friction * fn, 1e-9 * sc.f_ref), "N"))
+        else:
+            # s'22 is a difference of u2^T S_L u2 and (kappa_o kappa_f / K) f_x: relative to their size
+            ko, kf = contact.object_curvature, contact.finger_curvature
+            terms = sliding_margin(contact) - ko * kf / (ko + kf) * contact.force[0]
+            terms += abs(ko * kf / (ko + kf) * contact.force[0])
+            rows.append(ConstraintRow(f"{tag}.sliding_margin", "sliding_margin", sliding_margin(contact),
+                                      c.sliding_margin, math.inf, max(c.sliding_margin, terms, 1e-9 * sc.s_ref),
+                                      "N/m"))
+    if c.stiffness_budget is not None:
+        total = sum(ct.stiffness[0] + ct.stiffness[1] for ct in contacts)
+        rows.append(ConstraintRow("stiffness_budget", "stiffness_budget", total, -math.inf, c.stiffness_budget,
+                                  c.stiffness_budget, "N/m"))
+    if c.force_budget is not None:
+        total = sum(-ct.force[0] for ct in contacts)
+        rows.append(ConstraintRow("force_budget", "force_budget", total, -math.inf, c.force_budget, c.force_budget,
+                                  "N"))
+    if c.min_contact_distance is not None:
+        for i in range(len(contacts)):
+            for j in range(i + 1, len(contacts)):
+                d = math.dist(contacts[i].position, contacts[j].position)
+                rows.append(ConstraintRow(f"min_contact_distance.{i}-{j}", "min_contact_distance", d,
+                                          c.min_contact_distance, math.inf, c.min_contact_distance, "m"))
+    return rows
+
+
+# ------------------------------------------------------------------------------------------- versions
+
+_IPOPT_VERSION: list[str | None] = []
+
+
+def _ipopt_version() -> str | None:
+    if not _IPOPT_VERSION:
+        version = None
+        try:
+            folder = os.path.dirname(ca.__file__)
+            for name in os.listdir(folder):
+                if name.startswith("libipopt.so.") and name.count(".") >= 4:
+                    version = name[len("libipopt.so."):]
+                elif name.startswith("libipopt.") and name.endswith(".dylib") and name.count(".") >= 4:
+                    version = name[len("libipopt."):-len(".dylib")]
+        except OSError:
+            version = None
+        _IPOPT_VERSION.append(version)
+    return _IPOPT_VERSION[0]
+
+
+def _versions(graspopt_module) -> dict[str, str | None]:
+    return {"graspopt": getattr(graspopt_module, "__version__", None), "casadi": ca.__version__,
+            "ipopt": _ipopt_version(), "numpy": np.__version__}
+
+
+# ---------------------------------------------------------------------------------------------- solve
+
+class _OptimizerCache:
+    """Bounded LRU cache of optimizers by structure key (thread-safe lookup)."""
+
+    def __init__(self, maxsize: int = 64) -> None:
+        self.maxsize = maxsize
+        self._items: OrderedDict[tuple, GraspOptimizer] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, problem: Problem) -> GraspOptimizer:
+        key = structure_key(problem)
+        with self._lock:
+            opt = self._items.get(key)
+            if opt is not None:
+                self._items.move_to_end(key)
+                return opt
+        opt = GraspOptimizer(problem)
+        with self._lock:
+            self._items[key] = opt
+            while len(self._items) > self.maxsize:
+                self._items.popitem(last=False)
+        return opt
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+
+
+_CACHE = _OptimizerCache()
+
+
+def clear_cache() -> None:
+    """Forget the optimizers :func:`solve` has built."""
+    _CACHE.clear()
+
+
+def solve(problem: Problem, *, multistart: int | None = None, seed: int | None = None) -> SolveResult:
+    """Maximize the minimum eigenvalue of the scaled grasp stiffness ``D H D`` (N/m) of ``problem``.
+
+    One-shot form of ``GraspOptimizer(problem).solve(problem, ...)``; optimizers are cached by
+    :func:`structure_key`, so solving many problems of one structure builds the NLP once.
+
+    Args:
+        problem: the :class:`graspopt.problem.Problem`.
+        multistart: number of seeded starts (default ``problem.solver.multistart``).
+        seed: start-generator seed (default ``problem.solver.seed``).
+    """
+    if not isinstance(problem, Problem):
+        raise TypeError(f"solve needs a graspopt.problem.Problem, got {type(problem).__name__}")
+    return _CACHE.get(problem).solve(problem, multistart=multistart, seed=seed)

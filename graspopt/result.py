@@ -1,0 +1,310 @@
+"""Typed results of the grasp optimizer and JSON (de)serialization of problems.
+
+:class:`SolveResult` is what :func:`graspopt.solve` returns: never ``None``, never a solver-dependent dict. It
+carries the status (one small vocabulary, see :data:`graspopt.optimize.STATUS_TABLE`), the optimal contacts, the
+grasp's force/moment vector G and stiffness matrix H (eq. (12)), the eigen-decomposition of the scaled matrix
+``D H D`` (D = diag(1, 1, 1/L_c), eigenvalues in N/m), constraint residuals, multipliers, statistics, the
+multi-start summary, and the problem it solved. ``to_dict``/``from_dict`` round-trip through JSON.
+
+:func:`problem_to_dict` / :func:`problem_from_dict` serialize a :class:`graspopt.problem.Problem` (the shape
+through ``shape.to_dict()`` and :func:`graspopt.shapes.shape_from_dict`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from .model import Contact, Load
+from .problem import Constraints, FingerSpec, Problem, SolverOptions
+
+__all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "STATUSES"]
+
+#: The status vocabulary of :class:`SolveResult` (mapped from IPOPT by ``graspopt.optimize.STATUS_TABLE``).
+STATUSES = ("optimal", "acceptable", "infeasible", "iteration_limit", "error")
+
+
+def problem_to_dict(problem: Problem) -> dict[str, Any]:
+    """A JSON-compatible dict of a :class:`Problem` (inverse: :func:`problem_from_dict`)."""
+    return {
+        "name": problem.name,
+        "description": problem.description,
+        "source": problem.source,
+        "fingers": [finger.to_dict() for finger in problem.fingers],
+        "shape": None if problem.shape is None else problem.shape.to_dict(),
+        "load": problem.load.to_dict(),
+        "characteristic_length": problem.characteristic_length,
+        "constraints": problem.constraints.to_dict(),
+        "solver": problem.solver.to_dict(),
+    }
+
+
+def problem_from_dict(data: dict[str, Any]) -> Problem:
+    """Rebuild a :class:`Problem` from :func:`problem_to_dict` output (validated again)."""
+    shape = data.get("shape")
+    if shape is not None:
+        from .shapes import shape_from_dict
+
+        shape = shape_from_dict(shape)
+    return Problem(
+        fingers=tuple(FingerSpec.from_dict(f) for f in data["fingers"]),
+        shape=shape,
+        load=Load.from_dict(data["load"]) if data.get("load") is not None else Load(),
+        characteristic_length=data.get("characteristic_length"),
+        constraints=Constraints(**data.get("constraints", {})),
+        solver=SolverOptions(**data.get("solver", {})),
+        name=data.get("name", "problem"),
+        description=data.get("description", ""),
+        source=data.get("source"),
+    )
+
+
+def _float_or_none(value: float) -> float | None:
+    """JSON has no NaN/inf: store them as None / strings."""
+    value = float(value)
+    if math.isnan(value):
+        return None
+    if math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return value
+
+
+def _to_float(value: Any) -> float:
+    if value is None:
+        return math.nan
+    if value == "inf":
+        return math.inf
+    if value == "-inf":
+        return -math.inf
+    return float(value)
+
+
+def _array_to_json(array: np.ndarray) -> Any:
+    array = np.asarray(array, dtype=float)
+    if array.ndim == 0:
+        return _float_or_none(array)
+    return [_array_to_json(a) for a in array]
+
+
+def _array_from_json(data: Any) -> np.ndarray:
+    def conv(d):
+        return [conv(x) for x in d] if isinstance(d, list) else _to_float(d)
+
+    return np.array(conv(data), dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class MultistartSummary:
+    """Summary of a multi-start solve.
+
+    Attributes:
+        n_starts: number of starts (the first is the problem's own initial guess).
+        n_reached_best: starts whose min eigenvalue is within ``rtol`` (relative) of the best successful one.
+        values: per start, the min eigenvalue (N/m) of the scaled H at the start's end point (NaN when it failed
+            to produce a point).
+        statuses: per start, the status (vocabulary :data:`STATUSES`).
+        iterations: per start, the IPOPT iteration count.
+        solve_times: per start, wall time (s) of the IPOPT call.
+        best_index: index of the start reported (the best successful one; the least infeasible if none).
+        rtol: relative tolerance used for ``n_reached_best``.
+    """
+
+    n_starts: int
+    n_reached_best: int
+    values: tuple[float, ...]
+    statuses: tuple[str, ...]
+    iterations: tuple[int, ...]
+    solve_times: tuple[float, ...]
+    best_index: int
+    rtol: float = 1e-6
+
+    @property
+    def fraction_reached_best(self) -> float:
+        return self.n_reached_best / self.n_starts if self.n_starts else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "n_starts": self.n_starts,
+            "n_reached_best": self.n_reached_best,
+            "values": [_float_or_none(v) for v in self.values],
+            "statuses": list(self.statuses),
+            "iterations": list(self.iterations),
+            "solve_times": list(self.solve_times),
+            "best_index": self.best_index,
+            "rtol": self.rtol,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> MultistartSummary:
+        return cls(
+            n_starts=int(data["n_starts"]),
+            n_reached_best=int(data["n_reached_best"]),
+            values=tuple(_to_float(v) for v in data["values"]),
+            statuses=tuple(data["statuses"]),
+            iterations=tuple(int(i) for i in data["iterations"]),
+            solve_times=tuple(float(t) for t in data["solve_times"]),
+            best_index=int(data["best_index"]),
+            rtol=float(data.get("rtol", 1e-6)),
+        )
+
+
+_ARRAY_FIELDS = ("G", "H", "scaled_H", "eigenvalues", "eigenvectors")
+
+
+@dataclass(frozen=True, eq=False)
+class SolveResult:
+    """Result of :func:`graspopt.solve` / :meth:`graspopt.optimize.GraspOptimizer.solve`.
+
+    Attributes:
+        status: one of :data:`STATUSES` ("optimal", "acceptable", "infeasible", "iteration_limit", "error").
+        success: ``status in ("optimal", "acceptable")`` and every constraint satisfied at the returned point.
+        min_eigenvalue: lambda_min of the scaled stiffness matrix ``D H D`` (N/m) at the returned contacts,
+            computed from the contacts (not the NLP's epigraph variable); NaN when there is no point.
+        contacts: the optimal contacts (:class:`graspopt.model.Contact`), one per finger; empty when no contact
+            could be built (status "error").
+        locations: per finger, the contact-location parameter on the shape, or None (frame given directly).
+        G: (3,) force/moment vector ``G_e + sum G_k`` (N, N, N m), eq. (12); zero at equilibrium.
+        H: (3, 3) grasp stiffness matrix ``H_e + sum H_k`` (unscaled: N/m, N, N m/rad), eq. (12).
+        scaled_H: ``D H D`` with ``D = diag(1, 1, 1/L_c)`` (all entries N/m).
+        eigenvalues: ascending eigenvalues of ``scaled_H`` (N/m).
+        eigenvectors: columns = unit eigenvectors of ``scaled_H`` (in scaled coordinates (x, y, L_c zeta)).
+        characteristic_length: L_c (m).
+        epigraph: the NLP's epigraph variable t (N/m) at the returned point (= min_eigenvalue at an optimum).
+        residuals: constraint name -> violation (>= 0; 0 when satisfied), evaluated from the returned contacts
+            (independent of the NLP). Units: those of the constraint (N, N m, N/m, m, ...).
+        residual_groups: constraint group -> largest violation relative to the bound's size.
+        equilibrium_residual: max |G_i| over (G_x, G_y, G_zeta / L_c) (N).
+        active_constraints: names of constraints and bounds active (within 1e-6 relative) at the solution.
+        multipliers: NLP constraint name -> Lagrange multiplier (IPOPT sign convention, scaled NLP units:
+            stiffness rows per s_ref, force rows per f_ref; see docs/optimizer.md).
+        sliding_margins: per finger, s'22 of eq. (20) (N/m) at the solution (any mode).
+        iterations: IPOPT iterations of the reported start.
+        timings: wall times (s): "build" (NLP construction of the optimizer used), "solve" (all starts),
+            "best_start", "total".
+        multistart: :class:`MultistartSummary`.
+        message: IPOPT's return_status of the reported start, or an error message.
+        diagnosis: for non-successful statuses, which constraint groups are violated at the best point.
+        problem: the :class:`graspopt.problem.Problem` that was solved.
+        versions: {"graspopt", "casadi", "ipopt", "numpy"} versions.
+        seed: the multi-start seed.
+        timestamp: ISO 8601 UTC time of the solve.
+    """
+
+    status: str
+    success: bool
+    min_eigenvalue: float
+    contacts: tuple[Contact, ...]
+    locations: tuple[float | None, ...]
+    G: np.ndarray
+    H: np.ndarray
+    scaled_H: np.ndarray
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    characteristic_length: float
+    epigraph: float
+    residuals: dict[str, float]
+    residual_groups: dict[str, float]
+    equilibrium_residual: float
+    active_constraints: tuple[str, ...]
+    multipliers: dict[str, float]
+    sliding_margins: tuple[float, ...]
+    iterations: int
+    timings: dict[str, float]
+    multistart: MultistartSummary
+    message: str
+    diagnosis: str | None
+    problem: Problem
+    versions: dict[str, str | None] = field(default_factory=dict)
+    seed: int | None = None
+    timestamp: str = ""
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise ValueError(f"status = {self.status!r}: must be one of {STATUSES}")
+        for name in _ARRAY_FIELDS:
+            value = np.array(getattr(self, name), dtype=float)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @property
+    def stiffnesses(self) -> tuple[tuple[float, float], ...]:
+        """(s_x, s_y) (N/m) per finger."""
+        return tuple(c.stiffness for c in self.contacts)
+
+    @property
+    def forces(self) -> tuple[tuple[float, float], ...]:
+        """(f_x, f_y) (N) in L_f per finger."""
+        return tuple(c.force for c in self.contacts)
+
+    def summary(self) -> str:
+        """A few lines for humans."""
+        lines = [f"status {self.status} ({self.message}); min eigenvalue {self.min_eigenvalue:.6g} N/m; "
+                 f"{self.multistart.n_reached_best}/{self.multistart.n_starts} starts reached the best"]
+        for i, c in enumerate(self.contacts):
+            loc = "" if self.locations[i] is None else f"t={self.locations[i]:.6g} "
+            lines.append(f"  finger {i} ({c.mode}): {loc}p=({c.position[0]:.6g}, {c.position[1]:.6g}) m, "
+                         f"s=({c.stiffness[0]:.6g}, {c.stiffness[1]:.6g}) N/m, "
+                         f"f=({c.force[0]:.6g}, {c.force[1]:.6g}) N")
+        if self.diagnosis:
+            lines.append(f"  diagnosis: {self.diagnosis}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-compatible dict (numpy arrays -> nested lists, NaN -> None, inf -> "inf")."""
+        data: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in _ARRAY_FIELDS:
+                value = _array_to_json(value)
+            elif f.name == "contacts":
+                value = [c.to_dict() for c in value]
+            elif f.name == "locations":
+                value = [None if v is None else float(v) for v in value]
+            elif f.name == "multistart":
+                value = value.to_dict()
+            elif f.name == "problem":
+                value = problem_to_dict(value)
+            elif f.name in ("residuals", "residual_groups", "multipliers", "timings"):
+                value = {k: _float_or_none(v) for k, v in value.items()}
+            elif f.name in ("min_eigenvalue", "characteristic_length", "epigraph", "equilibrium_residual"):
+                value = _float_or_none(value)
+            elif f.name in ("sliding_margins",):
+                value = [_float_or_none(v) for v in value]
+            elif f.name in ("active_constraints",):
+                value = list(value)
+            elif f.name == "versions":
+                value = dict(value)
+            data[f.name] = value
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SolveResult:
+        """Inverse of :meth:`to_dict`."""
+        values: dict[str, Any] = {}
+        for f in fields(cls):
+            if f.name not in data:
+                continue
+            value = data[f.name]
+            if f.name in _ARRAY_FIELDS:
+                value = _array_from_json(value)
+            elif f.name == "contacts":
+                value = tuple(Contact.from_dict(c) for c in value)
+            elif f.name == "locations":
+                value = tuple(None if v is None else float(v) for v in value)
+            elif f.name == "multistart":
+                value = MultistartSummary.from_dict(value)
+            elif f.name == "problem":
+                value = problem_from_dict(value)
+            elif f.name in ("residuals", "residual_groups", "multipliers", "timings"):
+                value = {k: _to_float(v) for k, v in value.items()}
+            elif f.name in ("min_eigenvalue", "characteristic_length", "epigraph", "equilibrium_residual"):
+                value = _to_float(value)
+            elif f.name == "sliding_margins":
+                value = tuple(_to_float(v) for v in value)
+            elif f.name == "active_constraints":
+                value = tuple(value)
+            values[f.name] = value
+        return cls(**values)
