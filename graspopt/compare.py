@@ -1,0 +1,329 @@
+"""Rolling against sliding designs (paper Section III.A, eqs. (23)-(29)).
+
+:func:`compare` optimizes one problem three times — every finger rolling, every finger sliding, and with the
+modes the problem gives — and evaluates each optimum under the other contact model where that is meaningful:
+a design whose tangential forces are all zero can be held by rolling or by sliding fingers, and
+``H^fr - H^fs = sum_k X_k X_k^T / s'22_k`` (24), (28) is positive semi-definite, so rolling never loses
+stability against sliding. The all-sliding design is the "stable even if friction is lost" design; its
+rolling margin is reported as a bonus.
+
+All eigenvalues are those of the scaled stiffness ``D H D``, ``D = diag(1, 1, 1/L_c)`` (N/m).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .mechanics import friction_direction, grasp_gradient_hessian, sliding_margin
+from .model import SLIDING_FY_TOLERANCE, Contact
+from .problem import Problem, characteristic_length
+
+__all__ = ["ModelEvaluation", "DesignComparison", "Comparison", "compare", "evaluate_design_modes",
+           "friction_loss"]
+
+#: The three designs of a comparison, in report order.
+DESIGNS = ("rolling", "sliding", "as_given")
+
+_RANK_RTOL = 1e-9
+
+
+def _scaled(H: np.ndarray, L_c: float) -> np.ndarray:
+    D = np.diag([1.0, 1.0, 1.0 / L_c])
+    return D @ H @ D
+
+
+@dataclass(frozen=True, eq=False)
+class ModelEvaluation:
+    """One design evaluated under one contact model (all fingers "rolling" or all "sliding").
+
+    Attributes:
+        model: "rolling" or "sliding".
+        meaningful: False when the design cannot be held this way (sliding needs f_y = 0 at every finger,
+            eq. (19)); the numbers are then NaN and ``reason`` says why.
+        reason: why the evaluation is not meaningful, or "".
+        eigenvalues: ascending eigenvalues of D H D (N/m). eigenvectors: columns, scaled coordinates.
+        min_eigenvalue: the stability margin (N/m).
+        sliding_margins: s'22 of every finger (N/m), eq. (20); a sliding evaluation is feasible only where all
+            are > 0.
+        feasible: the model's own conditions hold (sliding: every s'22 > 0).
+    """
+
+    model: str
+    meaningful: bool
+    reason: str
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    min_eigenvalue: float
+    sliding_margins: tuple[float, ...]
+    feasible: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "model": self.model, "meaningful": self.meaningful, "reason": self.reason,
+            "eigenvalues": _json(self.eigenvalues), "eigenvectors": _json(self.eigenvectors),
+            "min_eigenvalue": _json(self.min_eigenvalue), "sliding_margins": _json(self.sliding_margins),
+            "feasible": self.feasible,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class FrictionLoss:
+    """What losing friction costs a design with f_y = 0 everywhere: ``H^fd = H^fr - H^fs`` (24), (28).
+
+    Attributes:
+        H_fd: D H^fd D (N/m), the scaled difference, positive semi-definite.
+        rank: its numerical rank (at most the number of fingers, at most 3).
+        null_space: columns spanning the displacement directions (scaled coordinates) whose stiffness does not
+            depend on friction ((26)-(27)).
+        lossy_directions: columns: eigenvectors of D H^fd D with non-zero eigenvalue, largest loss first.
+        losses: the matching eigenvalues (N/m): stiffness lost along each lossy direction.
+        unstable_without_friction: eigenvectors of the sliding D H^fs D with eigenvalue <= 0 while the
+            rolling design is stable: directions that lose stability when friction is lost.
+        directions: per finger, X_k of eq. (25) (N/m, N/m, N) and the scaled D X_k.
+    """
+
+    H_fd: np.ndarray
+    rank: int
+    null_space: np.ndarray
+    lossy_directions: np.ndarray
+    losses: np.ndarray
+    unstable_without_friction: np.ndarray
+    directions: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        return {name: _json(getattr(self, name)) for name in self.__dataclass_fields__}
+
+
+@dataclass(frozen=True, eq=False)
+class DesignComparison:
+    """One optimized design and its evaluation under both contact models.
+
+    Attributes:
+        design: "rolling", "sliding" or "as_given" (the modes the optimization used).
+        modes: the modes of the fingers during the optimization.
+        result: the :class:`graspopt.result.SolveResult` of the optimization.
+        evaluations: {"rolling": ModelEvaluation, "sliding": ModelEvaluation} of the optimum.
+        friction_loss: :class:`FrictionLoss` when both evaluations are meaningful, else None.
+        active_sliding_margins: fingers (indices) whose constraint s'22 >= margin (20) is active at the
+            optimum (within 1e-6 relative), for the fingers that slid in the optimization.
+    """
+
+    design: str
+    modes: tuple[str, ...]
+    result: Any
+    evaluations: dict[str, ModelEvaluation]
+    friction_loss: FrictionLoss | None
+    active_sliding_margins: tuple[int, ...]
+
+    @property
+    def status(self) -> str:
+        return self.result.status
+
+    @property
+    def min_eigenvalue(self) -> float:
+        return float(self.result.min_eigenvalue)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "design": self.design, "modes": list(self.modes), "status": self.status,
+            "success": bool(self.result.success), "min_eigenvalue": _json(self.min_eigenvalue),
+            "diagnosis": getattr(self.result, "diagnosis", ""),
+            "evaluations": {k: v.to_dict() for k, v in self.evaluations.items()},
+            "friction_loss": None if self.friction_loss is None else self.friction_loss.to_dict(),
+            "active_sliding_margins": list(self.active_sliding_margins),
+            "result": self.result.to_dict(),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """Result of :func:`compare`: the designs side by side.
+
+    Attributes:
+        problem: the problem compared.
+        designs: {"rolling": ..., "sliding": ..., "as_given": ...} :class:`DesignComparison`.
+        characteristic_length: L_c (m) of the scaling.
+    """
+
+    problem: Problem
+    designs: dict[str, DesignComparison]
+    characteristic_length: float
+    notes: tuple[str, ...] = field(default=())
+
+    def to_dict(self) -> dict[str, Any]:
+        from .result import problem_to_dict
+
+        return {
+            "problem": problem_to_dict(self.problem),
+            "characteristic_length": self.characteristic_length,
+            "designs": {k: v.to_dict() for k, v in self.designs.items()},
+            "notes": list(self.notes),
+        }
+
+    def to_text(self) -> str:
+        """A side-by-side table (N/m) with the friction-loss findings."""
+        lines = [f"Rolling vs sliding: {self.problem.name}   (eigenvalues of D H D, L_c = "
+                 f"{self.characteristic_length * 1e3:.2f} mm)", ""]
+        header = f"{'design':<10} {'status':<16} {'lambda_min':>14} {'as rolling':>14} {'as sliding':>14}"
+        lines += [header, "-" * len(header)]
+        for name, d in self.designs.items():
+            ev = {m: d.evaluations[m] for m in ("rolling", "sliding")}
+            cells = [f"{e.min_eigenvalue:14.4f}" if e.meaningful else f"{'n/a':>14}" for e in ev.values()]
+            lines.append(f"{name:<10} {d.status:<16} {d.min_eigenvalue:14.4f} {cells[0]} {cells[1]}   N/m")
+        lines.append("")
+        for name, d in self.designs.items():
+            if not d.result.success:
+                lines.append(f"{name}: {d.status}. {getattr(d.result, 'diagnosis', '')}".rstrip())
+                continue
+            if d.active_sliding_margins:
+                lines.append(f"{name}: sliding margin (20) active at finger(s) "
+                             f"{', '.join(str(k) for k in d.active_sliding_margins)}")
+            loss = d.friction_loss
+            if loss is None:
+                reason = d.evaluations["sliding"].reason
+                lines.append(f"{name}: cannot be evaluated as sliding ({reason})")
+                continue
+            lines.append(f"{name}: H^fd rank {loss.rank}; largest loss {loss.losses[0]:.4f} N/m along "
+                         f"{_vec(loss.lossy_directions[:, 0])}" if loss.rank else f"{name}: H^fd = 0")
+            if loss.unstable_without_friction.shape[1]:
+                dirs = "; ".join(_vec(v) for v in loss.unstable_without_friction.T)
+                lines.append(f"{name}: loses stability without friction along {dirs}")
+        lines += [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _vec(v: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:+.3f}" for x in v) + ")"
+
+
+def _json(value: Any) -> Any:
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        x = float(array)
+        return x if np.isfinite(x) else None
+    return [_json(a) for a in array]
+
+
+def _evaluate(contacts: list[Contact], load, L_c: float, model: str) -> ModelEvaluation:
+    margins = tuple(sliding_margin(c) for c in contacts)
+    nan = np.full(3, np.nan)
+    if model == "sliding":
+        bad = [k for k, c in enumerate(contacts)
+               if abs(c.force[1]) > SLIDING_FY_TOLERANCE * max(1.0, abs(c.force[0]))]
+        if bad:
+            reason = (f"f_y != 0 at finger(s) {', '.join(map(str, bad))}: a sliding contact cannot hold a "
+                      "tangential force (eq. (19))")
+            return ModelEvaluation(model, False, reason, nan, np.full((3, 3), np.nan), np.nan, margins, False)
+    switched = [c.replace(mode=model, force=(c.force[0], 0.0) if model == "sliding" else c.force)
+                for c in contacts]
+    _, H = grasp_gradient_hessian(switched, load)
+    w, v = np.linalg.eigh(_scaled(H, L_c))
+    feasible = model == "rolling" or all(m > 0 for m in margins)
+    return ModelEvaluation(model, True, "", w, v, float(w[0]), margins, feasible)
+
+
+def friction_loss(contacts: list[Contact], load, L_c: float, rolling_min: float | None = None) -> FrictionLoss:
+    """``H^fd = sum_k X_k X_k^T / s'22_k`` (28) of a design with f_y = 0, its rank and directions."""
+    D = np.diag([1.0, 1.0, 1.0 / L_c])
+    X = np.column_stack([friction_direction(c) for c in contacts])
+    margins = np.array([sliding_margin(c) for c in contacts])
+    H_fd = D @ (X / margins) @ X.T @ D
+    w, v = np.linalg.eigh(H_fd)
+    order = np.argsort(w)[::-1]
+    w, v = w[order], v[:, order]
+    scale = max(abs(w[0]), 1e-300)
+    nonzero = np.abs(w) > _RANK_RTOL * scale
+    sliding = [c.replace(mode="sliding", force=(c.force[0], 0.0)) for c in contacts]
+    rolling = [c.replace(mode="rolling") for c in contacts]
+    w_s, v_s = np.linalg.eigh(_scaled(grasp_gradient_hessian(sliding, load)[1], L_c))
+    w_r = np.linalg.eigvalsh(_scaled(grasp_gradient_hessian(rolling, load)[1], L_c))
+    unstable = v_s[:, w_s <= 0] if w_r[0] > 0 else np.zeros((3, 0))
+    return FrictionLoss(H_fd=H_fd, rank=int(nonzero.sum()), null_space=v[:, ~nonzero],
+                        lossy_directions=v[:, nonzero], losses=w[nonzero],
+                        unstable_without_friction=unstable, directions=(D @ X).T)
+
+
+def evaluate_design_modes(contacts, load, L_c: float) -> tuple[dict[str, ModelEvaluation], FrictionLoss | None]:
+    """Evaluate a design (its contacts) as all-rolling and as all-sliding, plus the friction loss."""
+    contacts = list(contacts)
+    evaluations = {m: _evaluate(contacts, load, L_c, m) for m in ("rolling", "sliding")}
+    loss = None
+    if evaluations["sliding"].meaningful:
+        loss = friction_loss(contacts, load, L_c)
+    return evaluations, loss
+
+
+def _active_margins(result, problem: Problem) -> tuple[int, ...]:
+    bound = problem.constraints.sliding_margin
+    active = []
+    for k, (finger, margin) in enumerate(zip(problem.fingers, result.sliding_margins, strict=False)):
+        if finger.mode == "sliding" and np.isfinite(margin) and margin - bound <= 1e-6 * max(1.0, abs(bound)):
+            active.append(k)
+    return tuple(active)
+
+
+def compare(problem: Problem, *, multistart: int | None = None, seed: int | None = None) -> Comparison:
+    """Optimize ``problem`` all-rolling, all-sliding and as given; evaluate each optimum under both models.
+
+    A failed or infeasible optimization (e.g. sliding where condition (20) cannot hold: sharp convex object
+    and convex fingertips, Figure 7(a)) is reported with its status and diagnosis, never raised.
+    """
+    from .optimize import solve
+
+    given = tuple(f.mode for f in problem.fingers)
+    runs = {"rolling": ("rolling",) * len(given), "sliding": ("sliding",) * len(given), "as_given": given}
+    L_c = characteristic_length(problem)
+    designs: dict[str, DesignComparison] = {}
+    solved: dict[tuple[str, ...], Any] = {}
+    notes = []
+    for name in DESIGNS:
+        modes = runs[name]
+        variant = problem.with_modes(modes)
+        if modes not in solved:
+            solved[modes] = solve(variant, multistart=multistart, seed=seed)
+        elif name == "as_given":
+            notes.append(f"the problem's own modes are all {modes[0]}: as_given repeats that design")
+        result = solved[modes]
+        if result.contacts:
+            evaluations, loss = evaluate_design_modes(result.contacts, problem.load, L_c)
+        else:
+            nan3 = np.full(3, np.nan)
+            missing = ModelEvaluation("rolling", False, f"no solution ({result.status})", nan3,
+                                      np.full((3, 3), np.nan), np.nan, (), False)
+            evaluations = {"rolling": missing,
+                           "sliding": ModelEvaluation("sliding", False, missing.reason, nan3,
+                                                      np.full((3, 3), np.nan), np.nan, (), False)}
+            loss = None
+        designs[name] = DesignComparison(name, modes, result, evaluations, loss, _active_margins(result, variant))
+    return Comparison(problem=problem, designs=designs, characteristic_length=L_c, notes=tuple(notes))
+
+
+def plot_comparison(comparison: Comparison):
+    """Figure: eigenvalues of the designs side by side (both models) and each design's weakest mode shape."""
+    from matplotlib.figure import Figure
+
+    from .plot import plot_eigenvalues, plot_modes
+
+    bars = {}
+    for name, d in comparison.designs.items():
+        for model, e in d.evaluations.items():
+            if e.meaningful:
+                bars[f"{name} design\nas {model}"] = e.eigenvalues
+    shown = [d for d in comparison.designs.values() if d.result.contacts]
+    fig = Figure(figsize=(4.2 * max(len(shown), 1) + 0.5, 7.5), constrained_layout=True)
+    grid = fig.add_gridspec(2, max(len(shown), 1))
+    if bars:
+        plot_eigenvalues(bars, ax=fig.add_subplot(grid[0, :]))
+    for j, d in enumerate(shown):
+        ax = fig.add_subplot(grid[1, j])
+        e = d.evaluations["rolling"] if d.design == "rolling" else d.evaluations["sliding"]
+        if not e.meaningful:
+            e = d.evaluations["rolling"]
+        plot_modes(list(d.result.contacts), e.eigenvalues[:1], e.eigenvectors[:, :1],
+                   characteristic_length=comparison.characteristic_length, shape=comparison.problem.shape,
+                   axes=[ax])
+        ax.set_title(f"{d.design} design, weakest mode\n{ax.get_title()}", fontsize=9)
+    return fig
