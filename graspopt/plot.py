@@ -1126,7 +1126,7 @@ def save_figure(fig: Figure, path, *, dpi: int = 150) -> Path:
     try:
         # a fixed hash salt makes SVG element ids, hence the file, reproducible
         with os.fdopen(handle, "wb") as stream, rc_context({"svg.hashsalt": "graspopt"}):
-            fig.savefig(stream, format=fmt, dpi=dpi, metadata=metadata)
+            fig.savefig(stream, format=fmt, dpi=dpi, metadata=metadata, bbox_inches="tight", pad_inches=0.1)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

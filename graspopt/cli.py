@@ -1,0 +1,767 @@
+"""The ``graspopt`` command line (also ``python -m graspopt``).
+
+Subcommands live in a registry (:data:`COMMANDS`); :func:`build_parser` turns it into an argparse parser. To add
+one (e.g. ``batch`` or ``export``), write a ``run(args) -> int`` function and register it, here or from another
+module imported by :func:`build_parser`::
+
+    from graspopt.cli import register_command
+
+    def _configure(parser):                      # subcommand-specific arguments
+        parser.add_argument("file", help="problem file (TOML) with a [study] table")
+
+    def _run(args) -> int:                        # return the exit status
+        ...
+        return EXIT_OK
+
+    register_command("batch", help="run a batch study", run=_run, configure=_configure,
+                     examples="graspopt batch problems/flagship.toml --out results/study")
+
+Common options (``--out``, ``--json``, ``--quiet``; ``--seed``, ``--multistart``, ``--set`` for commands that read a
+problem file) are added by the registry, see :func:`register_command`. Helpers for commands: :func:`load_problem_args`
+(reads the file, applies ``--set``/``--seed``/``--multistart``), :func:`require` (an optional module, else a clear
+"not available yet" exit 1), :func:`emit`/:func:`info` (output honouring ``--json``/``--quiet``).
+
+Exit status: 0 success; 1 the command ran but did not succeed (e.g. the solve failed: results are still written) or a
+feature is not available; 2 invalid input (a rejected problem file, bad arguments): nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import math
+import os
+import sys
+import tomllib
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .model import GraspInputError
+from .problem_file import ProblemFile, ProblemFileError, load_problem_file, problem_to_toml
+from .results_io import (
+    read_json,
+    results_dir,
+    run_metadata,
+    save_figure_atomic,
+    write_json_atomic,
+    write_text_atomic,
+)
+
+__all__ = [
+    "main",
+    "build_parser",
+    "register_command",
+    "Command",
+    "COMMANDS",
+    "CommandError",
+    "FeatureUnavailable",
+    "require",
+    "load_problem_args",
+    "emit",
+    "info",
+    "EXIT_OK",
+    "EXIT_FAILURE",
+    "EXIT_INPUT",
+]
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_INPUT = 2
+
+PROG = "graspopt"
+
+
+class CommandError(Exception):
+    """A clean failure of a command: the message is printed (no traceback) and the command exits with ``status``."""
+
+    def __init__(self, message: str, status: int = EXIT_FAILURE):
+        super().__init__(message)
+        self.status = status
+
+
+class FeatureUnavailable(CommandError):
+    """An optional part of graspopt (module) is not there yet: exit 1 with a clear message."""
+
+
+def require(module: str, what: str):
+    """Import an optional graspopt module, or raise :class:`FeatureUnavailable` ("... is not available yet")."""
+    try:
+        spec = importlib.util.find_spec(module)
+    except ModuleNotFoundError:
+        spec = None
+    if spec is None:
+        raise FeatureUnavailable(f"{what} is not available yet: this graspopt has no {module} module")
+    return importlib.import_module(module)
+
+
+def optional(module: str):
+    """An optional module, or None when it does not exist."""
+    try:
+        return require(module, module)
+    except FeatureUnavailable:
+        return None
+
+
+# --------------------------------------------------------------------------------------------------- registry
+
+@dataclass(frozen=True)
+class Command:
+    """A registered subcommand.
+
+    Attributes:
+        name: the subcommand (``graspopt NAME``).
+        help: one line for ``graspopt --help``.
+        run: ``run(args) -> exit status``.
+        configure: adds the subcommand's own arguments to its parser, or None.
+        description: the paragraph at the top of ``graspopt NAME --help`` (default: ``help``).
+        examples: example command lines shown at the end of ``--help``.
+        problem_options: add ``--seed``, ``--multistart`` and ``--set`` (commands that read a problem file).
+    """
+
+    name: str
+    help: str
+    run: Callable[[argparse.Namespace], int]
+    configure: Callable[[argparse.ArgumentParser], None] | None = None
+    description: str = ""
+    examples: str = ""
+    problem_options: bool = True
+
+
+#: Registered subcommands, in the order shown by ``--help``.
+COMMANDS: dict[str, Command] = {}
+
+
+def register_command(name: str, *, help: str, run: Callable[[argparse.Namespace], int],
+                     configure: Callable[[argparse.ArgumentParser], None] | None = None, description: str = "",
+                     examples: str = "", problem_options: bool = True, replace: bool = False) -> Command:
+    """Register subcommand ``name``. Every subcommand gets ``--out``, ``--json``, ``--quiet`` and ``--debug``;
+    with ``problem_options`` also ``--seed``, ``--multistart`` and ``--set``. Re-registering a name needs
+    ``replace=True``."""
+    if name in COMMANDS and not replace:
+        raise ValueError(f"command {name!r} is already registered")
+    command = Command(name=name, help=help, run=run, configure=configure, description=description,
+                      examples=examples, problem_options=problem_options)
+    COMMANDS[name] = command
+    return command
+
+
+#: Modules that register more subcommands when imported (``register_command`` at import; missing ones are skipped):
+#: ``graspopt.batch`` adds ``batch`` and ``export``.
+PLUGIN_MODULES: list[str] = ["graspopt.batch"]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def _assignment(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. constraints.stiffness_budget=3000), got {text!r}")
+    try:
+        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()  # a bare word: a string (e.g. fingers[0].mode=sliding)
+    return key, parsed
+
+
+def _common_parent(problem_options: bool) -> argparse.ArgumentParser:
+    parent = argparse.ArgumentParser(add_help=False)
+    group = parent.add_argument_group("output options")
+    group.add_argument("--out", metavar="DIR", type=Path,
+                       help="folder for the files written (default: results/<name>)")
+    group.add_argument("--json", action="store_true",
+                       help="print a machine-readable JSON summary on stdout (and nothing else)")
+    group.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    group.add_argument("--debug", action="store_true", help="show a traceback on internal errors")
+    if problem_options:
+        group = parent.add_argument_group("problem options (override the file)")
+        group.add_argument("--seed", type=_integer, metavar="N", help="multi-start seed ([solver] seed)")
+        group.add_argument("--multistart", type=_positive_int, metavar="N",
+                           help="number of starts ([solver] multistart)")
+        group.add_argument("--set", dest="overrides", action="append", type=_assignment, default=[],
+                           metavar="KEY=VALUE",
+                           help="override a value of the file by its key path (TOML value), e.g. "
+                                "--set constraints.stiffness_budget=3000 --set 'fingers[1].friction=0.3'; "
+                                "repeatable")
+    return parent
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of every registered subcommand (plugins in :data:`PLUGIN_MODULES` imported first)."""
+    for module in PLUGIN_MODULES:
+        try:
+            optional(module)
+        except Exception as exc:  # noqa: BLE001 - a broken plugin must not take the other commands down
+            print(f"{PROG}: warning: the commands of {module} are unavailable: {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Stability analysis and optimization of planar grasps held by finger springs "
+                    "(potential-energy method). Describe a problem in a TOML file (docs/problem_files.md), "
+                    "run one command, find everything in results/<name>/.",
+        epilog="examples:\n"
+               "  graspopt check problems/flagship.toml      validate a problem file\n"
+               "  graspopt solve problems/flagship.toml      optimize it, write results/flagship/\n"
+               "  graspopt analyze problems/block.toml       stability of the grasp as given\n"
+               "  graspopt plot results/flagship/result.json redraw the figures of a result\n"
+               "  graspopt COMMAND --help                    options of a command\n"
+               "\nexit status: 0 success, 1 failure (solve not successful, feature unavailable), 2 invalid input",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    for command in COMMANDS.values():
+        epilog = ""
+        if command.examples:
+            lines = [line.strip() for line in command.examples.strip().splitlines() if line.strip()]
+            epilog = "examples:\n" + "\n".join(f"  {line}" for line in lines)
+        p = sub.add_parser(command.name, help=command.help, description=command.description or command.help,
+                           epilog=epilog or None, formatter_class=argparse.RawDescriptionHelpFormatter,
+                           parents=[_common_parent(command.problem_options)])
+        if command.configure is not None:
+            command.configure(p)
+        p.set_defaults(_command=command)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 ok, 1 failure, 2 invalid input)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return int(exc.code or 0) if isinstance(exc.code, int) or exc.code is None else EXIT_INPUT
+    command: Command | None = getattr(args, "_command", None)
+    if command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_INPUT
+    try:
+        return int(command.run(args))
+    except ProblemFileError as exc:
+        if getattr(args, "json", False):
+            print(json.dumps({"ok": False, "command": command.name, **exc.to_dict()}, indent=2))
+        _error(f"{exc}\n(nothing was written)" if command.name in ("solve", "analyze", "compare") else str(exc))
+        return EXIT_INPUT
+    except CommandError as exc:
+        if getattr(args, "json", False):
+            print(json.dumps({"ok": False, "command": command.name, "error": str(exc)}, indent=2))
+        _error(str(exc))
+        return exc.status
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
+    except BrokenPipeError:  # e.g. `graspopt solve ... | head`: the reader went away
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_FAILURE
+    except Exception as exc:  # noqa: BLE001 - last resort: a message, not a traceback (unless --debug)
+        if getattr(args, "debug", False):
+            traceback.print_exc()
+        if getattr(args, "json", False):
+            print(json.dumps({"ok": False, "command": command.name, "error": f"{type(exc).__name__}: {exc}"}))
+        _error(f"internal error in '{PROG} {command.name}': {type(exc).__name__}: {exc}"
+               + ("" if getattr(args, "debug", False) else "\n(run again with --debug for the traceback)"))
+        return EXIT_FAILURE
+
+
+# ---------------------------------------------------------------------------------------------------- output
+
+def _error(message: str) -> None:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+
+
+def info(args: argparse.Namespace, text: str = "") -> None:
+    """Human-readable output: suppressed by ``--quiet`` and ``--json`` (stdout is then JSON only)."""
+    if not (getattr(args, "quiet", False) or getattr(args, "json", False)):
+        print(text)
+
+
+def warn(args: argparse.Namespace, text: str) -> None:
+    """A warning on stderr (suppressed by ``--quiet``)."""
+    if not getattr(args, "quiet", False):
+        print(f"{PROG}: warning: {text}", file=sys.stderr)
+
+
+def emit(args: argparse.Namespace, summary: dict[str, Any]) -> None:
+    """Print the JSON summary when ``--json`` was given (even with ``--quiet``)."""
+    if getattr(args, "json", False):
+        from .results_io import json_ready
+
+        print(json.dumps(json_ready(summary), indent=2, allow_nan=False))
+
+
+def _table(headers: Sequence[str], rows: Sequence[Sequence[str]], *, markdown: bool = False) -> str:
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) if rows else len(str(h))
+              for i, h in enumerate(headers)]
+    if markdown:
+        lines = ["| " + " | ".join(str(h) for h in headers) + " |",
+                 "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
+        lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+        return "\n".join(lines)
+    lines = ["  ".join(str(h).ljust(w) for h, w in zip(headers, widths, strict=True)).rstrip()]
+    lines += ["  ".join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in rows]
+    return "\n".join(lines)
+
+
+def _g(value: Any, digits: int = 4) -> str:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return "-"
+    if math.isnan(value):
+        return "nan"
+    return f"{value:.{digits}g}"
+
+
+def _rel(path: Path) -> str:
+    """The path relative to the working directory when it is inside it, else absolute."""
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:
+        return str(Path(path).resolve())
+    return str(Path(path).resolve()) if rel.startswith("..") else rel
+
+
+# ---------------------------------------------------------------------------------------------------- problems
+
+def load_problem_args(args: argparse.Namespace) -> ProblemFile:
+    """Read ``args.file`` (a problem file), with ``--set`` overrides and ``--seed``/``--multistart`` applied.
+
+    Raises :class:`graspopt.problem_file.ProblemFileError` (exit 2) listing every problem.
+    """
+    overrides = dict(getattr(args, "overrides", None) or [])
+    if getattr(args, "seed", None) is not None:
+        overrides["solver.seed"] = args.seed
+    if getattr(args, "multistart", None) is not None:
+        overrides["solver.multistart"] = args.multistart
+    return load_problem_file(Path(args.file), overrides=overrides or None)
+
+
+def _describe_problem(problem) -> list[list[str]]:
+    rows = []
+    for i, f in enumerate(problem.fingers):
+        if f.location is not None:
+            where = _variable_text(f.location, "")
+        else:
+            (px, py), angle, kappa_o = f.frame
+            where = f"p=({_g(px * 1e3)}, {_g(py * 1e3)}) mm, theta={_g(angle)} rad, kappa_o={_g(kappa_o)} 1/m"
+        rows.append([str(i), f.mode, where, _variable_text(f.stiffness, "N/m"), _variable_text(f.force, "N"),
+                     f"{_g(f.tip_curvature)} 1/m", _g(f.friction, 3)])
+    return rows
+
+
+def _variable_text(var, unit: str) -> str:
+    def vec(values):
+        return _g(values[0]) if len(values) == 1 else "(" + ", ".join(_g(v) for v in values) + ")"
+
+    text = vec(var.value)
+    if var.is_free:
+        text = f"{text} in [{vec(var.lower)}, {vec(var.upper)}]"
+    return f"{text} {unit}".rstrip()
+
+
+def _count_free(problem) -> int:
+    n = 0
+    for f in problem.fingers:
+        for var in (f.location, f.stiffness, f.force, f.stiffness_angle):
+            if var is not None and var.is_free:
+                n += sum(1 for lo, hi in zip(var.lower, var.upper, strict=True) if hi > lo)
+    return n
+
+
+def _problem_summary(pf: ProblemFile) -> dict[str, Any]:
+    p = pf.problem
+    shape = None if p.shape is None else getattr(p.shape, "kind", type(p.shape).__name__)
+    return {"name": p.name, "source": pf.source, "description": p.description, "shape": shape,
+            "n_fingers": len(p.fingers), "modes": [f.mode for f in p.fingers], "n_free": _count_free(p),
+            "load": p.load.to_dict(), "constraints": p.constraints.to_dict(), "solver": p.solver.to_dict(),
+            "has_study": pf.study is not None}
+
+
+def _problem_text(pf: ProblemFile) -> str:
+    p = pf.problem
+    s = _problem_summary(pf)
+    lines = [f"{p.name}: {p.description}".rstrip(": ") if p.description else p.name]
+    lines.append(f"  object: {s['shape'] or 'none (contact frames given directly)'}; "
+                 f"{len(p.fingers)} finger(s); {s['n_free']} free design variable(s)")
+    load = p.load
+    if any(load.force) or load.moment:
+        lines.append(f"  load: F = ({_g(load.force[0])}, {_g(load.force[1])}) N at q = ({_g(load.point[0] * 1e3)}, "
+                     f"{_g(load.point[1] * 1e3)}) mm, M = {_g(load.moment)} N m")
+    lines.append("")
+    lines.append(_table(["fingers[i]", "mode", "location / frame", "stiffness (s_x, s_y)", "force (f_x, f_y)",
+                         "tip kappa_f", "mu"], _describe_problem(p)))
+    cons = {k: v for k, v in p.constraints.to_dict().items() if v is not None}
+    units = {"min_normal_force": "N", "stiffness_budget": "N/m", "force_budget": "N", "sliding_margin": "N/m",
+             "min_contact_distance": "m"}
+    lines.append("")
+    lines.append("  constraints: " + ", ".join(f"{k} = {_g(v)} {units.get(k, '')}".rstrip() for k, v in cons.items()))
+    lines.append(f"  solver: multistart = {p.solver.multistart}, seed = {p.solver.seed}")
+    return "\n".join(lines)
+
+
+def _write_problem_toml(directory: Path, pf: ProblemFile, args) -> Path | None:
+    """The problem as solved (overrides applied), re-readable by every command."""
+    try:
+        text = problem_to_toml(pf.problem, study=pf.study)
+    except TypeError as exc:
+        warn(args, f"problem.toml not written: {exc}")
+        return None
+    header = f"# The problem as solved, from {pf.source}\n" if pf.source else ""
+    return write_text_atomic(directory / "problem.toml", header + text)
+
+
+def _result_figures(plot, result) -> list[tuple[str, Callable[[], Any]]]:
+    """(file stem, drawing function) of the figures of a solve result (those graspopt.plot provides)."""
+    figures = []
+    if hasattr(plot, "plot_grasp"):
+        figures.append(("grasp", lambda: plot.plot_grasp(result)))
+    if hasattr(plot, "plot_modes"):
+        figures.append(("modes", lambda: plot.plot_modes(result)))
+    if hasattr(plot, "plot_energy_landscape"):
+        figures.append(("energy", lambda: plot.plot_energy_landscape(
+            result.contacts, result.problem.load, result.eigenvalues, result.eigenvectors,
+            characteristic_length=result.characteristic_length)))
+    return figures
+
+
+def _problem_figures(plot, problem) -> list[tuple[str, Callable[[], Any]]]:
+    """Figures of a problem at its initial (or fixed) values."""
+    from .problem import initial_contacts
+
+    contacts = initial_contacts(problem)
+    figures = []
+    if hasattr(plot, "plot_grasp"):
+        figures.append(("grasp", lambda: plot.plot_grasp(contacts, shape=problem.shape, load=problem.load)))
+    if hasattr(plot, "plot_modes"):
+        from .problem import characteristic_length
+
+        figures.append(("modes", lambda: plot.plot_modes(contacts, shape=problem.shape,
+                                                         characteristic_length=characteristic_length(problem))))
+    return figures
+
+
+def _figures(args, directory: Path, fmt: str, make: Callable[[Any], list[tuple[str, Callable[[], Any]]]],
+             *, prefix: str = "") -> list[Path]:
+    """Draw the figures with graspopt.plot (if it exists) and save them atomically; a failed figure is a warning."""
+    plot = optional("graspopt.plot")
+    if plot is None:
+        warn(args, "figures not drawn: graspopt.plot is not available yet")
+        return []
+    written = []
+    for stem, draw in make(plot):
+        name = f"{prefix}{stem}.{fmt}"
+        try:
+            fig = draw()
+            fig = getattr(fig, "figure", fig)  # an Axes -> its figure
+            written.append(save_figure_atomic(fig, directory / name))
+        except Exception as exc:  # noqa: BLE001 - one failed figure must not lose the results already written
+            warn(args, f"figure {name} not drawn: {type(exc).__name__}: {exc}")
+        finally:
+            if "matplotlib.pyplot" in sys.modules:
+                sys.modules["matplotlib.pyplot"].close("all")
+    return written
+
+
+# ---------------------------------------------------------------------------------------------------- check
+
+def _configure_file(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="FILE", help="problem file (TOML), see docs/problem_files.md")
+
+
+def _run_check(args) -> int:
+    pf = load_problem_args(args)
+    info(args, f"{pf.source}: OK\n")
+    info(args, _problem_text(pf))
+    emit(args, {"ok": True, "command": "check", **_problem_summary(pf)})
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------- solve
+
+def _configure_solve(parser: argparse.ArgumentParser) -> None:
+    _configure_file(parser)
+    parser.add_argument("--no-plot", action="store_true", help="do not draw figures")
+    parser.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="figure format (png)")
+
+
+def _contact_rows(result) -> list[list[str]]:
+    rows = []
+    locations = getattr(result, "locations", None) or [None] * len(result.contacts)
+    margins = getattr(result, "sliding_margins", None) or [math.nan] * len(result.contacts)
+    for i, c in enumerate(result.contacts):
+        t = locations[i] if i < len(locations) else None
+        rows.append([str(i), c.mode, "-" if t is None else _g(t),
+                     f"({_g(c.position[0] * 1e3)}, {_g(c.position[1] * 1e3)})",
+                     _g(c.stiffness[0]), _g(c.stiffness[1]), _g(c.force[0]), _g(c.force[1]),
+                     _g(margins[i]) if i < len(margins) else "-"])
+    return rows
+
+
+_CONTACT_HEADERS = ["fingers[i]", "mode", "location t ({unit})", "position (mm)", "s_x (N/m)", "s_y (N/m)", "f_x (N)",
+                    "f_y (N)", "s'22 (N/m)"]
+
+
+def _solve_text(result, *, markdown: bool = False) -> str:
+    ms = getattr(result, "multistart", None)
+    starts = f" ({ms.n_reached_best}/{ms.n_starts} starts reached the best)" if ms is not None else ""
+    lines = [f"status: {result.status}{' (success)' if result.success else ' (NOT successful)'}{starts}",
+             f"min eigenvalue of D H D: {_g(result.min_eigenvalue, 6)} N/m"]
+    eig = ", ".join(_g(v, 6) for v in result.eigenvalues)
+    lc = getattr(result, "characteristic_length", None)
+    lines.append(f"eigenvalues: {eig} N/m" + (f" (L_c = {_g(lc * 1e3)} mm)" if lc else ""))
+    if getattr(result, "equilibrium_residual", None) is not None:
+        lines.append(f"equilibrium residual max|G|: {_g(result.equilibrium_residual, 3)} N")
+    if getattr(result, "diagnosis", None):
+        lines.append(f"diagnosis: {result.diagnosis}")
+    if markdown:
+        lines = [f"- {line}" for line in lines]
+    lines.append("")
+    if result.contacts:
+        shape = getattr(getattr(result, "problem", None), "shape", None)
+        unit = "m" if getattr(shape, "kind", "") == "rounded_rectangle" else "rad"
+        headers = [h.format(unit=unit) for h in _CONTACT_HEADERS]
+        lines.append(_table(headers, _contact_rows(result), markdown=markdown))
+    return "\n".join(lines)
+
+
+def _report_md(title: str, pf: ProblemFile, body: str, files: Sequence[Path], metadata: dict[str, Any]) -> str:
+    p = pf.problem
+    lines = [f"# {title}: {p.name}", ""]
+    if p.description:
+        lines += [p.description, ""]
+    lines += [f"Problem file: `{pf.source}`  ", f"Written: {metadata['timestamp']} by graspopt "
+              f"{metadata['versions'].get('graspopt')}", "", "## Result", "", body, ""]
+    figures = [f for f in files if f.suffix in (".png", ".svg")]
+    if figures:
+        lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
+    lines += ["## Files", ""] + [f"- `{f.name}`" for f in files] + [""]
+    return "\n".join(lines)
+
+
+def _run_solve(args) -> int:
+    pf = load_problem_args(args)
+    optimize = require("graspopt.optimize", "the optimizer (graspopt solve)")
+    problem = pf.problem
+    directory = results_dir(problem, args.out)
+    info(args, f"solving {problem.name} ({len(problem.fingers)} fingers, {_count_free(problem)} free variables, "
+               f"{problem.solver.multistart} starts, seed {problem.solver.seed}) ...")
+    try:
+        result = optimize.solve(problem, multistart=problem.solver.multistart, seed=problem.solver.seed)
+    except GraspInputError as exc:  # the problem file was valid, but the optimizer cannot take it
+        raise CommandError(f"{pf.source}: cannot solve: {exc}", EXIT_INPUT) from None
+    metadata = run_metadata(command="solve", source=pf.source, seed=problem.solver.seed,
+                            multistart=problem.solver.multistart)
+    files = [write_json_atomic(directory / "result.json",
+                               {**result.to_dict(), "metadata": metadata, "study": pf.study})]
+    toml_path = _write_problem_toml(directory, pf, args)
+    if toml_path is not None:
+        files.append(toml_path)
+    if not args.no_plot and result.contacts:
+        files += _figures(args, directory, args.format, lambda plot: _result_figures(plot, result))
+    report = directory / "report.md"
+    files.append(report)
+    write_text_atomic(report, _report_md("Solve", pf, _solve_text(result, markdown=True), files, metadata))
+    info(args, "")
+    info(args, _solve_text(result))
+    info(args, "")
+    info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
+    emit(args, {"ok": bool(result.success), "command": "solve", "name": problem.name, "status": result.status,
+                "success": bool(result.success), "min_eigenvalue": result.min_eigenvalue,
+                "eigenvalues": result.eigenvalues, "out": str(directory), "files": [str(f) for f in files]})
+    return EXIT_OK if result.success else EXIT_FAILURE
+
+
+# ---------------------------------------------------------------------------------------------------- analyze
+
+def _report_text(report) -> str:
+    for name in ("to_text", "summary"):
+        func = getattr(report, name, None)
+        if callable(func):
+            return str(func())
+    return str(report)
+
+
+def _report_dict(report) -> Any:
+    to_dict = getattr(report, "to_dict", None)
+    return to_dict() if callable(to_dict) else {"text": _report_text(report)}
+
+
+def _configure_analyze(parser: argparse.ArgumentParser) -> None:
+    _configure_file(parser)
+    parser.add_argument("--no-plot", action="store_true", help="do not draw figures")
+    parser.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="figure format (png)")
+
+
+def _run_report_command(args, *, command: str, module: str, what: str, stem: str, title: str,
+                        call: Callable[[Any, Any], Any],
+                        figures: Callable[[Any, Any, Any, Any], list[tuple[str, Callable[[], Any]]]]) -> int:
+    """Shared body of analyze/compare: ``call(module, problem) -> report`` with ``to_dict``/``to_text``; writes
+    ``<stem>.json``, ``<stem>.md``, ``problem.toml`` and ``figures(plot, module, report, problem)``."""
+    pf = load_problem_args(args)
+    mod = require(module, what)
+    problem = pf.problem
+    directory = results_dir(problem, args.out)
+    try:
+        report = call(mod, problem)
+    except GraspInputError as exc:
+        raise CommandError(f"{pf.source}: cannot {command}: {exc}", EXIT_INPUT) from None
+    metadata = run_metadata(command=command, source=pf.source, seed=problem.solver.seed,
+                            multistart=problem.solver.multistart)
+    text = _report_text(report)
+    files = [write_json_atomic(directory / f"{stem}.json",
+                               {stem: _report_dict(report), "metadata": metadata, "study": pf.study})]
+    toml_path = _write_problem_toml(directory, pf, args)
+    if toml_path is not None:
+        files.append(toml_path)
+    if not args.no_plot:
+        files += _figures(args, directory, args.format, lambda plot: figures(plot, mod, report, problem),
+                          prefix=f"{stem}_")
+    md = directory / f"{stem}.md"
+    files.append(md)
+    write_text_atomic(md, _report_md(title, pf, f"```\n{text}\n```", files, metadata))
+    info(args, text)
+    info(args, "")
+    info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
+    summary = {"ok": True, "command": command, "name": problem.name, "out": str(directory),
+               "files": [str(f) for f in files], stem: _report_dict(report)}
+    emit(args, summary)
+    return EXIT_OK
+
+
+def _run_analyze(args) -> int:
+    return _run_report_command(
+        args, command="analyze", module="graspopt.analysis", what="the analysis (graspopt analyze)",
+        stem="analysis", title="Analysis", call=lambda mod, problem: mod.analyze(problem),
+        figures=lambda plot, mod, report, problem: _problem_figures(plot, problem))
+
+
+def _comparison_figures(plot, mod, report, problem) -> list[tuple[str, Callable[[], Any]]]:
+    if hasattr(mod, "plot_comparison"):
+        return [("designs", lambda: mod.plot_comparison(report))]
+    return []
+
+
+def _run_compare(args) -> int:
+    return _run_report_command(
+        args, command="compare", module="graspopt.compare", what="the comparison (graspopt compare)",
+        stem="comparison", title="Comparison",
+        call=lambda mod, problem: mod.compare(problem, multistart=problem.solver.multistart,
+                                              seed=problem.solver.seed),
+        figures=_comparison_figures)
+
+
+# ---------------------------------------------------------------------------------------------------- plot
+
+def _configure_plot(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("result", metavar="RESULT.json", type=Path, help="a result.json written by graspopt solve")
+    parser.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="figure format (png)")
+
+
+def _run_plot(args) -> int:
+    path = args.result
+    try:
+        data = read_json(path)
+    except FileNotFoundError:
+        raise CommandError(f"{path}: file not found", EXIT_INPUT) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CommandError(f"{path}: cannot read: {exc}", EXIT_INPUT) from None
+    except json.JSONDecodeError as exc:
+        raise CommandError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}): {exc.msg}",
+                           EXIT_INPUT) from None
+    if not isinstance(data, dict) or "status" not in data or "contacts" not in data:
+        raise CommandError(f"{path}: not a graspopt result (expected the result.json of 'graspopt solve')",
+                           EXIT_INPUT)
+    from .result import SolveResult
+
+    try:
+        result = SolveResult.from_dict(data)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CommandError(f"{path}: not a readable graspopt result: {type(exc).__name__}: {exc}",
+                           EXIT_INPUT) from None
+    require("graspopt.plot", "plotting (graspopt plot)")
+    directory = args.out if args.out is not None else path.parent
+    if not result.contacts:
+        raise CommandError(f"{path}: the result has no contacts to draw (status {result.status})")
+    files = _figures(args, directory, args.format, lambda plot: _result_figures(plot, result))
+    if not files:
+        raise CommandError("no figure could be drawn")
+    info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
+    emit(args, {"ok": True, "command": "plot", "out": str(directory), "files": [str(f) for f in files]})
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------------- registry
+
+register_command(
+    "check", help="validate a problem file (writes nothing)", run=_run_check, configure=_configure_file,
+    description="Read and validate a problem file; report every problem found (exit 2), or summarize it (exit 0).",
+    examples="""
+        graspopt check problems/flagship.toml
+        graspopt check my_grasp.toml --json
+        graspopt check problems/flagship.toml --set constraints.stiffness_budget=3000
+    """)
+register_command(
+    "solve", help="optimize the free design variables (max min eigenvalue)", run=_run_solve,
+    configure=_configure_solve,
+    description="Maximize the smallest eigenvalue of the scaled grasp stiffness matrix D H D over the free variables "
+                "of a problem file. Writes result.json, problem.toml, report.md and figures to results/<name>/ "
+                "(or --out). Exit 0 when the solve succeeded, 1 when not (the files are still written).",
+    examples="""
+        graspopt solve problems/flagship.toml
+        graspopt solve problems/flagship.toml --multistart 50 --seed 3 --out /tmp/flagship
+        graspopt solve problems/flagship.toml --json --quiet
+    """)
+register_command(
+    "analyze", help="stability analysis of the grasp as given (initial values)", run=_run_analyze,
+    configure=_configure_analyze,
+    description="Analyze the grasp at the problem's initial (or fixed) values: G, H, eigenvalues, effects of the "
+                "contact condition, curvatures, stiffness and force (paper Section III). Writes analysis.json and "
+                "analysis.md.",
+    examples="""
+        graspopt analyze problems/block.toml
+        graspopt analyze problems/paper_two_fingers.toml --json
+    """)
+register_command(
+    "compare", help="compare rolling and sliding versions of a problem", run=_run_compare,
+    configure=_configure_analyze,
+    description="Optimize the problem with every finger rolling, every finger sliding and with its own modes, and "
+                "evaluate each design under the other contact model (paper Section III.A, eq. (24)). Writes "
+                "comparison.json, comparison.md and comparison_designs.png.",
+    examples="""
+        graspopt compare problems/flagship.toml
+    """)
+register_command(
+    "plot", help="draw the figures of a result.json", run=_run_plot, configure=_configure_plot,
+    problem_options=False,
+    description="Redraw the figures of a solve result (next to the result file, or in --out).",
+    examples="""
+        graspopt plot results/flagship/result.json
+        graspopt plot results/flagship/result.json --format pdf --out /tmp/figs
+    """)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,409 @@
+"""The command line (graspopt.cli, ``python -m graspopt``) and the results folder (graspopt.results_io).
+
+Bad input goes through the real command in a subprocess: exit status 2, the key path in the message, no traceback,
+nothing written. Every test writes into tmp_path (``--out``), never into the repository's results/.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from graspopt import cli
+from graspopt.mechanics import grasp_gradient_hessian
+from graspopt.problem import characteristic_length
+from graspopt.problem_file import load_problem, load_problem_file
+from graspopt.results_io import (
+    atomic_open,
+    json_ready,
+    read_json,
+    results_dir,
+    save_figure_atomic,
+    write_json_atomic,
+    write_text_atomic,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEMS = ROOT / "problems"
+
+GOOD = """
+name = "cli-two-fingers"
+description = "two fingers on a disc, stiffness free"
+[object]
+shape = "circle"
+radius = 0.04
+[finger_defaults]
+tip_radius = 0.01
+stiffness = { init = [500, 500], min = [100, 100], max = [1500, 1500] }
+force = { init = [-3, 0], min = [-10, -3], max = [-0.5, 3] }
+[[fingers]]
+location = 0.0
+[[fingers]]
+location = 3.141592653589793
+[constraints]
+stiffness_budget = 4000.0
+[solver]
+multistart = 2
+"""
+
+
+def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONWARNINGS": "error"}
+    return subprocess.run([sys.executable, "-m", "graspopt", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd or ROOT, env=env, timeout=300)
+
+
+def assert_clean(proc: subprocess.CompletedProcess) -> None:
+    assert "Traceback" not in proc.stdout + proc.stderr, proc.stderr
+
+
+def write(tmp_path: Path, text: str, name: str = "bad.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def snapshot(directory: Path) -> dict[str, tuple[bytes, int]]:
+    return {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in sorted(directory.iterdir())}
+
+
+# ------------------------------------------------------------------------------------- bad input, real command
+
+# (file text, key path that the message must name, a fragment of what was expected)
+BAD_FILES = {
+    "unknown key": (GOOD.replace("radius = 0.04", "radius = 0.04\nradious = 1"), "object.radious",
+                    "did you mean 'radius'"),
+    "wrong type": (GOOD.replace("location = 0.0", 'location = "east"'), "fingers[0].location",
+                   "expected a number"),
+    "out of range": (GOOD.replace("multistart = 2", "multistart = -3"), "solver.multistart", ">= 1"),
+    "location without a shape": (GOOD.replace('shape = "circle"\nradius = 0.04', ""), "fingers[0].location",
+                                 "needs an object shape"),
+    "sliding finger with a tangential force": (
+        GOOD.replace("location = 0.0", 'location = 0.0\nmode = "sliding"\nforce = [-2.0, 0.5]'), "fingers[0].force",
+        "tangential force"),
+    "min > max": (GOOD.replace("max = [1500, 1500]", "max = [1500, 50]"), "finger_defaults.stiffness.min",
+                  "above max s_y"),
+    "init outside [min, max]": (GOOD.replace("init = [-3, 0]", "init = [-30, 0]"), "finger_defaults.force.init",
+                                "outside"),
+    "budget below the fixed values": (GOOD.replace("stiffness_budget = 4000.0", "stiffness_budget = 300.0"),
+                                      "constraints.stiffness_budget", "below"),
+    "shape error from the dataclass": (GOOD.replace("radius = 0.04", "radius = -0.04"), "object.radius", "> 0"),
+    "concave contact, tip too flat": (GOOD.replace("tip_radius = 0.01", "tip_curvature = -30.0"),
+                                      "fingers[0].tip_curvature", "kappa_o + kappa_f"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_check_rejects_bad_files_with_status_2(tmp_path, case):
+    text, key, fragment = BAD_FILES[case]
+    proc = run("check", write(tmp_path, text))
+    assert proc.returncode == 2, proc.stderr
+    assert_clean(proc)
+    assert "bad.toml" in proc.stderr and f"{key}: " in proc.stderr and fragment in proc.stderr, proc.stderr
+
+
+def test_not_toml_reports_line_and_column(tmp_path):
+    proc = run("check", write(tmp_path, GOOD.replace("[constraints]", "[constraints")))
+    assert proc.returncode == 2 and "not valid TOML" in proc.stderr
+    line = GOOD.splitlines().index("[constraints]") + 1
+    assert f"bad.toml: line {line}, column" in proc.stderr
+    assert_clean(proc)
+
+
+def test_every_problem_is_reported_at_once_and_as_json(tmp_path):
+    text = (GOOD.replace("radius = 0.04", "radius = 0.04\ncolour = 'red'").replace("location = 0.0", "location = []")
+            .replace("seed", "seed").replace("multistart = 2", "multistart = 2\nseed = 'x'"))
+    path = write(tmp_path, text)
+    proc = run("check", path)
+    assert proc.returncode == 2 and "3 problems" in proc.stderr
+    for key in ("object.colour", "fingers[0].location", "solver.seed"):
+        assert key in proc.stderr
+    assert_clean(proc)
+    proc = run("check", path, "--json")
+    assert proc.returncode == 2
+    report = json.loads(proc.stdout)
+    assert report["ok"] is False and {e["key"] for e in report["errors"]} == {"object.colour", "fingers[0].location",
+                                                                               "solver.seed"}
+
+
+def test_missing_file_and_bad_arguments(tmp_path):
+    proc = run("check", tmp_path / "nope.toml")
+    assert proc.returncode == 2 and "file not found" in proc.stderr
+    assert_clean(proc)
+    for args in ([], ["frobnicate"], ["solve"], ["solve", "x.toml", "--multistart", "0"],
+                 ["solve", "x.toml", "--set", "no-equals-sign"]):
+        proc = run(*args)
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert_clean(proc)
+
+
+def test_a_rejected_file_leaves_an_existing_results_folder_untouched(tmp_path):
+    out = tmp_path / "results" / "cli-two-fingers"
+    out.mkdir(parents=True)
+    (out / "result.json").write_text('{"old": true}\n')
+    (out / "report.md").write_text("# old report\n")
+    before = snapshot(out)
+    bad = write(tmp_path, GOOD.replace("location = 3.141592653589793", "location = 'west'"))
+    for command in ("solve", "analyze", "check"):
+        proc = run(command, bad, "--out", out)
+        assert proc.returncode == 2 and "fingers[1].location" in proc.stderr
+        assert_clean(proc)
+    # and with the default folder (results/<name> in the working directory): not even created
+    proc = run("solve", bad, cwd=tmp_path / "results")
+    assert proc.returncode == 2
+    assert snapshot(out) == before
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["cli-two-fingers"]
+
+
+# ------------------------------------------------------------------------------------- commands that work
+
+def test_check_summarizes_a_good_file(tmp_path):
+    proc = run("check", write(tmp_path, GOOD, "good.toml"))
+    assert proc.returncode == 0, proc.stderr
+    assert "good.toml: OK" in proc.stdout and "N/m" in proc.stdout and "2 finger(s)" in proc.stdout
+    proc = run("check", write(tmp_path, GOOD, "good.toml"), "--json", "--set", "solver.seed=5")
+    summary = json.loads(proc.stdout)
+    assert summary["ok"] and summary["name"] == "cli-two-fingers" and summary["solver"]["seed"] == 5
+    assert summary["n_free"] == 2 * 4  # stiffness and force of each finger; fixed locations
+    assert list(tmp_path.iterdir()) == [tmp_path / "good.toml"]  # check writes nothing
+
+
+def test_help_everywhere_with_examples():
+    proc = run("--help")
+    assert proc.returncode == 0 and "examples:" in proc.stdout
+    for name in cli.COMMANDS:
+        proc = run(name, "--help")
+        assert proc.returncode == 0, name
+        assert "examples:" in proc.stdout and "--out" in proc.stdout and "--json" in proc.stdout, name
+
+
+def test_console_script_is_installed():
+    script = shutil.which("graspopt", path=str(Path(sys.executable).parent))
+    if script is None:
+        pytest.skip("the graspopt console script is not installed in this environment (pip install -e .)")
+    proc = subprocess.run([script, "--version"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.startswith("graspopt ")
+
+
+def test_solve_then_plot_round_trip(tmp_path):
+    """file -> problem -> result.json -> problem.toml and figures -> plot again."""
+    pytest.importorskip("graspopt.optimize")
+    source = write(tmp_path, GOOD, "good.toml")
+    out = tmp_path / "out"
+    proc = run("solve", source, "--out", out, "--seed", "3")
+    assert proc.returncode == 0, proc.stderr
+    assert_clean(proc)
+    assert "min eigenvalue" in proc.stdout and "N/m" in proc.stdout and str(out.name) in proc.stdout
+
+    from graspopt.result import SolveResult
+
+    data = read_json(out / "result.json")
+    assert data["metadata"]["command"] == "solve" and data["metadata"]["seed"] == 3
+    assert data["metadata"]["source"] == str(source) and data["metadata"]["versions"]["graspopt"]
+    result = SolveResult.from_dict(data)
+    assert result.success and result.status == "optimal"
+    expected = load_problem(source)
+    assert result.problem == expected.replace(solver=expected.solver.__class__(multistart=2, seed=3))
+    # the numbers in the file are the grasp's: recompute G and the eigenvalues from the stored contacts
+    G, H = grasp_gradient_hessian(result.contacts, result.problem.load)
+    L = characteristic_length(result.problem)
+    D = np.diag([1.0, 1.0, 1.0 / L])
+    np.testing.assert_allclose(np.linalg.eigvalsh(D @ H @ D), result.eigenvalues, rtol=1e-10, atol=1e-9)
+    assert np.max(np.abs(D @ G)) < 1e-6
+    # two fingers on a disc, rolling, stiffness budget 4000 N/m with at most 1500 N/m per spring:
+    # lambda_min <= (H11 + H22) / 2 = sum(s_x + s_y) / 2 <= 2000 N/m
+    assert 0 < result.min_eigenvalue <= 2000.0 * (1 + 1e-8)
+
+    # the problem as solved, re-readable
+    again = load_problem_file(out / "problem.toml").problem
+    assert again.replace(source=None) == result.problem.replace(source=None)
+    # the report and the figures
+    report = (out / "report.md").read_text()
+    assert "cli-two-fingers" in report and "N/m" in report and "result.json" in report
+    if (ROOT / "graspopt" / "plot.py").exists():
+        for name in ("grasp.png", "modes.png"):
+            assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "![grasp](grasp.png)" in report
+        figs = tmp_path / "figs"
+        proc = run("plot", out / "result.json", "--out", figs, "--format", "svg")
+        assert proc.returncode == 0, proc.stderr
+        assert (figs / "grasp.svg").read_text().lstrip().startswith(("<?xml", "<svg"))
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
+
+
+def test_solve_json_summary(tmp_path):
+    pytest.importorskip("graspopt.optimize")
+    proc = run("solve", write(tmp_path, GOOD, "good.toml"), "--out", tmp_path / "o", "--json", "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)  # stdout is JSON only
+    assert summary["ok"] and summary["status"] == "optimal" and summary["name"] == "cli-two-fingers"
+    assert summary["min_eigenvalue"] > 0 and len(summary["eigenvalues"]) == 3
+    assert {Path(f).name for f in summary["files"]} == {"result.json", "problem.toml", "report.md"}
+    proc = run("solve", write(tmp_path, GOOD, "good.toml"), "--out", tmp_path / "q", "--quiet", "--no-plot")
+    assert proc.returncode == 0 and proc.stdout == ""
+
+
+def test_analyze_writes_the_report(tmp_path):
+    pytest.importorskip("graspopt.analysis")
+    out = tmp_path / "a"
+    proc = run("analyze", PROBLEMS / "block.toml", "--out", out, "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    assert_clean(proc)
+    data = read_json(out / "analysis.json")
+    assert data["analysis"]["stable"] is True and data["metadata"]["command"] == "analyze"
+    # block (NOTES.md worked check): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w)), from the file's numbers
+    s_x, s_y, w, f_n, r = 1000.0, 400.0, 0.03, 5.0, 0.01
+    np.testing.assert_allclose(data["analysis"]["H"], np.diag([2 * s_x, 2 * s_y, 2 * s_y * w**2 + 2 * f_n * (r - w)]),
+                               rtol=0, atol=1e-10)
+    assert "Stability report" in (out / "analysis.md").read_text()
+
+
+def test_compare_writes_the_comparison(tmp_path):
+    pytest.importorskip("graspopt.compare")
+    out = tmp_path / "c"
+    proc = run("compare", write(tmp_path, GOOD, "good.toml"), "--out", out, "--no-plot", "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert_clean(proc)
+    summary = json.loads(proc.stdout)
+    assert summary["ok"] and summary["command"] == "compare"
+    data = read_json(out / "comparison.json")
+    assert data["metadata"]["command"] == "compare" and "comparison" in data
+    assert (out / "comparison.md").read_text().startswith("# Comparison: cli-two-fingers")
+
+
+def test_plot_rejects_what_is_not_a_result(tmp_path):
+    bad_json = write(tmp_path, "{not json", "r.json")
+    proc = run("plot", bad_json)
+    assert proc.returncode == 2 and "not valid JSON (line 1" in proc.stderr
+    assert_clean(proc)
+    other = write(tmp_path, '{"a": 1}', "o.json")
+    proc = run("plot", other)
+    assert proc.returncode == 2 and "not a graspopt result" in proc.stderr
+    proc = run("plot", tmp_path / "missing.json")
+    assert proc.returncode == 2 and "file not found" in proc.stderr
+
+
+# ------------------------------------------------------------------------------------- registry, unavailable parts
+
+@pytest.fixture
+def scratch_command():
+    """Remove the test's own commands afterwards (only those: plugins may register theirs meanwhile)."""
+    yield
+    for name in ("frobnicate", "boom"):
+        cli.COMMANDS.pop(name, None)
+
+
+def test_register_command_and_unavailable_modules(scratch_command, tmp_path, capsys):
+    calls = []
+
+    def configure(parser):
+        parser.add_argument("file")
+
+    def run_it(args):
+        calls.append(args.file)
+        cli.require("graspopt.not_written_yet", "the frobnicator")
+        return 0
+
+    cli.register_command("frobnicate", help="test", run=run_it, configure=configure, examples="graspopt frobnicate x")
+    with pytest.raises(ValueError, match="already registered"):
+        cli.register_command("frobnicate", help="test", run=run_it)
+    assert "frobnicate" in cli.build_parser().format_help()
+    status = cli.main(["frobnicate", "x.toml", "--json"])
+    out, err = capsys.readouterr()
+    assert status == 1 and calls == ["x.toml"]
+    assert "the frobnicator is not available yet" in err and "Traceback" not in err
+    assert json.loads(out) == {"ok": False, "command": "frobnicate",
+                               "error": "the frobnicator is not available yet: this graspopt has no "
+                                        "graspopt.not_written_yet module"}
+
+
+def test_internal_errors_are_reported_without_traceback(scratch_command, capsys):
+    def boom(args):
+        raise RuntimeError("kaput")
+
+    cli.register_command("boom", help="test", run=boom, problem_options=False)
+    assert cli.main(["boom"]) == 1
+    err = capsys.readouterr().err
+    assert "internal error in 'graspopt boom': RuntimeError: kaput" in err and "Traceback" not in err
+    assert cli.main(["boom", "--debug"]) == 1
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_commands_whose_module_is_missing_exit_1(tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name in ("graspopt.optimize", "graspopt.compare") else real(name, *a))
+    good = write(tmp_path, GOOD, "good.toml")
+    for command in ("solve", "compare"):
+        assert cli.main([command, str(good), "--out", str(tmp_path / "o")]) == 1
+        assert "is not available yet" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------------------------------------- results_io
+
+def test_results_dir():
+    assert results_dir("flagship") == Path("results") / "flagship"
+    assert results_dir(load_problem(PROBLEMS / "block.toml")) == Path("results") / "block"
+    assert results_dir("x", out="/tmp/elsewhere") == Path("/tmp/elsewhere")
+    for bad in ("", "a/b", "..", None):
+        with pytest.raises(ValueError):
+            results_dir(bad)
+
+
+def test_atomic_text_and_json_writes(tmp_path):
+    path = tmp_path / "sub" / "r.json"
+    write_json_atomic(path, {"a": np.float64(1.5), "b": np.arange(3), "c": math.nan, "d": (math.inf, -math.inf),
+                             "e": Path("x")})
+    assert json.loads(path.read_text()) == {"a": 1.5, "b": [0, 1, 2], "c": None, "d": ["inf", "-inf"], "e": "x"}
+    old = path.read_bytes()
+    with pytest.raises(TypeError):
+        write_json_atomic(path, {"bad": object()})
+    assert path.read_bytes() == old
+    with pytest.raises(RuntimeError), atomic_open(path) as handle:
+        handle.write("partial")
+        raise RuntimeError("crash while writing")
+    assert path.read_bytes() == old
+    assert sorted(p.name for p in path.parent.iterdir()) == ["r.json"]  # no temporary file left behind
+    write_text_atomic(path, "new\n")
+    assert path.read_text() == "new\n"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_save_figure_atomic(tmp_path):
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    fig.add_subplot().plot([0, 1], [0, 1])
+    png = save_figure_atomic(fig, tmp_path / "f.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    old = png.read_bytes()
+
+    class Broken:
+        def savefig(self, handle, **kwargs):
+            handle.write(b"half a figure")
+            raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        save_figure_atomic(Broken(), png)
+    assert png.read_bytes() == old and sorted(p.name for p in tmp_path.iterdir()) == ["f.png"]
+    with pytest.raises(ValueError, match="suffix"):
+        save_figure_atomic(fig, tmp_path / "nosuffix")
+
+
+def test_json_ready_is_strict_json():
+    data = json_ready({"x": [np.nan, np.int64(3), np.bool_(True)], 1: {"y": np.array([[1.0, 2.0]])}})
+    assert data == {"x": [None, 3, True], "1": {"y": [[1.0, 2.0]]}}
+    json.dumps(data, allow_nan=False)
