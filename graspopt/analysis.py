@@ -1,0 +1,785 @@
+"""Stability report and error budget of a grasp (paper Sections II.D and III).
+
+:func:`analyze` takes a :class:`graspopt.problem.Problem` (analyzed at its initial values) or contacts and a
+load, and returns a frozen :class:`StabilityReport`: G and its residual, H, the scaled stiffness ``D H D`` with
+``D = diag(1, 1, 1/L_c)`` (all entries and eigenvalues in N/m; L_c always reported), its eigenvalues and
+eigenvectors, and a verdict with reasons. The grasp is reported stable when
+
+1. it is in equilibrium, ``|D G| <= equilibrium_tolerance * force scale`` (G = 0, eq. (13)); the force scale is
+   ``sum_k |f_k| + |F| + |M|/L_c`` (N);
+2. H is positive definite: ``lambda_min(D H D) > 1e-9 * max |lambda|`` (the stability margin is lambda_min, N/m);
+3. every finger pushes, ``f_x < 0`` (16);
+4. every sliding finger satisfies ``s'22 > 0`` (20);
+5. every rolling finger with a known friction coefficient mu is inside its friction cone,
+   ``|f_y| <= mu (-f_x)`` (with a relative slack of 1e-6 of ``-f_x``, since optimizers satisfy bounds only to
+   about 1e-8 relative); mu = None means not checked (reported as such, not as a failure).
+
+:func:`error_budget` is the paper's error analysis made quantitative: given tolerances on the parameters, the
+first-order worst-case loss of the stability margin ``sum_j |d lambda_min / d p_j| tol_j`` with the
+contributions sorted, checked against a seeded Monte Carlo run of the exact H over uniform samples within the
+tolerances.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from .batch_eval import evaluate_grasps
+from .mechanics import contact_gradient_hessian, load_gradient_hessian, sliding_margin
+from .model import Contact, GraspInputError, Load
+from .sensitivity import (
+    LOAD_PARAMETERS,
+    PARAMETERS,
+    REPEATED_TOLERANCE,
+    GraspSensitivity,
+    _num,
+    deviated_frame_terms,
+    grasp_sensitivities,
+    rms_contact_distance,
+    scaling_matrix,
+)
+
+__all__ = [
+    "analyze",
+    "StabilityReport",
+    "Check",
+    "FingerReport",
+    "error_budget",
+    "ErrorBudget",
+    "BudgetItem",
+    "DEFAULT_TOLERANCES",
+    "EQUILIBRIUM_TOLERANCE",
+    "DEFINITENESS_TOLERANCE",
+    "CONE_TOLERANCE",
+]
+
+#: Relative equilibrium tolerance: ``|D G| <= EQUILIBRIUM_TOLERANCE * force scale``.
+EQUILIBRIUM_TOLERANCE = 1e-6
+#: H counts as positive definite when ``lambda_min > DEFINITENESS_TOLERANCE * max |lambda|`` (of D H D).
+DEFINITENESS_TOLERANCE = 1e-9
+#: Relative slack of the friction-cone check, as a fraction of the normal force.
+CONE_TOLERANCE = 1e-6
+
+#: Default tolerances of :func:`error_budget`: a float is absolute (in the parameter's unit), a string "p%" is
+#: relative to the nominal value. Locations +-1 mm, stiffness +-10 %, curvature +-20 %, force +-0.5 N,
+#: stiffness angle +-2 deg. Frame deviations and the load are not toleranced by default.
+DEFAULT_TOLERANCES: Mapping[str, float | str] = MappingProxyType({
+    "location_object": 1e-3,
+    "location_finger": 1e-3,
+    "stiffness_x": "10%",
+    "stiffness_y": "10%",
+    "object_curvature": "20%",
+    "finger_curvature": "20%",
+    "force_x": 0.5,
+    "force_y": 0.5,
+    "stiffness_angle": math.radians(2.0),
+})
+
+
+def _fmt(value: float, unit: str = "", digits: int = 4) -> str:
+    if value is None or not math.isfinite(value):
+        text = "nan" if value is None or math.isnan(value) else ("inf" if value > 0 else "-inf")
+    else:
+        text = f"{value:.{digits}g}"
+    return f"{text} {unit}".rstrip()
+
+
+def _vec(values, units) -> str:
+    return "(" + ", ".join(_fmt(float(v), u) for v, u in zip(values, units, strict=True)) + ")"
+
+
+_G_UNITS = ("N", "N", "N m")
+_H_UNITS = (("N/m", "N/m", "N/rad"), ("N/m", "N/m", "N/rad"), ("N/rad", "N/rad", "N m/rad"))
+
+
+# ------------------------------------------------------------------------------------------------ error budget
+
+
+@dataclass(frozen=True)
+class BudgetItem:
+    """One parameter's share of the error budget.
+
+    Attributes:
+        label: ``finger[k].<name>`` or ``load.<name>``. finger: index (None for the load). parameter: name.
+        unit: the parameter's unit. value: nominal value. tolerance: absolute half-width (parameter unit).
+        derivative: d lambda_min / dp (N/m per unit; NaN when lambda_min is repeated).
+        gain: |first-order change of lambda_min| per unit (= |derivative| for a simple lambda_min).
+        contribution: gain * tolerance (N/m). share: contribution / total first-order loss.
+    """
+
+    label: str
+    finger: int | None
+    parameter: str
+    unit: str
+    value: float
+    tolerance: float
+    derivative: float
+    gain: float
+    contribution: float
+    share: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"label": self.label, "finger": self.finger, "parameter": self.parameter, "unit": self.unit,
+                "value": _num(self.value), "tolerance": _num(self.tolerance), "derivative": _num(self.derivative),
+                "gain": _num(self.gain), "contribution_N_per_m": _num(self.contribution),
+                "share": _num(self.share)}
+
+
+@dataclass(frozen=True)
+class ErrorBudget:
+    """First-order worst-case loss of the stability margin and its Monte Carlo check.
+
+    Attributes:
+        min_eigenvalue: nominal lambda_min of D H D (N/m). characteristic_length: L_c (m).
+        repeated: True if lambda_min is a repeated eigenvalue (then the first-order loss is an upper bound from
+            the cluster-projected derivatives, and the linear predictions below are not defined).
+        items: the toleranced parameters, sorted by decreasing contribution.
+        worst_case_loss: ``sum_j gain_j tol_j`` (N/m), first-order worst case over the tolerance box.
+        worst_case_min_eigenvalue: min_eigenvalue - worst_case_loss (N/m).
+        predicted_std: first-order standard deviation of lambda_min under independent uniform errors,
+            ``sqrt(sum_j (d lambda/dp_j tol_j)^2 / 3)`` (N/m; NaN if repeated).
+        worst_case_G_change: ``sum_j |dG/dp_j| tol_j`` (N, N, N m), first-order bound on the equilibrium error.
+        n_samples, seed: the Monte Carlo run. n_invalid: samples in which some contact became invalid
+            (K <= 0, f_x >= 0, s <= 0, a sliding finger with s'22 <= 0); they are excluded from the statistics.
+        mc_loss_max, mc_loss_mean, mc_loss_std: statistics of ``lambda_min - lambda_min(sample)`` (N/m).
+        mc_loss_quantiles: {"5%", "50%", "95%"} of the loss (N/m).
+        mc_min_eigenvalue: smallest lambda_min over the samples (N/m).
+        mc_fraction_unstable: fraction of valid samples with lambda_min <= 0.
+        mc_linearization_error: max over samples of |exact change - first-order change| (N/m; NaN if repeated).
+        tolerances: the tolerance specification used (name or label -> float or "p%"), and scale.
+    """
+
+    min_eigenvalue: float
+    characteristic_length: float
+    repeated: bool
+    items: tuple[BudgetItem, ...]
+    worst_case_loss: float
+    worst_case_min_eigenvalue: float
+    predicted_std: float
+    worst_case_G_change: np.ndarray
+    n_samples: int
+    seed: int
+    n_invalid: int
+    mc_loss_max: float
+    mc_loss_mean: float
+    mc_loss_std: float
+    mc_loss_quantiles: dict[str, float]
+    mc_min_eigenvalue: float
+    mc_fraction_unstable: float
+    mc_linearization_error: float
+    tolerances: dict[str, Any] = field(default_factory=dict)
+    scale: float = 1.0
+
+    @property
+    def dominant(self) -> tuple[str, ...]:
+        """Labels of the largest contributions that together make up at least 80 % of the first-order loss."""
+        out, total = [], 0.0
+        for item in self.items:
+            if item.contribution <= 0 or total >= 0.8:
+                break
+            out.append(item.label)
+            total += item.share
+        return tuple(out)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "min_eigenvalue_N_per_m": _num(self.min_eigenvalue),
+            "characteristic_length_m": self.characteristic_length,
+            "repeated_min_eigenvalue": self.repeated,
+            "worst_case_loss_N_per_m": _num(self.worst_case_loss),
+            "worst_case_min_eigenvalue_N_per_m": _num(self.worst_case_min_eigenvalue),
+            "predicted_std_N_per_m": _num(self.predicted_std),
+            "worst_case_G_change": _num(self.worst_case_G_change),
+            "dominant": list(self.dominant),
+            "items": [item.to_dict() for item in self.items],
+            "monte_carlo": {
+                "n_samples": self.n_samples,
+                "seed": self.seed,
+                "n_invalid": self.n_invalid,
+                "loss_max_N_per_m": _num(self.mc_loss_max),
+                "loss_mean_N_per_m": _num(self.mc_loss_mean),
+                "loss_std_N_per_m": _num(self.mc_loss_std),
+                "loss_quantiles_N_per_m": {k: _num(v) for k, v in self.mc_loss_quantiles.items()},
+                "min_eigenvalue_N_per_m": _num(self.mc_min_eigenvalue),
+                "fraction_unstable": _num(self.mc_fraction_unstable),
+                "linearization_error_N_per_m": _num(self.mc_linearization_error),
+            },
+            "tolerances": {k: (v if isinstance(v, str) else float(v)) for k, v in self.tolerances.items()},
+            "scale": self.scale,
+        }
+
+    def to_text(self, top: int = 8) -> str:
+        lines = [
+            f"Error budget (first order, tolerances x {self.scale:g}): worst-case loss of lambda_min = "
+            f"{_fmt(self.worst_case_loss, 'N/m')} (lambda_min {_fmt(self.min_eigenvalue, 'N/m')} -> "
+            f"{_fmt(self.worst_case_min_eigenvalue, 'N/m')})"
+            + ("; lambda_min is repeated: the loss is an upper bound" if self.repeated else ""),
+            f"  predicted std {_fmt(self.predicted_std, 'N/m')}; worst-case equilibrium error "
+            f"{_vec(self.worst_case_G_change, _G_UNITS)}",
+            "  largest contributions (parameter: tolerance x |d lambda_min/dp| = contribution):",
+        ]
+        for item in self.items[:top]:
+            lines.append(f"    {item.label}: +-{_fmt(item.tolerance, item.unit)} x "
+                         f"{_fmt(item.gain, 'N/m per ' + item.unit)} = {_fmt(item.contribution, 'N/m')} "
+                         f"({_fmt(100 * item.share, '%', 3)})")
+        valid = self.n_samples - self.n_invalid
+        q = self.mc_loss_quantiles
+        lines.append(
+            f"  Monte Carlo ({self.n_samples} uniform samples, seed {self.seed}, {self.n_invalid} invalid): loss "
+            f"max {_fmt(self.mc_loss_max, 'N/m')}, mean {_fmt(self.mc_loss_mean, 'N/m')}, std "
+            f"{_fmt(self.mc_loss_std, 'N/m')}, 5/50/95 % {_fmt(q.get('5%', math.nan), 'N/m')} / "
+            f"{_fmt(q.get('50%', math.nan), 'N/m')} / {_fmt(q.get('95%', math.nan), 'N/m')}; "
+            f"min lambda_min {_fmt(self.mc_min_eigenvalue, 'N/m')}; unstable in "
+            f"{_fmt(100 * self.mc_fraction_unstable, '%', 3)} of {valid} valid samples"
+        )
+        return "\n".join(lines)
+
+
+def _resolve_tolerances(sens: GraspSensitivity, tolerances: Mapping[str, Any], scale: float) -> np.ndarray:
+    known = set(PARAMETERS) | set(LOAD_PARAMETERS) | set(sens.labels)
+    for key in tolerances:
+        if key not in known:
+            raise GraspInputError("tolerances", key, "unknown parameter name or row label; expected one of "
+                                  f"{PARAMETERS + LOAD_PARAMETERS} or a label such as 'finger[0].force_x'")
+    tol = np.zeros(len(sens.labels))
+    for i, (label, name) in enumerate(zip(sens.labels, sens.names, strict=True)):
+        spec = tolerances.get(label, tolerances.get(name))
+        if spec is None:
+            continue
+        key = label if label in tolerances else name
+        if isinstance(spec, str):
+            text = spec.strip()
+            if not text.endswith("%"):
+                raise GraspInputError(f"tolerances[{key!r}]", spec,
+                                      "a string tolerance must be a percentage, e.g. '10%'")
+            try:
+                rel = float(text[:-1]) / 100.0
+            except ValueError:
+                raise GraspInputError(f"tolerances[{key!r}]", spec, "not a percentage") from None
+            value = rel * abs(sens.values[i])
+        elif isinstance(spec, (int, float)) and not isinstance(spec, bool):
+            value = float(spec)
+        else:
+            raise GraspInputError(f"tolerances[{key!r}]", spec, "expected a number (absolute) or 'p%' (relative)")
+        if not (math.isfinite(value) and value >= 0):
+            raise GraspInputError(f"tolerances[{key!r}]", spec, "must be finite and >= 0")
+        tol[i] = value * scale
+    return tol
+
+
+def _sample_min_eigenvalues(contacts: Sequence[Contact], load: Load, sens: GraspSensitivity, deltas: np.ndarray):
+    """Exact lambda_min(D H D) for parameter deviations ``deltas`` (S, P) (rows of ``sens``)."""
+    S = deltas.shape[0]
+    n = len(contacts)
+    if n == 0:
+        raise GraspInputError("contacts", contacts, "a grasp needs at least one contact")
+    cols = {name: np.zeros((S, n)) for name in PARAMETERS}
+    load_cols = {name: np.zeros(S) for name in LOAD_PARAMETERS}
+    for k, c in enumerate(contacts):
+        nominal = dict(zip(PARAMETERS, [c.object_curvature, c.finger_curvature, *c.stiffness, c.stiffness_angle,
+                                        *c.force, 0.0, 0.0, 0.0, 0.0, 0.0], strict=True))
+        for name, value in nominal.items():
+            cols[name][:, k] = value
+    for i, (k, name) in enumerate(zip(sens.fingers, sens.names, strict=True)):
+        if k >= 0:
+            cols[name][:, k] += deltas[:, i]
+        else:
+            load_cols[name] += deltas[:, i]
+    base = {name: v for name, v in zip(LOAD_PARAMETERS, [*load.force, *load.point, load.moment], strict=True)}
+    for name in LOAD_PARAMETERS:
+        load_cols[name] += base[name]
+    px0 = np.array([c.position[0] for c in contacts])
+    py0 = np.array([c.position[1] for c in contacts])
+    th0 = np.array([c.angle for c in contacts])
+    px, py, th = deviated_frame_terms(px0[None, :], py0[None, :], th0[None, :], cols["object_curvature"],
+                                      cols["finger_curvature"], cols["frame_x"], cols["frame_y"],
+                                      cols["frame_angle"], cols["location_object"], cols["location_finger"])
+    sliding = np.array([c.mode == "sliding" for c in contacts])[None, :]
+    result = evaluate_grasps(
+        position=np.stack([px, py], axis=-1), angle=th, object_curvature=cols["object_curvature"],
+        finger_curvature=cols["finger_curvature"],
+        stiffness=np.stack([cols["stiffness_x"], cols["stiffness_y"]], axis=-1),
+        force=np.stack([cols["force_x"], np.where(sliding, 0.0, cols["force_y"])], axis=-1),
+        stiffness_angle=cols["stiffness_angle"], sliding=np.broadcast_to(sliding, (S, n)),
+        load_force=np.stack([load_cols["load_force_x"], load_cols["load_force_y"]], axis=-1),
+        load_point=np.stack([load_cols["load_point_x"], load_cols["load_point_y"]], axis=-1),
+        load_moment=load_cols["load_moment"], characteristic_length=sens.characteristic_length,
+    )
+    return result.min_eigenvalue, result.valid
+
+
+def error_budget(contacts: Sequence[Contact], load: Load | None = None, *,
+                 tolerances: Mapping[str, float | str] | None = None, scale: float = 1.0, n_samples: int = 2000,
+                 seed: int = 0, characteristic_length: float | None = None,
+                 sensitivities: GraspSensitivity | None = None) -> ErrorBudget:
+    """First-order worst-case loss of the stability margin lambda_min(D H D), with a Monte Carlo check.
+
+    Args:
+        contacts, load: the grasp.
+        tolerances: half-widths per parameter: keys are parameter names (applied to every finger, see
+            :data:`graspopt.sensitivity.PARAMETERS` and ``LOAD_PARAMETERS``) or row labels
+            (``"finger[1].force_x"``, ``"load.force_y"``) which override the name; values are absolute (float, in
+            the parameter's unit) or relative ("10%" of the nominal value). Default :data:`DEFAULT_TOLERANCES`.
+            Parameters not named are held exactly.
+        scale: multiplies every tolerance (for studies of small tolerances).
+        n_samples: Monte Carlo samples (uniform, independent, within the tolerances); 0 skips the run.
+        seed: seed of ``numpy.random.default_rng``.
+        characteristic_length: L_c (m); default the RMS contact distance.
+        sensitivities: precomputed :func:`graspopt.sensitivity.grasp_sensitivities` of the same grasp and L_c.
+
+    Returns:
+        :class:`ErrorBudget`.
+    """
+    contacts = list(contacts)
+    if not contacts:
+        raise GraspInputError("contacts", contacts, "a grasp needs at least one contact")
+    load = Load() if load is None else load
+    if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 0:
+        raise GraspInputError("n_samples", n_samples, "expected an integer >= 0")
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise GraspInputError("seed", seed, "expected an integer")
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not (math.isfinite(scale) and scale >= 0):
+        raise GraspInputError("scale", scale, "expected a finite number >= 0")
+    tolerances = dict(DEFAULT_TOLERANCES if tolerances is None else tolerances)
+    sens = grasp_sensitivities(contacts, load, characteristic_length=characteristic_length) \
+        if sensitivities is None else sensitivities
+    tol = _resolve_tolerances(sens, tolerances, float(scale))
+    lam = float(sens.eigenvalues[0])
+    repeated = sens.min_eigenvalue_repeated
+    deriv = sens.d_eigenvalues[:, 0]
+    contrib = sens.min_eigenvalue_gain * tol
+    total = float(contrib.sum())
+    order = np.argsort(-contrib, kind="stable")
+    items = tuple(
+        BudgetItem(label=sens.labels[i], finger=sens.fingers[i] if sens.fingers[i] >= 0 else None,
+                   parameter=sens.names[i], unit=sens.units[i], value=float(sens.values[i]),
+                   tolerance=float(tol[i]), derivative=float(deriv[i]), gain=float(sens.min_eigenvalue_gain[i]),
+                   contribution=float(contrib[i]), share=float(contrib[i] / total) if total > 0 else 0.0)
+        for i in order if tol[i] > 0
+    )
+    predicted_std = math.nan if repeated else float(math.sqrt(np.sum((deriv * tol) ** 2) / 3.0))
+    dG_change = np.abs(sens.dG).T @ tol
+
+    stats: dict[str, Any] = dict(n_invalid=0, mc_loss_max=math.nan, mc_loss_mean=math.nan, mc_loss_std=math.nan,
+                                 mc_loss_quantiles={}, mc_min_eigenvalue=math.nan, mc_fraction_unstable=math.nan,
+                                 mc_linearization_error=math.nan)
+    if n_samples > 0:
+        rng = np.random.default_rng(seed)
+        deltas = rng.uniform(-1.0, 1.0, size=(n_samples, len(tol))) * tol
+        lam_s, valid = _sample_min_eigenvalues(contacts, load, sens, deltas)
+        stats["n_invalid"] = int(np.count_nonzero(~valid))
+        if np.any(valid):
+            loss = lam - lam_s[valid]
+            stats.update(
+                mc_loss_max=float(loss.max()), mc_loss_mean=float(loss.mean()), mc_loss_std=float(loss.std()),
+                mc_loss_quantiles={k: float(np.quantile(loss, p)) for k, p in
+                                   (("5%", 0.05), ("50%", 0.5), ("95%", 0.95))},
+                mc_min_eigenvalue=float(lam_s[valid].min()),
+                mc_fraction_unstable=float(np.mean(lam_s[valid] <= 0)),
+            )
+            if not repeated:
+                linear = deltas[valid] @ np.nan_to_num(deriv)
+                stats["mc_linearization_error"] = float(np.max(np.abs((lam_s[valid] - lam) - linear)))
+    return ErrorBudget(
+        min_eigenvalue=lam, characteristic_length=sens.characteristic_length, repeated=repeated, items=items,
+        worst_case_loss=total, worst_case_min_eigenvalue=lam - total, predicted_std=predicted_std,
+        worst_case_G_change=dG_change, n_samples=n_samples, seed=seed, tolerances=tolerances, scale=float(scale),
+        **stats,
+    )
+
+
+# ------------------------------------------------------------------------------------------------ report
+
+
+@dataclass(frozen=True)
+class Check:
+    """One stability condition. ``passed`` is None when it could not be checked (e.g. friction unknown)."""
+
+    name: str
+    passed: bool | None
+    message: str
+    equation: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "passed": self.passed, "message": self.message, "equation": self.equation}
+
+
+@dataclass(frozen=True)
+class FingerReport:
+    """Per-finger quantities of the report.
+
+    Attributes:
+        index, mode: finger number and contact mode. position (m), angle (rad): the contact frame L_f.
+        force: (f_x, f_y) in L_f (N). normal_force: -f_x (N). stiffness: (s_x, s_y) (N/m).
+        sliding_margin: s'22 of eq. (20) (N/m), reported for every finger (it is the condition for sliding ones).
+        friction: mu or None. friction_ratio: |f_y| / (-f_x) (-), compare with mu.
+        pushing, sliding_ok, in_cone: the check results (None = not applicable / not checked).
+    """
+
+    index: int
+    mode: str
+    position: tuple[float, float]
+    angle: float
+    force: tuple[float, float]
+    normal_force: float
+    stiffness: tuple[float, float]
+    sliding_margin: float
+    friction: float | None
+    friction_ratio: float
+    pushing: bool
+    sliding_ok: bool | None
+    in_cone: bool | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "mode": self.mode, "position_m": list(self.position), "angle_rad": self.angle,
+                "force_N": list(self.force), "normal_force_N": self.normal_force,
+                "stiffness_N_per_m": list(self.stiffness), "sliding_margin_N_per_m": _num(self.sliding_margin),
+                "friction": self.friction, "friction_ratio": _num(self.friction_ratio), "pushing": self.pushing,
+                "sliding_ok": self.sliding_ok, "in_cone": self.in_cone}
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """The stability analysis of one grasp (see the module docstring for the verdict's conditions).
+
+    Attributes:
+        stable: the verdict. reasons: why (the failed checks' messages if unstable, the passed ones if stable;
+            unchecked conditions are listed too). checks: every condition checked.
+        min_eigenvalue: stability margin lambda_min(D H D) (N/m).
+        eigenvalues: (3,) of D H D ascending (N/m). eigenvectors: (3, 3) columns, unit vectors of D H D in the
+            coordinates (x, y, L_c zeta) (dimensionless); the object displacement is D v.
+        characteristic_length: L_c (m); characteristic_length_source: where it came from.
+        G: (3,) (N, N, N m). equilibrium_residual: |D G| (N). force_scale: (N). relative_residual: their ratio.
+        H: (3, 3) (N/m, N, N m/rad). scaled_H: D H D (N/m).
+        fingers: per-finger :class:`FingerReport`. contacts, load: the grasp analyzed.
+        problem_name: the Problem's name, or None. evaluated_at: "initial values" (Problem) or "given contacts".
+        free_variables: descriptions of the Problem's free variables (analyzed at their initial values).
+        sensitivities: :class:`graspopt.sensitivity.GraspSensitivity` or None.
+        error_budget: :class:`ErrorBudget` or None.
+        tolerances used: equilibrium_tolerance (relative).
+    """
+
+    stable: bool
+    reasons: tuple[str, ...]
+    checks: tuple[Check, ...]
+    min_eigenvalue: float
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    characteristic_length: float
+    characteristic_length_source: str
+    G: np.ndarray
+    equilibrium_residual: float
+    force_scale: float
+    relative_residual: float
+    H: np.ndarray
+    scaled_H: np.ndarray
+    fingers: tuple[FingerReport, ...]
+    contacts: tuple[Contact, ...]
+    load: Load
+    problem_name: str | None = None
+    evaluated_at: str = "given contacts"
+    free_variables: tuple[str, ...] = ()
+    sensitivities: GraspSensitivity | None = None
+    error_budget: ErrorBudget | None = None
+    equilibrium_tolerance: float = EQUILIBRIUM_TOLERANCE
+
+    @property
+    def stability_margin(self) -> float:
+        """lambda_min(D H D) (N/m)."""
+        return self.min_eigenvalue
+
+    @property
+    def in_equilibrium(self) -> bool:
+        return bool(self.checks[0].passed)
+
+    @property
+    def positive_definite(self) -> bool:
+        return bool(self.checks[1].passed)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-compatible dict (no NaN: non-finite numbers become None)."""
+        return {
+            "problem": self.problem_name,
+            "evaluated_at": self.evaluated_at,
+            "free_variables": list(self.free_variables),
+            "stable": self.stable,
+            "reasons": list(self.reasons),
+            "checks": [c.to_dict() for c in self.checks],
+            "min_eigenvalue_N_per_m": _num(self.min_eigenvalue),
+            "eigenvalues_N_per_m": _num(self.eigenvalues),
+            "eigenvectors": _num(self.eigenvectors),
+            "eigenvector_coordinates": ["x (m)", "y (m)", "L_c zeta (m)"],
+            "characteristic_length_m": self.characteristic_length,
+            "characteristic_length_source": self.characteristic_length_source,
+            "G": _num(self.G),
+            "G_units": list(_G_UNITS),
+            "equilibrium_residual_N": _num(self.equilibrium_residual),
+            "force_scale_N": _num(self.force_scale),
+            "relative_residual": _num(self.relative_residual),
+            "equilibrium_tolerance": self.equilibrium_tolerance,
+            "H": _num(self.H),
+            "H_units": [list(r) for r in _H_UNITS],
+            "scaled_H_N_per_m": _num(self.scaled_H),
+            "fingers": [f.to_dict() for f in self.fingers],
+            "contacts": [c.to_dict() for c in self.contacts],
+            "load": self.load.to_dict(),
+            "sensitivities": None if self.sensitivities is None else self.sensitivities.to_dict(),
+            "error_budget": None if self.error_budget is None else self.error_budget.to_dict(),
+        }
+
+    def to_text(self) -> str:
+        """A readable report; every number carries its unit."""
+        title = "Stability report" + (f": problem '{self.problem_name}'" if self.problem_name else "")
+        lines = [title]
+        if self.problem_name is not None:
+            if self.free_variables:
+                lines.append("  Analyzed at the INITIAL values of the free variables (not an optimized grasp):")
+                lines.extend(f"    {v}" for v in self.free_variables)
+            else:
+                lines.append("  All variables fixed; analyzed at their values.")
+        verdict = "STABLE" if self.stable else "NOT STABLE"
+        lines.append(f"Verdict: {verdict}; stability margin lambda_min(D H D) = {_fmt(self.min_eigenvalue, 'N/m')}")
+        for check in self.checks:
+            mark = {True: "ok  ", False: "FAIL", None: "n/c "}[check.passed]
+            eq = f" [{check.equation}]" if check.equation else ""
+            lines.append(f"  {mark} {check.message}{eq}")
+        lines.append(f"Characteristic length L_c = {_fmt(self.characteristic_length, 'm')} "
+                     f"({self.characteristic_length_source}); D = diag(1, 1, 1/L_c)")
+        lines.append(f"G = {_vec(self.G, _G_UNITS)}; |D G| = {_fmt(self.equilibrium_residual, 'N')} "
+                     f"= {_fmt(self.relative_residual, '', 3)} x force scale {_fmt(self.force_scale, 'N')}")
+        lines.append("H (eps = (x m, y m, zeta rad)):")
+        for i in range(3):
+            lines.append("  [" + ", ".join(_fmt(float(self.H[i, j]), _H_UNITS[i][j]) for j in range(3)) + "]")
+        lines.append("D H D:")
+        for i in range(3):
+            lines.append("  [" + ", ".join(_fmt(float(self.scaled_H[i, j]), "N/m") for j in range(3)) + "]")
+        lines.append("Eigenvalues of D H D and unit eigenvectors in (x, y, L_c zeta) (dimensionless):")
+        for i in range(3):
+            v = self.eigenvectors[:, i]
+            lines.append(f"  lambda_{i + 1} = {_fmt(float(self.eigenvalues[i]), 'N/m')}: v = "
+                         f"({v[0]:+.4f}, {v[1]:+.4f}, {v[2]:+.4f})")
+        lines.append("Fingers:")
+        for f in self.fingers:
+            mu = "mu unknown" if f.friction is None else f"mu = {_fmt(f.friction, '', 3)}"
+            lines.append(
+                f"  finger {f.index} ({f.mode}): p = {_vec(f.position, ('m', 'm'))}, theta = {_fmt(f.angle, 'rad')}, "
+                f"f = {_vec(f.force, ('N', 'N'))}, s = {_vec(f.stiffness, ('N/m', 'N/m'))}, "
+                f"s'22 = {_fmt(f.sliding_margin, 'N/m')}, |f_y|/(-f_x) = {_fmt(f.friction_ratio, '', 3)} ({mu})")
+        if self.sensitivities is not None:
+            lines.append(_sensitivity_text(self.sensitivities))
+        if self.error_budget is not None:
+            lines.append(self.error_budget.to_text())
+        return "\n".join(lines)
+
+
+def _reference_step(unit: str, value: float) -> tuple[float, str]:
+    """A typical small change of a parameter, for ranking sensitivities in the text report."""
+    if unit == "m":
+        return 1e-3, "1 mm"
+    if unit == "rad":
+        return math.radians(1.0), "1 deg"
+    if value != 0:
+        return 0.01 * abs(value), "1 %"
+    step = {"1/m": 1.0, "N": 0.1, "N/m": 1.0, "N m": 1e-3}.get(unit, 1.0)
+    return step, _fmt(step, unit)
+
+
+def _sensitivity_text(sens: GraspSensitivity, top: int = 10) -> str:
+    lines = ["Sensitivities of lambda_min (AD of the closed forms; location_finger measured forward along the "
+             "fingertip, see docs/analysis.md)"
+             + (": lambda_min is REPEATED, one-sided derivatives shown" if sens.min_eigenvalue_repeated else ":")]
+    steps = [_reference_step(u, float(v)) for u, v in zip(sens.units, sens.values, strict=True)]
+    effect = sens.min_eigenvalue_gain * np.array([s for s, _ in steps])
+    order = np.argsort(-effect, kind="stable")
+    lines.append(f"  the {min(top, len(order))} largest effects of a typical small change (1 mm, 1 deg, 1 % of the "
+                 "value, or the step shown when the value is 0):")
+    for i in order[:top]:
+        unit = sens.units[i]
+        step, step_text = steps[i]
+        if sens.min_eigenvalue_repeated:
+            d = (f"up {_fmt(sens.d_min_eigenvalue_up[i], 'N/m per ' + unit)}, "
+                 f"down {_fmt(sens.d_min_eigenvalue_down[i], 'N/m per ' + unit)}")
+        else:
+            d = _fmt(sens.d_eigenvalues[i, 0], "N/m per " + unit)
+        lines.append(f"    {sens.labels[i]} = {_fmt(sens.values[i], unit)}: d lambda_min/dp = {d} "
+                     f"(|change| {_fmt(effect[i], 'N/m')} per {step_text})")
+    return "\n".join(lines)
+
+
+def _free_variables(problem) -> tuple[str, ...]:
+    out = []
+    units = {"stiffness": "N/m", "force": "N", "location": "", "stiffness_angle": "rad"}
+    for k, finger in enumerate(problem.fingers):
+        for name in ("stiffness", "force", "location", "stiffness_angle"):
+            var = getattr(finger, name)
+            if var is not None and var.is_free:
+                u = units[name]
+                rng = ", ".join(f"[{_fmt(lo, u)}, {_fmt(hi, u)}]" for lo, hi in zip(var.lower, var.upper, strict=True))
+                init = ", ".join(_fmt(v, u) for v in var.value)
+                label = "location (shape parameter t)" if name == "location" else name
+                out.append(f"finger[{k}].{label}: initial ({init}) within {rng}")
+    return tuple(out)
+
+
+def _grasp_checks(contacts, G, H, L, load, equilibrium_tolerance):
+    D = scaling_matrix(L)
+    DG = D @ G
+    residual = float(np.linalg.norm(DG))
+    scale = sum(math.hypot(*c.force) for c in contacts) + math.hypot(*load.force) + abs(load.moment) / L
+    rel = residual / scale if scale > 0 else residual
+    checks = []
+    ok = rel <= equilibrium_tolerance
+    checks.append(Check("equilibrium", ok,
+                        f"equilibrium: |D G| = {_fmt(residual, 'N')} is {_fmt(rel, '', 3)} of the force scale "
+                        f"{_fmt(scale, 'N')} ({'<=' if ok else '>'} tolerance {equilibrium_tolerance:g})"
+                        + ("" if ok else f"; G = {_vec(G, _G_UNITS)}"), "(13)"))
+    DHD = D @ H @ D
+    DHD = 0.5 * (DHD + DHD.T)
+    w, V = np.linalg.eigh(DHD)
+    threshold = DEFINITENESS_TOLERANCE * max(float(np.max(np.abs(w))), 1e-300)
+    pd = bool(w[0] > threshold)
+    if pd:
+        msg = f"H positive definite: lambda_min(D H D) = {_fmt(w[0], 'N/m')} > 0"
+    elif w[0] > 0:
+        msg = (f"H numerically singular: lambda_min(D H D) = {_fmt(w[0], 'N/m')} is below "
+               f"{DEFINITENESS_TOLERANCE:g} x max |lambda| = {_fmt(threshold, 'N/m')}")
+    else:
+        v = V[:, 0]
+        msg = (f"H not positive definite: lambda_min(D H D) = {_fmt(w[0], 'N/m')} <= 0, unstable direction "
+               f"(x, y, L_c zeta) = ({v[0]:+.3f}, {v[1]:+.3f}, {v[2]:+.3f})")
+    checks.append(Check("positive_definite", pd, msg, "(13)"))
+    fingers = []
+    for k, c in enumerate(contacts):
+        fx, fy = c.force
+        margin = sliding_margin(c)
+        pushing = fx < 0
+        checks.append(Check(f"pushing[{k}]", pushing, f"finger {k} pushes: f_x = {_fmt(fx, 'N')} "
+                            f"{'<' if pushing else '>='} 0", "(16)"))
+        sliding_ok = None
+        if c.mode == "sliding":
+            sliding_ok = bool(margin > 0)
+            checks.append(Check(f"sliding_margin[{k}]", sliding_ok,
+                                f"finger {k} (sliding): s'22 = {_fmt(margin, 'N/m')} "
+                                + ("> 0" if sliding_ok else "<= 0: no local energy minimum along the slide"),
+                                "(20)"))
+        ratio = abs(fy) / -fx if fx < 0 else math.inf
+        in_cone = None
+        if c.mode == "rolling":
+            if c.friction is None:
+                checks.append(Check(f"friction_cone[{k}]", None, f"finger {k} (rolling): friction coefficient "
+                                    f"unknown, friction cone not checked (|f_y|/(-f_x) = {_fmt(ratio, '', 3)})",
+                                    "|f_y| <= mu (-f_x)"))
+            else:
+                in_cone = bool(abs(fy) <= c.friction * -fx + CONE_TOLERANCE * -fx)
+                checks.append(Check(f"friction_cone[{k}]", in_cone,
+                                    f"finger {k} (rolling): |f_y| = {_fmt(abs(fy), 'N')} "
+                                    f"{'<=' if in_cone else '>'} mu (-f_x) = {_fmt(c.friction * -fx, 'N')} "
+                                    f"(mu = {_fmt(c.friction, '', 3)})", "|f_y| <= mu (-f_x)"))
+        fingers.append(FingerReport(index=k, mode=c.mode, position=c.position, angle=c.angle, force=c.force,
+                                    normal_force=-fx, stiffness=c.stiffness, sliding_margin=margin,
+                                    friction=c.friction, friction_ratio=ratio, pushing=pushing,
+                                    sliding_ok=sliding_ok, in_cone=in_cone))
+    return checks, fingers, residual, scale, rel, w, V, DHD
+
+
+def analyze(problem_or_contacts, load: Load | None = None, *, characteristic_length: float | None = None,
+            sensitivities: bool | None = None, error_budget_samples: int | None = None,
+            tolerances: Mapping[str, float | str] | None = None, seed: int = 0,
+            equilibrium_tolerance: float = EQUILIBRIUM_TOLERANCE) -> StabilityReport:
+    """Stability report of a grasp.
+
+    Args:
+        problem_or_contacts: a :class:`graspopt.problem.Problem` (analyzed at its initial values, with its own
+            load, characteristic length and friction coefficients), a sequence of :class:`Contact`, or one
+            :class:`Contact`.
+        load: the external load for contacts (not allowed with a Problem, which carries its own).
+        characteristic_length: L_c (m); default: the problem's (``problem.characteristic_length``, else the
+            shape's sqrt(area/pi)), else the RMS contact distance from the origin.
+        sensitivities: attach sensitivities and the error budget (default: True for a Problem, False for
+            contacts).
+        error_budget_samples: Monte Carlo samples of the error budget (default 1000; 0 = first order only).
+        tolerances: error-budget tolerances (default :data:`DEFAULT_TOLERANCES`).
+        seed: error-budget Monte Carlo seed.
+        equilibrium_tolerance: relative equilibrium tolerance (default 1e-6).
+
+    Returns:
+        :class:`StabilityReport`.
+    """
+    from .problem import Problem, initial_contacts
+    from .problem import characteristic_length as problem_length
+
+    problem_name, evaluated_at, free = None, "given contacts", ()
+    if isinstance(problem_or_contacts, Problem):
+        problem = problem_or_contacts
+        if load is not None:
+            raise GraspInputError("load", load, "a Problem carries its own load (problem.load); do not pass one")
+        contacts = initial_contacts(problem)
+        load = problem.load
+        problem_name, evaluated_at, free = problem.name, "initial values", _free_variables(problem)
+        if characteristic_length is None:
+            L = problem_length(problem, contacts)
+            source = ("problem.characteristic_length" if problem.characteristic_length is not None else
+                      "shape sqrt(area/pi)" if problem.shape is not None else "RMS contact distance")
+        else:
+            L, source = characteristic_length, "given"
+        sensitivities = True if sensitivities is None else sensitivities
+    else:
+        if isinstance(problem_or_contacts, Contact):
+            contacts = [problem_or_contacts]
+        else:
+            try:
+                contacts = list(problem_or_contacts)
+            except TypeError:
+                raise GraspInputError("problem_or_contacts", problem_or_contacts,
+                                      "expected a Problem, a Contact or a sequence of Contacts") from None
+        for i, c in enumerate(contacts):
+            if not isinstance(c, Contact):
+                raise GraspInputError(f"contacts[{i}]", c, "expected a graspopt.Contact")
+        if not contacts:
+            raise GraspInputError("contacts", contacts, "a grasp needs at least one contact")
+        if load is not None and not isinstance(load, Load):
+            raise GraspInputError("load", load, "expected a graspopt.Load or None")
+        load = Load() if load is None else load
+        if characteristic_length is None:
+            L, source = rms_contact_distance(contacts), "RMS contact distance"
+        else:
+            L, source = characteristic_length, "given"
+        sensitivities = False if sensitivities is None else sensitivities
+    if isinstance(L, bool) or not isinstance(L, (int, float)) or not (math.isfinite(L) and L > 0):
+        raise GraspInputError("characteristic_length", L, "must be a finite number > 0 (m)")
+    L = float(L)
+    if not (isinstance(equilibrium_tolerance, (int, float)) and equilibrium_tolerance > 0):
+        raise GraspInputError("equilibrium_tolerance", equilibrium_tolerance, "must be > 0")
+
+    G, H = load_gradient_hessian(load)
+    for c in contacts:
+        Gk, Hk = contact_gradient_hessian(c)
+        G, H = G + Gk, H + Hk
+    checks, fingers, residual, scale, rel, w, V, DHD = _grasp_checks(contacts, G, H, L, load,
+                                                                      equilibrium_tolerance)
+    stable = all(c.passed is not False for c in checks)
+    if stable:
+        reasons = tuple(c.message for c in checks)
+    else:
+        reasons = tuple(c.message for c in checks if c.passed is False)
+
+    sens = budget = None
+    if sensitivities:
+        sens = grasp_sensitivities(contacts, load, characteristic_length=L, repeated_tolerance=REPEATED_TOLERANCE)
+        samples = 1000 if error_budget_samples is None else error_budget_samples
+        budget = error_budget(contacts, load, tolerances=tolerances, n_samples=samples, seed=seed,
+                              characteristic_length=L, sensitivities=sens)
+    return StabilityReport(
+        stable=stable, reasons=reasons, checks=tuple(checks), min_eigenvalue=float(w[0]), eigenvalues=w,
+        eigenvectors=V, characteristic_length=L, characteristic_length_source=source, G=G,
+        equilibrium_residual=residual, force_scale=scale, relative_residual=rel, H=H, scaled_H=DHD,
+        fingers=tuple(fingers), contacts=tuple(contacts), load=load, problem_name=problem_name,
+        evaluated_at=evaluated_at, free_variables=free, sensitivities=sens, error_budget=budget,
+        equilibrium_tolerance=float(equilibrium_tolerance),
+    )
