@@ -4,6 +4,9 @@ SI units throughout (m, rad, N, N/m, 1/m). Equation numbers refer to the referen
 ``docs/conventions.md`` for frames, signs and the corrected forms of misprinted formulas.
 """
 
+from . import closed_forms
+from .analysis import DEFAULT_TOLERANCES, ErrorBudget, StabilityReport, analyze, error_budget
+from .batch_eval import BatchEvaluation, evaluate_contacts, evaluate_grasps, stack_contacts, stack_grasps
 from .certify import Certificate, FixedLocationSDP, GlobalSearchResult, certify, global_search
 from .compare import Comparison, DesignComparison, compare
 from .examples import flagship_problem
@@ -18,7 +21,16 @@ from .mechanics import (
 from .model import Contact, GraspInputError, Load
 from .optimize import GraspOptimizer, StructureError, clear_cache, solve, structure_key
 from .problem import Constraints, FingerSpec, Problem, SolverOptions, Variable
-from .result import STATUSES, MultistartSummary, SolveResult, problem_from_dict, problem_to_dict
+from .problem_file import FileIssue, ProblemFile, ProblemFileError, load_problem, load_problem_file, problem_from_dict
+from .result import STATUSES, MultistartSummary, SolveResult, problem_to_dict
+from .sensitivity import PARAMETERS as SENSITIVITY_PARAMETERS
+from .sensitivity import (
+    ContactSensitivity,
+    GraspSensitivity,
+    contact_sensitivities,
+    contact_sensitivity,
+    grasp_sensitivities,
+)
 from .shapes import (
     Circle,
     Ellipse,
@@ -44,5 +56,10 @@ __all__ = [
     "SolveResult", "MultistartSummary", "STATUSES", "problem_to_dict", "problem_from_dict",
     "certify", "Certificate", "FixedLocationSDP", "global_search", "GlobalSearchResult",
     "compare", "Comparison", "DesignComparison",
+    "analyze", "StabilityReport", "error_budget", "ErrorBudget", "DEFAULT_TOLERANCES",
+    "contact_sensitivity", "contact_sensitivities", "grasp_sensitivities", "GraspSensitivity", "ContactSensitivity",
+    "SENSITIVITY_PARAMETERS", "closed_forms",
+    "evaluate_contacts", "evaluate_grasps", "BatchEvaluation", "stack_contacts", "stack_grasps",
+    "load_problem", "load_problem_file", "problem_from_dict", "ProblemFile", "ProblemFileError", "FileIssue",
     "__version__",
 ]

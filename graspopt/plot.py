@@ -23,8 +23,6 @@ line styles/hatches double the colour cue. Lengths are in metres on every drawin
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -1122,16 +1120,11 @@ def save_figure(fig: Figure, path, *, dpi: int = 150) -> Path:
         raise GraspInputError("path", str(path), f"unsupported figure format; use one of {sorted(_FORMATS)}")
     path.parent.mkdir(parents=True, exist_ok=True)
     metadata = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}[fmt]
-    handle, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    try:
-        # a fixed hash salt makes SVG element ids, hence the file, reproducible
-        with os.fdopen(handle, "wb") as stream, rc_context({"svg.hashsalt": "graspopt"}):
-            fig.savefig(stream, format=fmt, dpi=dpi, metadata=metadata, bbox_inches="tight", pad_inches=0.1)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from .results_io import atomic_open
+
+    # a fixed hash salt makes SVG element ids, hence the file, reproducible
+    with atomic_open(path, "wb") as stream, rc_context({"svg.hashsalt": "graspopt"}):
+        fig.savefig(stream, format=fmt, dpi=dpi, metadata=metadata, bbox_inches="tight", pad_inches=0.1)
     return path
 
 
