@@ -623,7 +623,7 @@ def _free_variables(problem) -> tuple[str, ...]:
                 rng = ", ".join(f"[{_fmt(lo, u)}, {_fmt(hi, u)}]" for lo, hi in zip(var.lower, var.upper, strict=True))
                 init = ", ".join(_fmt(v, u) for v in var.value)
                 label = "location (shape parameter t)" if name == "location" else name
-                out.append(f"finger[{k}].{label}: initial ({init}) within {rng}")
+                out.append(f"fingers[{k}].{label}: initial ({init}) within {rng}")
     return tuple(out)
 
 

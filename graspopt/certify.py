@@ -38,7 +38,6 @@ import warnings
 from dataclasses import dataclass, replace
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 
 from .model import Contact, GraspInputError
@@ -47,16 +46,27 @@ from .result import SolveResult
 
 __all__ = ["Certificate", "FixedLocationSDP", "certify", "global_search", "GlobalSearchResult", "CVXPY_STATUS"]
 
-#: cvxpy status -> graspopt status vocabulary.
+class _LazyCvxpy:
+    """cvxpy, imported on first use: it costs ~0.7 s, which every ``import graspopt`` would otherwise pay."""
+
+    def __getattr__(self, name: str) -> Any:
+        import cvxpy
+
+        return getattr(cvxpy, name)
+
+
+cp = _LazyCvxpy()
+
+#: cvxpy status (the values of cvxpy.OPTIMAL, ...) -> graspopt status vocabulary.
 CVXPY_STATUS = {
-    cp.OPTIMAL: "optimal",
-    cp.OPTIMAL_INACCURATE: "acceptable",
-    cp.INFEASIBLE: "infeasible",
-    cp.INFEASIBLE_INACCURATE: "infeasible",
-    cp.UNBOUNDED: "error",
-    cp.UNBOUNDED_INACCURATE: "error",
-    cp.USER_LIMIT: "iteration_limit",
-    cp.SOLVER_ERROR: "error",
+    "optimal": "optimal",
+    "optimal_inaccurate": "acceptable",
+    "infeasible": "infeasible",
+    "infeasible_inaccurate": "infeasible",
+    "unbounded": "error",
+    "unbounded_inaccurate": "error",
+    "user_limit": "iteration_limit",
+    "solver_error": "error",
 }
 
 _CLARABEL = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9, "tol_ktratio": 1e-7,

@@ -155,3 +155,13 @@ def test_free_stiffness_angles_certified_at_the_returned_angles():
     cert = certify(res)
     assert cert.stiffness_angles == tuple(c.stiffness_angle for c in res.contacts)
     assert abs(cert.gap) <= 1e-6
+
+
+def test_status_table_covers_every_cvxpy_status():
+    import cvxpy as cp
+
+    from graspopt.certify import CVXPY_STATUS
+
+    statuses = {cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED,
+                cp.UNBOUNDED_INACCURATE, cp.USER_LIMIT, cp.SOLVER_ERROR}
+    assert set(CVXPY_STATUS) == statuses

@@ -1,0 +1,558 @@
+"""Batch runs (graspopt.batch): local pool and Dask give the same rows, a killed or interrupted run resumes to the
+same values, failures and dead workers are recorded without stopping the study, the lock, export, figures."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+import os
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from graspopt import cli
+from graspopt.batch import (
+    DATABASE_NAME,
+    FAILED,
+    FINISHED_STATUSES,
+    INVALID,
+    BatchError,
+    ResultStore,
+    StoreMismatchError,
+    StudyBusyError,
+    StudyLock,
+    _parse_selectors,
+    _Progress,
+    _selected,
+    export_csv,
+    run_chunk,
+    run_study,
+    sweep_series,
+)
+from graspopt.study import load_study, plan_study
+
+# Three fingers on an ellipse under a 2 N load, finger 0 frictionless: "as_given" and "sliding" are two NLP
+# structures. 4 friction values x 3 semi-axes x 2 modes = 24 cases, 2 starts each.
+PROBLEM = """
+name = "batch-test"
+[object]
+shape = "ellipse"
+semi_axes = [0.05, 0.03]
+[load]
+force = [0.0, -2.0]
+[finger_defaults]
+friction = 0.5
+tip_radius = 0.01
+stiffness = { init = [500.0, 500.0], min = [100.0, 100.0], max = [2000.0, 2000.0] }
+force = { init = [-3.0, 0.0], min = [-10.0, -5.0], max = [-0.1, 5.0] }
+[[fingers]]
+mode = "sliding"
+location = { init = 1.6, min = 0.8, max = 2.4 }
+[[fingers]]
+location = { init = 3.7, min = 3.0, max = 4.4 }
+[[fingers]]
+location = { init = 5.8, min = 5.1, max = 6.5 }
+[constraints]
+stiffness_budget = 3000.0
+[solver]
+multistart = 1
+"""
+
+STUDY = """
+[study]
+name = "sweep"
+modes = ["as_given", "sliding"]
+multistart = 2
+[[study.parameters]]
+path = "finger_defaults.friction"
+linspace = [0.2, 1.0, 4]
+[[study.parameters]]
+path = "object.semi_axes[1]"
+values = [0.025, 0.03, 0.035]
+"""
+
+DRIVER = "import sys; from graspopt.batch import main; sys.exit(main(sys.argv[1:]))"
+N_CASES = 24
+
+
+def rel_close(a, b, rtol=1e-9):
+    if a is None or b is None:
+        return a is b
+    return abs(a - b) <= rtol * max(abs(a), abs(b), 1e-300)
+
+
+def db_rows(directory: Path) -> dict[str, dict]:
+    """The stored rows read with plain sqlite3 (independent of ResultStore)."""
+    conn = sqlite3.connect(directory / DATABASE_NAME)
+    conn.row_factory = sqlite3.Row
+    try:
+        rows = [dict(r) for r in conn.execute("SELECT * FROM cases")]
+        ids = [r["id"] for r in rows]
+        assert len(ids) == len(set(ids))
+        return {r["id"]: r for r in rows}
+    finally:
+        conn.close()
+
+
+def db_runs(directory: Path) -> list[dict]:
+    conn = sqlite3.connect(directory / DATABASE_NAME)
+    conn.row_factory = sqlite3.Row
+    try:
+        return [dict(r) for r in conn.execute("SELECT * FROM runs ORDER BY id")]
+    finally:
+        conn.close()
+
+
+def assert_same_rows(rows, reference, ids=None):
+    ids = set(reference) if ids is None else set(ids)
+    assert set(rows) >= ids
+    for i in ids:
+        a, b = rows[i], reference[i]
+        assert a["status"] == b["status"], i
+        assert a["mode"] == b["mode"] and json.loads(a["params"]) == json.loads(b["params"])
+        assert rel_close(a["min_eigenvalue"], b["min_eigenvalue"]), (i, a["min_eigenvalue"], b["min_eigenvalue"])
+        assert a["n_starts"] == b["n_starts"] == 2
+
+
+@pytest.fixture(scope="module")
+def study_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("study") / "sweep.toml"
+    path.write_text(PROBLEM + STUDY, encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def reference(study_file, tmp_path_factory):
+    """An uninterrupted run on the local pool (2 workers)."""
+    plan = load_study(study_file)
+    out = tmp_path_factory.mktemp("reference")
+    summary = run_study(plan, out=out, workers=2, quiet=True)
+    return plan, summary, db_rows(out), out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+
+
+def start_driver(args, env_extra=None):
+    env = {**os.environ, **(env_extra or {})}
+    return subprocess.Popen([sys.executable, "-c", DRIVER, *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def wait_for_rows(directory: Path, n: int, proc, timeout: float = 60.0) -> int:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, f"the run ended early with status {proc.returncode}"
+        if (directory / DATABASE_NAME).is_file():
+            try:
+                conn = sqlite3.connect(directory / DATABASE_NAME, timeout=5)
+                count = conn.execute("SELECT count(*) FROM cases").fetchone()[0]
+                conn.close()
+            except sqlite3.OperationalError:  # the table is being created
+                count = 0
+            if count >= n:
+                return count
+        time.sleep(0.05)
+    raise AssertionError(f"fewer than {n} rows after {timeout} s")
+
+
+# ----------------------------------------------------------------------------------------------------- the run
+
+def test_local_pool_stores_every_case(reference):
+    plan, summary, rows, out = reference
+    assert len(plan.cases) == N_CASES
+    assert (summary.planned, summary.stored, summary.skipped, summary.failed) == (N_CASES, N_CASES, 0, 0)
+    assert summary.exit_status == 0 and not summary.interrupted
+    assert set(rows) == {c.id for c in plan.cases}
+    for case in plan.cases:
+        row = rows[case.id]
+        assert row["status"] in FINISHED_STATUSES and row["status"] != INVALID
+        assert json.loads(row["params"]) == case.params and row["mode"] == case.mode
+        assert row["case_index"] == case.index and row["attempts"] == 1
+        assert row["case_time"] > 0 and row["finished_at"] >= row["started_at"] > 0
+        assert row["worker"].count(":") == 1
+    assert sum(r["success"] for r in rows.values()) == N_CASES  # every case of this study solves
+    with ResultStore(out / DATABASE_NAME, readonly=True) as store:
+        meta = store.meta()
+        mode = store.conn.execute("PRAGMA journal_mode").fetchone()[0]
+    assert mode == "wal"
+    assert meta["problem"] == plan.problem and "study" not in meta["problem"]
+    assert meta["study"]["name"] == "sweep" and meta["multistart"] == 2
+    assert meta["versions"]["casadi"] and meta["versions"]["graspopt"]
+    assert meta["fingerprint"] == plan.fingerprint() and meta["created"]
+    assert [r["outcome"] for r in db_runs(out)] == ["completed"]
+    for name in ("sweep_finger_defaults.friction.png", "sweep_object.semi_axes_1.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in summary.figures) == sorted(["sweep_finger_defaults.friction.png",
+                                                               "sweep_object.semi_axes_1.png"])
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_stored_results_are_those_of_bare_solves(reference):
+    """The batch's values are those of solving each case's problem directly (same starts), and the stored
+    solution is the solution of that case (its substituted values reached the solver)."""
+    from graspopt.optimize import solve
+    from graspopt.result import SolveResult
+
+    plan, _, rows, _ = reference
+    for case in (plan.cases[0], plan.cases[7], plan.cases[13], plan.cases[23]):
+        direct = solve(plan.problem_for(case), multistart=2)
+        row = rows[case.id]
+        assert row["status"] == direct.status
+        assert rel_close(row["min_eigenvalue"], direct.min_eigenvalue)
+        stored = SolveResult.from_dict(json.loads(row["result"]))
+        assert stored.min_eigenvalue == row["min_eigenvalue"]
+        assert [c.friction for c in stored.contacts][1:] == [case.params["finger_defaults.friction"]] * 2
+        assert stored.problem.shape.semi_axes[1] == case.params["object.semi_axes[1]"]
+        assert [f.mode for f in stored.problem.fingers][0] == "sliding"
+        assert rel_close(row["starts_max"], max(stored.multistart.values))
+        assert rel_close(row["starts_max"], row["min_eigenvalue"])
+
+
+def test_each_worker_builds_the_nlp_once_per_structure(reference):
+    plan, _, rows, _ = reference
+    seen: dict[tuple[str, str], list[dict]] = {}
+    for row in rows.values():
+        seen.setdefault((row["worker"], row["mode"]), []).append(row)
+    for (worker, mode), group in seen.items():
+        built = [r for r in group if r["build_time"] > 0]
+        assert len(built) == 1, (worker, mode, len(built))
+        assert built[0]["started_at"] == min(r["started_at"] for r in group)
+    assert sum(r["build_time"] > 0 for r in rows.values()) == len(seen) <= 2 * 2  # workers x structures
+
+
+def test_dask_cluster_gives_identical_rows(reference, tmp_path):
+    """A Dask LocalCluster started here on loopback, used through its scheduler address (--scheduler)."""
+    from distributed import LocalCluster
+
+    plan, _, ref_rows, _ = reference
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        summary = run_study(plan, out=tmp_path, scheduler=cluster.scheduler_address, quiet=True)
+    assert summary.exit_status == 0 and summary.stored == N_CASES and not summary.warnings
+    assert summary.backend.startswith(f"Dask scheduler {cluster.scheduler_address}, 2 worker threads")
+    rows = db_rows(tmp_path)
+    assert set(rows) == set(ref_rows)
+    assert_same_rows(rows, ref_rows)
+    assert len({r["worker"] for r in rows.values()}) <= 2
+
+
+def test_dask_local_from_the_command_line(study_file, reference, tmp_path, capsys):
+    _, _, ref_rows, _ = reference
+    assert cli.main(["batch", str(study_file), "--out", str(tmp_path), "--dask-local", "2", "--no-plots"]) == 0
+    assert "Dask LocalCluster on 127.0.0.1 (2 worker processes)" in capsys.readouterr().out
+    rows = db_rows(tmp_path)
+    assert set(rows) == set(ref_rows)
+    assert_same_rows(rows, ref_rows)
+
+
+def test_resume_skips_stored_cases(reference, tmp_path):
+    plan, _, ref_rows, ref_dir = reference
+    shutil.copy(ref_dir / DATABASE_NAME, tmp_path / DATABASE_NAME)
+    summary = run_study(plan, out=tmp_path, workers=1, quiet=True, plots=False)
+    assert (summary.skipped, summary.stored, summary.run) == (N_CASES, 0, 0)
+    assert summary.exit_status == 0
+    # a larger sweep of the same problem only runs the new cases
+    bigger = plan_study({**plan.problem, "study": None}, study={
+        "name": "sweep", "modes": ["as_given", "sliding"], "multistart": 2,
+        "parameters": [{"path": "finger_defaults.friction", "linspace": [0.2, 1.0, 4]},
+                       {"path": "object.semi_axes[1]", "values": [0.025, 0.03, 0.035, 0.04]}]})
+    summary = run_study(bigger, out=tmp_path, workers=2, quiet=True, plots=False)
+    assert (summary.skipped, summary.stored) == (N_CASES, 8)
+    rows = db_rows(tmp_path)
+    assert len(rows) == 32
+    assert_same_rows(rows, ref_rows)
+
+
+def test_sigkill_mid_run_loses_only_cases_in_flight(study_file, reference, tmp_path):
+    plan, _, ref_rows, _ = reference
+    out = tmp_path / "killed"
+    proc = start_driver(["batch", str(study_file), "--out", str(out), "--workers", "2", "--chunk-size", "2"],
+                        {"GRASPOPT_SLOW_CASE": "*", "GRASPOPT_SLOW_SECONDS": "0.2"})
+    try:
+        wait_for_rows(out, 4, proc)
+        # a second run on the same folder while the first holds it is refused
+        with pytest.raises(StudyBusyError, match=r"another graspopt batch run is using .* \(pid \d+"):
+            run_study(plan, out=out, workers=1, quiet=True)
+    finally:
+        proc.kill()  # SIGKILL to the coordinating process
+        proc.wait()
+        before = db_rows(out) if (out / DATABASE_NAME).is_file() else {}
+        # its workers notice and exit (no orphans left solving)
+        workers = {int(r["worker"].rsplit(":", 1)[1]) for r in before.values()}
+        deadline = time.monotonic() + 20
+        while workers and time.monotonic() < deadline:
+            workers = {pid for pid in workers if _alive(pid)}
+            time.sleep(0.1)
+        with contextlib.suppress(ProcessLookupError):  # whatever is left of the run's process group
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=60)
+    assert not workers, f"workers {workers} outlived the killed coordinator"
+    assert 4 <= len(before) < N_CASES
+    assert [r["outcome"] for r in db_runs(out)] == ["running"]  # it never got to record its end
+    assert_same_rows(before, ref_rows, before)
+
+    summary = run_study(plan, out=out, workers=2, quiet=True)
+    assert summary.skipped == len(before) and summary.stored == N_CASES - len(before)
+    assert summary.exit_status == 0
+    after = db_rows(out)
+    assert set(after) == set(ref_rows)
+    assert_same_rows(after, ref_rows)
+    for i in before:
+        assert after[i]["run_id"] == 1 and after[i]["attempts"] == 1 and after[i]["result"] == before[i]["result"]
+
+
+def test_ctrl_c_stops_cleanly_and_resumes(study_file, reference, tmp_path, capsys):
+    _, _, ref_rows, _ = reference
+    out = tmp_path / "interrupted"
+    proc = start_driver(["batch", str(study_file), "--out", str(out), "--workers", "2", "--chunk-size", "2"],
+                        {"GRASPOPT_SLOW_CASE": "*", "GRASPOPT_SLOW_SECONDS": "0.2"})
+    try:
+        wait_for_rows(out, 4, proc)
+        os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
+        proc.wait(timeout=60)
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # nothing of the run may stay behind
+            os.killpg(proc.pid, signal.SIGKILL)
+        _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    kept = db_rows(out)
+    assert 4 <= len(kept) < N_CASES
+    assert [r["outcome"] for r in db_runs(out)] == ["interrupted"]
+    assert not list(out.glob("sweep_*.png"))  # no figures of a partial study
+    assert_same_rows(kept, ref_rows, kept)
+
+    assert cli.main(["batch", str(study_file), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    rows = db_rows(out)
+    assert set(rows) == set(ref_rows)
+    assert_same_rows(rows, ref_rows)
+
+
+def test_injected_failure_is_recorded_and_retried(study_file, reference, tmp_path, monkeypatch, capsys):
+    plan, _, ref_rows, _ = reference
+    monkeypatch.setenv("GRASPOPT_FAIL_CASE", "index=5")
+    summary = run_study(plan, out=tmp_path, workers=2, quiet=True, plots=False)
+    assert (summary.stored, summary.failed, summary.failed_total, summary.exit_status) == (N_CASES, 1, 1, 1)
+    rows = db_rows(tmp_path)
+    bad = plan.cases[5].id
+    assert rows[bad]["status"] == FAILED and rows[bad]["min_eigenvalue"] is None and rows[bad]["result"] is None
+    assert "RuntimeError: injected failure" in rows[bad]["error"] and "Traceback" in rows[bad]["error"]
+    assert_same_rows(rows, ref_rows, set(ref_rows) - {bad})
+
+    monkeypatch.delenv("GRASPOPT_FAIL_CASE")
+    summary = run_study(plan, out=tmp_path, workers=2, quiet=True, plots=False)
+    assert (summary.skipped, summary.stored, summary.exit_status) == (N_CASES, 0, 1)  # failed cases stay failed
+    capsys.readouterr()
+    status = cli.main(["batch", str(study_file), "--out", str(tmp_path), "--workers", "2", "--retry-failed"])
+    assert status == 0
+    text = capsys.readouterr().out
+    assert "23 already stored, 1 run now (1 succeeded" in text
+    rows = db_rows(tmp_path)
+    assert rows[bad]["attempts"] == 2 and rows[bad]["error"] is None
+    assert_same_rows(rows, ref_rows)
+
+
+def test_a_dying_worker_fails_only_its_case(reference, tmp_path, monkeypatch):
+    plan, _, ref_rows, _ = reference
+    victim = plan.cases[9]
+    monkeypatch.setenv("GRASPOPT_CRASH_CASE", victim.id[:8])
+    summary = run_study(plan, out=tmp_path, workers=2, chunk_size=4, quiet=True, plots=False)
+    assert (summary.stored, summary.failed, summary.exit_status) == (N_CASES, 1, 1)
+    rows = db_rows(tmp_path)
+    assert rows[victim.id]["status"] == FAILED
+    assert "worker process died" in rows[victim.id]["error"]
+    assert_same_rows(rows, ref_rows, set(ref_rows) - {victim.id})
+
+
+def test_the_lock_refuses_a_second_run(study_file, reference, tmp_path, capsys):
+    plan = reference[0]
+    with StudyLock(tmp_path):
+        with pytest.raises(StudyBusyError, match="another graspopt batch run is using"):
+            run_study(plan, out=tmp_path, workers=1, quiet=True)
+        assert cli.main(["batch", str(study_file), "--out", str(tmp_path), "--quiet"]) == 2
+        assert "another graspopt batch run" in capsys.readouterr().err
+    assert not (tmp_path / DATABASE_NAME).exists()
+
+
+def test_a_database_of_another_problem_is_not_resumed(reference, tmp_path):
+    plan, _, _, ref_dir = reference
+    shutil.copy(ref_dir / DATABASE_NAME, tmp_path / DATABASE_NAME)
+    other = plan_study(plan.problem, study={**plan.study.spec, "multistart": 3})
+    with pytest.raises(StoreMismatchError, match="different problem or multistart"):
+        run_study(other, out=tmp_path, workers=1, quiet=True)
+
+
+def test_a_rejected_combination_is_stored_as_invalid():
+    import tomllib
+
+    raw = tomllib.loads(PROBLEM)
+    # each value alone is valid (the others as in the file); init 3.2 below min 3.5 is not
+    plan = plan_study(raw, study={"parameters": [{"path": "fingers[1].location.init", "values": [3.7, 3.2]},
+                                                 {"path": "fingers[1].location.min", "values": [3.0, 3.5]}]})
+    bad = next(c for c in plan.cases if c.params["fingers[1].location.init"] == 3.2
+               and c.params["fingers[1].location.min"] == 3.5)
+    [row] = run_chunk({"problem": plan.problem, "multistart": 1}, [bad.to_dict()])
+    assert row["status"] == INVALID and row["success"] == 0
+    assert "fingers[1].location.init: init location = 3.2 is outside [min, max] = [3.5, 4.4]" in row["error"]
+    assert "result" not in row
+
+
+# ----------------------------------------------------------------------------------------------------- export
+
+def test_export_csv_has_one_row_per_case(reference, tmp_path, capsys):
+    plan, _, rows, out = reference
+    target = export_csv(out, tmp_path / "cases.csv")
+    with open(target, newline="", encoding="utf-8") as handle:
+        records = list(csv.DictReader(handle))
+    assert len(records) == N_CASES
+    assert [r["id"] for r in records] == [c.id for c in plan.cases]
+    assert list(records[0])[:4] == ["id", "finger_defaults.friction", "object.semi_axes[1]", "mode"]
+    for record in records:
+        row = rows[record["id"]]
+        params = json.loads(row["params"])
+        assert float(record["finger_defaults.friction"]) == params["finger_defaults.friction"]
+        assert float(record["object.semi_axes[1]"]) == params["object.semi_axes[1]"]
+        assert float(record["min_eigenvalue"]) == row["min_eigenvalue"]  # repr: exact round trip
+        assert record["status"] == row["status"] and record["mode"] == row["mode"]
+        assert float(record["solve_time"]) == row["solve_time"] and record["worker"] == row["worker"]
+
+    assert cli.main(["export", str(out / DATABASE_NAME), "--out", str(tmp_path / "b.csv"), "--quiet"]) == 0
+    assert (tmp_path / "b.csv").read_text(encoding="utf-8") == target.read_text(encoding="utf-8")
+    assert cli.main(["export", str(tmp_path / "nowhere")]) == 2
+    assert "no results database" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------------------------------- the CLI
+
+def test_cli_rejects_a_bad_study_with_exit_2(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text(PROBLEM + '[study]\n[[study.parameters]]\npath = "fingers[5].friction"\nvalues = [0.1]\n',
+                    encoding="utf-8")
+    assert cli.main(["batch", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "study.parameters[0].path: 'fingers[5].friction': fingers has 3 entries" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_dry_run_counts_without_running(study_file, reference, capsys):
+    _, _, _, out = reference
+    assert cli.main(["batch", str(study_file), "--out", str(out), "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    assert f"{N_CASES} cases" in text and f"{N_CASES} stored" in text
+    assert cli.main(["batch", str(study_file), "--out", str(out), "--dry-run", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert len(data["cases"]) == N_CASES and data["stored"] == N_CASES
+
+
+# ----------------------------------------------------------------------------------------------------- pieces
+
+def test_hook_selectors():
+    case = {"id": "0123456789abcdef", "index": 4, "mode": "sliding",
+            "params": {"finger_defaults.friction": 0.30000000000000004, "load.force": [0.0, -1.0]}}
+    assert _selected(_parse_selectors("X", "*"), case)
+    assert _selected(_parse_selectors("X", "0123"), case)
+    assert not _selected(_parse_selectors("X", "1234"), case)
+    assert _selected(_parse_selectors("X", "index=7,index=4"), case)
+    assert _selected(_parse_selectors("X", "mode=sliding&finger_defaults.friction=0.3"), case)
+    assert not _selected(_parse_selectors("X", "mode=rolling&finger_defaults.friction=0.3"), case)
+    assert _selected(_parse_selectors("X", "load.force=[0, -1]"), case)
+    assert not _selected(_parse_selectors("X", "load.moment=0"), case)
+    for bad in ("abc", "index=x", "a..b=1", "mode=rolling&"):
+        with pytest.raises(BatchError, match="X="):
+            _parse_selectors("X", bad)
+
+
+def test_bad_hook_is_refused_before_running(reference, tmp_path, monkeypatch):
+    monkeypatch.setenv("GRASPOPT_SLOW_CASE", "zz")
+    with pytest.raises(BatchError, match="GRASPOPT_SLOW_CASE"):
+        run_study(reference[0], out=tmp_path, workers=1, quiet=True)
+    assert not (tmp_path / DATABASE_NAME).exists()
+
+
+class _Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_plain_lines_and_bar():
+    rows = [{"status": "optimal", "success": 1}, {"status": "infeasible", "success": 0},
+            {"status": FAILED, "success": 0}]
+    stream = io.StringIO()
+    progress = _Progress("s", 3, quiet=False, stream=stream)
+    progress.update(rows)
+    line = stream.getvalue()
+    assert line.startswith("[s] 3/3 cases (100 %), ok 1, unsuccessful 1, failed 1;") and "cases/s" in line
+    quiet = io.StringIO()
+    _Progress("s", 3, quiet=True, stream=quiet).update(rows)
+    assert quiet.getvalue() == ""
+    terminal = _Terminal()
+    bar = _Progress("s", 3, quiet=False, stream=terminal)
+    bar.update(rows)
+    bar.close()
+    assert "3/3" in terminal.getvalue() and "failed 1" in terminal.getvalue()
+
+
+def test_sweep_series_by_hand():
+    import tomllib
+
+    plan = plan_study(tomllib.loads(PROBLEM), study={
+        "modes": ["as_given"], "parameters": [{"path": "load.force[1]", "values": [-1.0, -2.0]},
+                                              {"path": "finger_defaults.friction", "values": [0.3, 0.6]}]})
+    values = {(-1.0, 0.3): (10.0, 8.0, 10.0), (-1.0, 0.6): (12.0, 11.0, 12.0), (-2.0, 0.3): (5.0, 1.0, 5.0)}
+    rows = []
+    for c in plan.cases:
+        key = (c.params["load.force[1]"], c.params["finger_defaults.friction"])
+        if key in values:
+            best, lo, hi = values[key]
+            rows.append({"id": c.id, "mode": c.mode, "params": c.params, "success": 1, "min_eigenvalue": best,
+                         "starts_min": lo, "starts_max": hi})
+        else:  # (-2, 0.6) failed
+            rows.append({"id": c.id, "mode": c.mode, "params": c.params, "success": 0, "min_eigenvalue": None,
+                         "starts_min": None, "starts_max": None})
+    series = sweep_series(plan, rows)
+    xs, best, lo, hi = series["load.force[1]"]["as_given"]
+    assert xs == [-2.0, -1.0] and best == [5.0, 12.0] and lo == [1.0, 8.0] and hi == [5.0, 12.0]
+    xs, best, lo, hi = series["finger_defaults.friction"]["as_given"]
+    assert xs == [0.3, 0.6] and best == [10.0, 12.0] and lo == [1.0, 11.0] and hi == [10.0, 12.0]
+    rows = [dict(r, success=0) for r in rows]
+    assert all(math.isnan(b) for b in sweep_series(plan, rows)["load.force[1]"]["as_given"][1])
+
+
+def test_register_batch_commands_on_a_plain_argparse_parser(study_file, tmp_path, capsys):
+    import argparse
+
+    from graspopt.batch import register_batch_commands
+
+    parser = argparse.ArgumentParser(prog="graspopt")
+    register_batch_commands(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["batch", str(study_file), "--out", str(tmp_path), "--dry-run"])
+    assert args.func(args) == 0
+    assert f"{N_CASES} cases" in capsys.readouterr().out
+    args = parser.parse_args(["export", str(tmp_path)])
+    assert args.func(args) == 2  # nothing was run there
+
+
+def test_workers_that_cannot_start_stop_the_run_with_a_message(reference, tmp_path, monkeypatch):
+    import graspopt.batch as batch
+
+    monkeypatch.setattr(batch, "_worker_init", os._exit)  # every worker process dies as it starts
+    with pytest.raises(BatchError, match="the worker processes could not start") as info:
+        run_study(reference[0], out=tmp_path, workers=2, quiet=True)
+    assert info.value.exit_status == 1
+    assert db_rows(tmp_path) == {}  # no case was blamed for it
+    assert [r["outcome"] for r in db_runs(tmp_path)] == []
