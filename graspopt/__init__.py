@@ -6,6 +6,7 @@ SI units throughout (m, rad, N, N/m, 1/m). Equation numbers refer to the referen
 
 from . import closed_forms
 from .analysis import DEFAULT_TOLERANCES, ErrorBudget, StabilityReport, analyze, error_budget
+from .batch import BatchError, BatchSummary, ResultStore, export_csv, run_study
 from .batch_eval import BatchEvaluation, evaluate_contacts, evaluate_grasps, stack_contacts, stack_grasps
 from .certify import Certificate, FixedLocationSDP, GlobalSearchResult, certify, global_search
 from .compare import Comparison, DesignComparison, compare
@@ -42,6 +43,7 @@ from .shapes import (
     curve_through_points,
     shape_from_dict,
 )
+from .study import Case, Study, StudyError, StudyPlan, case_id, load_study, plan_study
 
 __version__ = "0.1.0"
 
@@ -61,5 +63,7 @@ __all__ = [
     "SENSITIVITY_PARAMETERS", "closed_forms",
     "evaluate_contacts", "evaluate_grasps", "BatchEvaluation", "stack_contacts", "stack_grasps",
     "load_problem", "load_problem_file", "problem_from_dict", "ProblemFile", "ProblemFileError", "FileIssue",
+    "load_study", "plan_study", "StudyPlan", "Study", "Case", "StudyError", "case_id",
+    "run_study", "export_csv", "BatchSummary", "BatchError", "ResultStore",
     "__version__",
 ]
