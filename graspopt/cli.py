@@ -655,7 +655,21 @@ def _run_analyze(args) -> int:
     return _run_report_command(
         args, command="analyze", module="graspopt.analysis", what="the analysis (graspopt analyze)",
         stem="analysis", title="Analysis", call=lambda mod, problem: mod.analyze(problem),
-        figures=lambda plot, mod, report, problem: _problem_figures(plot, problem))
+        figures=_analysis_figures)
+
+
+def _analysis_figures(plot, mod, report, problem) -> list[tuple[str, Callable[[], Any]]]:
+    """The grasp and its modes, d(lambda_min)/dp of every parameter, and the error budget."""
+    figures = _problem_figures(plot, problem)
+    sens = getattr(report, "sensitivities", None)
+    if sens is not None and hasattr(plot, "plot_sensitivities"):
+        groups = [f"finger {k + 1}" if k >= 0 else "load" for k in sens.fingers]
+        figures.append(("sensitivities", lambda: plot.plot_sensitivities(
+            sens.names, sens.d_min_eigenvalue_up, groups=groups, units=sens.units)))
+    budget = getattr(report, "error_budget", None)
+    if budget is not None and hasattr(plot, "plot_error_budget"):
+        figures.append(("error_budget", lambda: plot.plot_error_budget(budget)))
+    return figures
 
 
 def _comparison_figures(plot, mod, report, problem) -> list[tuple[str, Callable[[], Any]]]:
@@ -667,7 +681,7 @@ def _comparison_figures(plot, mod, report, problem) -> list[tuple[str, Callable[
 def _run_compare(args) -> int:
     return _run_report_command(
         args, command="compare", module="graspopt.compare", what="the comparison (graspopt compare)",
-        stem="comparison", title="Comparison",
+        stem="compare", title="Comparison",
         call=lambda mod, problem: mod.compare(problem, multistart=problem.solver.multistart,
                                               seed=problem.solver.seed),
         figures=_comparison_figures)

@@ -274,9 +274,9 @@ def test_compare_writes_the_comparison(tmp_path):
     assert_clean(proc)
     summary = json.loads(proc.stdout)
     assert summary["ok"] and summary["command"] == "compare"
-    data = read_json(out / "comparison.json")
-    assert data["metadata"]["command"] == "compare" and "comparison" in data
-    assert (out / "comparison.md").read_text().startswith("# Comparison: cli-two-fingers")
+    data = read_json(out / "compare.json")
+    assert data["metadata"]["command"] == "compare" and "compare" in data
+    assert (out / "compare.md").read_text().startswith("# Comparison: cli-two-fingers")
 
 
 def test_plot_rejects_what_is_not_a_result(tmp_path):
@@ -407,3 +407,14 @@ def test_json_ready_is_strict_json():
     data = json_ready({"x": [np.nan, np.int64(3), np.bool_(True)], 1: {"y": np.array([[1.0, 2.0]])}})
     assert data == {"x": [None, 3, True], "1": {"y": [[1.0, 2.0]]}}
     json.dumps(data, allow_nan=False)
+
+
+def test_analyze_and_compare_write_their_figures(tmp_path):
+    from graspopt import cli
+
+    out = tmp_path / "fig"
+    assert cli.main(["analyze", str(PROBLEMS / "block.toml"), "--out", str(out), "--quiet"]) == 0
+    for name in ("grasp", "modes", "sensitivities", "error_budget"):
+        assert (out / f"analysis_{name}.png").stat().st_size > 5_000, name
+    assert cli.main(["compare", str(PROBLEMS / "block.toml"), "--out", str(out), "--quiet", "--multistart", "2"]) == 0
+    assert (out / "compare.json").exists() and (out / "compare_designs.png").stat().st_size > 5_000
