@@ -1172,19 +1172,9 @@ def export_csv(db_or_dir: str | os.PathLike, out: str | os.PathLike | None = Non
 
 # ============================================================================================== command line
 
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
 def _configure_batch(parser, *, common: bool = False) -> None:
+    from .cli import _positive_int  # the CLI is loaded when its parser is configured
+
     parser.add_argument("file", metavar="FILE", help="problem file (TOML) with a [study] table (docs/batch.md)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=_positive_int, metavar="N",
