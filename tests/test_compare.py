@@ -129,3 +129,18 @@ def test_friction_loss_directions_of_a_single_finger():
     assert abs(abs(loss.lossy_directions[:, 0] @ DX) / np.linalg.norm(DX) - 1.0) <= 1e-12
     assert loss.losses[0] == pytest.approx(DX @ DX / graspopt.sliding_margin(c), rel=1e-12)
     assert np.abs(loss.null_space.T @ DX).max() <= 1e-12 * np.linalg.norm(DX)
+
+
+CATALOG = sorted((__import__("pathlib").Path(__file__).resolve().parent.parent / "problems").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", CATALOG, ids=[p.stem for p in CATALOG])
+def test_every_catalog_problem_rolling_never_below_sliding(path):
+    problem = graspopt.load_problem(path)
+    comparison = compare(problem, multistart=2, seed=0)
+    check_comparison(comparison)
+    for design in comparison.designs.values():
+        assert design.status in graspopt.STATUSES
+    sliding = comparison.designs["sliding"]
+    # a successful all-sliding design has f_y = 0 everywhere, so it is always cross-evaluated (and checked above)
+    assert not sliding.result.success or sliding.friction_loss is not None
