@@ -9,7 +9,11 @@ closed-form H (graspopt.mechanics.contact_terms on floats, sliding H^fs of (22) 
 same constraints (equilibrium, friction cones, sliding margin, stiffness budget, bounds), with the same
 variable scaling (s / s_ref, f / f_ref) and SLSQP's default finite-difference gradients.
 
-Run: python benchmarks/bench_optimize.py [--starts 20] [--seed 0] [--repeat 3]
+The IPOPT solve time per start is the wall time of the IPOPT call alone (``multistart.solve_times``); the
+"total per start" adds start generation, result assembly and the independent checks (``timings["total"]``).
+``--robust N`` also counts the starts reaching the best over seeds 0, 1, 2 with N starts each.
+
+Run: python benchmarks/bench_optimize.py [--starts 20] [--seed 0] [--repeat 3] [--robust 100]
 """
 
 from __future__ import annotations
@@ -130,6 +134,7 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=3, help="repeat the IPOPT multi-start to time it")
+    parser.add_argument("--robust", type=int, default=0, help="starts per seed (seeds 0, 1, 2) to count")
     args = parser.parse_args()
     problem = flagship_problem(multistart=args.starts, seed=args.seed)
 
@@ -142,21 +147,33 @@ def main() -> None:
     print(f"build time (GraspOptimizer(problem), SX + nlpsol): median {1e3 * statistics.median(builds):.1f} ms "
           f"(min {1e3 * min(builds):.1f}, max {1e3 * max(builds):.1f}) over {len(builds)} builds")
 
-    times, results = [], []
+    times, results, rep_medians = [], [], []
     for _ in range(args.repeat):
         res = opt.solve(problem, multistart=args.starts, seed=args.seed)
         times.extend(res.multistart.solve_times)
+        rep_medians.append(statistics.median(res.multistart.solve_times))
         results.append(res)
     res = results[-1]
     ms = res.multistart
     print(f"IPOPT: status {res.status}, best min eigenvalue {res.min_eigenvalue:.6f} N/m, "
           f"equilibrium residual {res.equilibrium_residual:.2e} N")
     print(f"  per start: median solve {1e3 * statistics.median(times):.2f} ms over {len(times)} solves "
-          f"(p10 {1e3 * np.percentile(times, 10):.2f}, p90 {1e3 * np.percentile(times, 90):.2f}), "
-          f"median iterations {statistics.median(ms.iterations):.0f}")
+          f"(p10 {1e3 * np.percentile(times, 10):.2f}, p90 {1e3 * np.percentile(times, 90):.2f}; medians of the "
+          f"{args.repeat} repeats {', '.join(f'{1e3 * t:.2f}' for t in rep_medians)}), "
+          f"median iterations {statistics.median(ms.iterations):.0f} (mean {statistics.mean(ms.iterations):.1f})")
     print(f"  starts reaching the best (rel. 1e-6): {ms.n_reached_best}/{ms.n_starts} "
           f"= {100 * ms.fraction_reached_best:.0f} %; statuses {dict(_count(ms.statuses))}")
-    print(f"  total for {ms.n_starts} starts incl. result assembly: {1e3 * res.timings['total']:.1f} ms")
+    totals = [r.timings["total"] / r.multistart.n_starts for r in results]
+    overhead = [(r.timings["total"] - r.timings["solve"] - r.timings["build_orders"]) / r.multistart.n_starts
+                for r in results]
+    print(f"  total per start incl. start generation, result assembly and checks: median "
+          f"{1e3 * statistics.median(totals):.2f} ms (outside IPOPT {1e3 * statistics.median(overhead):.2f} ms); "
+          f"solvers built for new pivot orders: {1e3 * sum(r.timings['build_orders'] for r in results):.1f} ms "
+          f"in total ({len(opt._solvers)} orders)")
+    if args.robust:
+        reached = [opt.solve(problem, multistart=args.robust, seed=s).multistart for s in range(3)]
+        print(f"  robustness: {' + '.join(f'{m.n_reached_best}/{m.n_starts}' for m in reached)} starts reach the best "
+              f"(seeds 0, 1, 2)")
 
     model = SlsqpModel(problem, opt)
     sc = _scales(problem)

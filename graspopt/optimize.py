@@ -6,7 +6,7 @@ the contact-location parameter t on the shape (contact frame from ``shape.contac
 phi (rad); plus an epigraph variable t and a lower-triangular slack L::
 
     maximize    t
-    subject to  D H D / s_ref - t I = L L^T,  diag(L) >= 0          (D H D - t s_ref I is PSD)
+    subject to  P^T (D H D / s_ref - t I) P = L L^T,  diag(L) >= 0  (D H D - t s_ref I is PSD; P a pivot order)
                 D (G_e + sum_k G_k) / f_ref = 0                       (equilibrium, eqs. (12), (15)/(21))
                 -f_xk >= f_min                                         (pushing, eq. (16))
                 |f_yk| <= mu_k (-f_xk)             rolling fingers      (friction cone)
@@ -95,6 +95,7 @@ BEST_RTOL = 1e-6
 ACTIVE_RTOL = 1e-6
 
 _TRI = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))
+_IDENTITY_ORDER = (0, 1, 2)
 _SUCCESS = ("optimal", "acceptable")
 
 
@@ -426,7 +427,8 @@ class GraspOptimizer:
                                          pair=(i, j)))
                         g.append(d2 / L_c**2)
 
-        # epigraph: D H D / s_ref - t I = L L^T
+        # epigraph: D H D / s_ref - t I = P L L^T P^T (P: the pivot order, see _solver_for); rows "sdp.ab" are
+        # always the lower-triangle entries (a, b) of M itself, whatever the order
         t = free("t", "t", None)
         Lsym = {}
         for i, j in _TRI:
@@ -434,12 +436,11 @@ class GraspOptimizer:
         D = (1.0, 1.0, 1.0 / L_c)
         M = [[H[i][j] * D[i] * D[j] / s_ref for j in range(3)] for i in range(3)]
         for i, j in _TRI:
-            llt = sum(Lsym[i, k] * Lsym[j, k] for k in range(j + 1))
             rows.append(_Row(f"sdp.{i}{j}", "sdp", "sdp"))
-            g.append(M[i][j] - (t if i == j else 0) - llt)
 
         xv, pv = x.vector(), p.vector()
-        gv = ca.vertcat(*g)
+        self._nlp_parts = (xv, pv, t, tuple(g), M, Lsym)
+        gv = ca.vertcat(*g, *self._epigraph_rows(_IDENTITY_ORDER))
         self.x_names, self.p_names = tuple(x.names), tuple(p.names)
         self.g_names = tuple(r.name for r in rows)
         self._rows = tuple(rows)
@@ -457,7 +458,10 @@ class GraspOptimizer:
             # no residual check / iterative refinement of the KKT solves: 8-10 % faster, same iterates measured
             "ipopt.fast_step_computation": "yes",
         }
-        self._solver = ca.nlpsol("graspopt", "ipopt", {"x": xv, "p": pv, "f": -t, "g": gv}, opts)
+        self._opts = opts
+        self._solver = self._make_solver(_IDENTITY_ORDER)
+        self._solvers: dict[tuple[int, ...], ca.Function] = {}  # other pivot orders, built on first use
+        self.order_build_time = 0.0
         Mm = ca.vertcat(*[ca.horzcat(*row) for row in M])
         margins = ca.vertcat(*margin_exprs) if margin_exprs else ca.SX(0, 1)
         self._aux = ca.Function("aux", [xv, pv], [Mm, margins, gv], ["x", "p"], ["M", "margins", "g"])
@@ -482,6 +486,37 @@ class GraspOptimizer:
                 if self._structure[i][0] != "free" and self._structure[j][0] != "free":
                     constant.add(f"min_contact_distance.{i}-{j}")
         self._constant_rows = frozenset(constant)
+
+    def _epigraph_rows(self, order: tuple[int, ...]) -> list:
+        """Rows ``M_ab - t delta_ab - (L L^T)_{ij}`` for (a, b) in M's lower triangle, i = pos(a), j = pos(b).
+
+        ``order`` lists M's indices in factorization order: ``M[order][:, order] - t I = L L^T``.
+        """
+        _, _, t, _, M, Lsym = self._nlp_parts
+        pos = {a: i for i, a in enumerate(order)}
+        rows = []
+        for a, b in _TRI:
+            i, j = max(pos[a], pos[b]), min(pos[a], pos[b])
+            llt = sum(Lsym[i, k] * Lsym[j, k] for k in range(j + 1))
+            rows.append(M[a][b] - (t if a == b else 0) - llt)
+        return rows
+
+    def _make_solver(self, order: tuple[int, ...]) -> ca.Function:
+        xv, pv, t, g, _, _ = self._nlp_parts
+        # common-subexpression elimination: ~10 % fewer SX instructions in g, J_g and the Hessian
+        gv = ca.cse(ca.vertcat(*g, *self._epigraph_rows(order)))
+        return ca.nlpsol("graspopt", "ipopt", {"x": xv, "p": pv, "f": -t, "g": gv}, self._opts)
+
+    def _solver_for(self, order: tuple[int, ...]) -> ca.Function:
+        """The IPOPT solver whose Cholesky slack factorizes M in pivot ``order`` (others built on first use, ~5 ms)."""
+        if order == _IDENTITY_ORDER:
+            return self._solver
+        solver = self._solvers.get(order)
+        if solver is None:
+            start = time.perf_counter()
+            solver = self._solvers[order] = self._make_solver(order)
+            self.order_build_time += time.perf_counter() - start
+        return solver
 
     # ---- numbers of one problem
     def _check_structure(self, problem: Problem) -> None:
@@ -600,8 +635,9 @@ class GraspOptimizer:
             starts.append(z)
         return starts
 
-    def _complete_start(self, z: np.ndarray, p: np.ndarray, lo: np.ndarray) -> np.ndarray:
-        """Fill the margin slacks, t0 = lambda_min(M0) - 5 % and L0 = chol(M0 - t0 I) into a start."""
+    def _complete_start(self, z: np.ndarray, p: np.ndarray, lo: np.ndarray,
+                        order: tuple[int, ...] = _IDENTITY_ORDER) -> np.ndarray:
+        """Fill the margin slacks, t0 = lambda_min(M0) - 5 % and L0 = chol((M0 - t0 I)[order, order]) into a start."""
         x0 = z.copy()
         margin_slots = [i for i, (kind, _, _) in enumerate(self._x_kind) if kind == "margin"]
         if margin_slots:
@@ -621,7 +657,7 @@ class GraspOptimizer:
         eig = np.linalg.eigvalsh(M0)
         lam = eig[0]
         t0 = lam - 0.05 * max(abs(lam), 0.05 * np.max(np.abs(eig)), 1e-6)
-        Lc = np.linalg.cholesky(M0 - t0 * np.eye(3))
+        Lc = np.linalg.cholesky((M0 - t0 * np.eye(3))[np.ix_(order, order)])
         x0[self._x_index["t"]] = t0
         for i, j in _TRI:
             x0[self._x_index[f"L{i}{j}"]] = Lc[i, j]
@@ -675,13 +711,22 @@ class GraspOptimizer:
             return context.failed("infeasible", "a constraint no free variable can change is violated", pre,
                                   x=starts[0])
         runs = []
+        # Cholesky pivot order: M's own order until a start succeeds (so start 0, warm or not, is solved as
+        # before), then the diagonal-pivoting order of M* - t* I at the best point so far (its near-null
+        # directions last; see docs/optimizer.md)
+        order, best_value = _IDENTITY_ORDER, -math.inf
+        built_before = self.order_build_time
         for z in starts:
             try:
-                x0 = self._complete_start(z, p, lo)
+                x0 = self._complete_start(z, p, lo, order)
             except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
                 runs.append(_Run(None, None, None, "error", f"no start point: {exc}", 0, 0.0, math.nan, math.inf))
                 continue
-            runs.append(context.run(x0))
+            run = context.run(x0, self._solver_for(order))
+            runs.append(run)
+            if run.status in _SUCCESS and run.value > best_value and run.M is not None:
+                best_value, order = run.value, _pivot_order(run.M)
+        context.order_build_time = self.order_build_time - built_before
         try:
             return context.finish(runs)
         except (GraspInputError, np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
@@ -700,6 +745,7 @@ class _Run:
     time: float
     value: float  # lambda_min (N/m) of the scaled H at x, NaN if none
     violation: float  # max scaled NLP constraint/bound violation
+    M: np.ndarray | None = None  # D H D / s_ref at x
 
 
 class _Context:
@@ -708,18 +754,23 @@ class _Context:
     def __init__(self, opt: GraspOptimizer, problem, sc, p, lo, hi, lbg, ubg, seed, t_start):
         self.opt, self.problem, self.sc, self.p = opt, problem, sc, p
         self.lo, self.hi, self.lbg, self.ubg = lo, hi, lbg, ubg
+        # CasADi inputs converted once per solve call (numpy -> DM costs ~0.06 ms per start otherwise)
+        self._dm = {"p": ca.DM(p), "lbx": ca.DM(lo), "ubx": ca.DM(hi), "lbg": ca.DM(lbg), "ubg": ca.DM(ubg)}
         self.seed, self.t_start = seed, t_start
+        self.order_build_time = 0.0
 
-    def run(self, x0: np.ndarray) -> _Run:
+    def run(self, x0: np.ndarray, solver: ca.Function | None = None) -> _Run:
         opt = self.opt
+        solver = opt._solver if solver is None else solver
+        x0 = ca.DM(x0)
         start = time.perf_counter()
         try:
-            sol = opt._solver(x0=x0, p=self.p, lbx=self.lo, ubx=self.hi, lbg=self.lbg, ubg=self.ubg)
-            stats = opt._solver.stats()
+            sol = solver(x0=x0, **self._dm)
+            elapsed = time.perf_counter() - start  # the IPOPT call only (stats and conversions excluded)
+            stats = solver.stats()
         except Exception as exc:  # noqa: BLE001 - any failure inside CasADi/IPOPT becomes status "error"
             return _Run(None, None, None, "error", f"{type(exc).__name__}: {exc}", 0,
                         time.perf_counter() - start, math.nan, math.inf)
-        elapsed = time.perf_counter() - start
         message = str(stats.get("return_status", "unknown"))
         status = STATUS_TABLE.get(message, "error")
         x = np.asarray(sol["x"], dtype=float).ravel()
@@ -728,11 +779,14 @@ class _Context:
             float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0)),
             float(np.max(np.maximum(self.lo - x, x - self.hi), initial=0.0)),
         )
-        value = math.nan
+        value, M = math.nan, None
         if np.all(np.isfinite(x)):
             M = np.asarray(opt._aux(x, self.p)[0], dtype=float)
+            M = 0.5 * (M + M.T)
             if np.all(np.isfinite(M)):
-                value = float(np.linalg.eigvalsh(0.5 * (M + M.T))[0] * self.sc.s_ref)
+                value = float(np.linalg.eigvalsh(M)[0] * self.sc.s_ref)
+            else:
+                M = None
         else:
             status, message = "error", message + " (non-finite point)"
         iterations = stats.get("iter_count", 0)
@@ -740,7 +794,7 @@ class _Context:
             iterations = 0  # IPOPT failed before iterating: the counter is garbage
         iterations = int(iterations)
         return _Run(x, np.asarray(sol["lam_g"], dtype=float).ravel(), np.asarray(sol["lam_x"], dtype=float).ravel(),
-                    status, message, iterations, elapsed, value, violation)
+                    status, message, iterations, elapsed, value, violation, M)
 
     # ---- contacts from an NLP point
     def design_values(self, x: np.ndarray) -> np.ndarray:
@@ -910,7 +964,7 @@ class _Context:
             n_starts=len(runs), n_reached_best=n_best, values=tuple(r.value for r in runs),
             statuses=tuple(r.status for r in runs), iterations=tuple(r.iterations for r in runs),
             solve_times=tuple(r.time for r in runs), best_index=-1 if best is None else best, rtol=BEST_RTOL)
-        timings = {"build": self.opt.build_time, "solve": solve_time,
+        timings = {"build": self.opt.build_time, "build_orders": self.order_build_time, "solve": solve_time,
                    "best_start": run.time if run is not None else 0.0,
                    "total": time.perf_counter() - self.t_start}
         success = status in _SUCCESS
@@ -921,6 +975,25 @@ class _Context:
             active_constraints=active, multipliers=multipliers, sliding_margins=margins,
             iterations=run.iterations if run is not None else 0, timings=timings, multistart=summary,
             message=message, diagnosis=diagnosis, **self._common())
+
+
+def _pivot_order(A: np.ndarray) -> tuple[int, ...]:
+    """Diagonal-pivoting (pivoted Cholesky) order of ``A - lambda_min(A) I``: largest remaining pivot first.
+
+    Factorizing the epigraph slack in this order puts the (near-)null directions of ``M* - t* I`` last, so
+    the ill-determined entries of L are confined to its trailing block.
+    """
+    A = 0.5 * (A + A.T)
+    B = A - np.linalg.eigvalsh(A)[0] * np.eye(len(A))
+    order, remaining = [], list(range(len(A)))
+    while remaining:
+        k = max(remaining, key=lambda i: B[i, i])
+        order.append(k)
+        remaining.remove(k)
+        if B[k, k] > 0:
+            v = B[:, k] / math.sqrt(B[k, k])
+            B = B - np.outer(v, v)
+    return tuple(order)
 
 
 def _is_constant(name: str, constant: frozenset) -> bool:

@@ -307,3 +307,66 @@ def test_warm_start_reaches_the_same_optimum_quickly():
     assert warm.iterations < min(cold.multistart.iterations)
     with pytest.raises(GraspInputError, match="warm_start"):
         opt.solve(problem, warm_start="previous")
+
+
+def test_pivot_order_is_diagonal_pivoting_of_the_shifted_matrix():
+    from graspopt.optimize import _pivot_order
+
+    # M - lambda_min I = diag(0, 0, 2): the zeta pivot first, then the null directions in index order.
+    assert _pivot_order(np.diag([1.0, 1.0, 3.0])) == (2, 0, 1)
+    # A rotated double eigenvalue: M = 2 I + 3 v v^T with v = (1, 1, 0)/sqrt(2); M - 2 I = 3 v v^T has
+    # diagonal (1.5, 1.5, 0): pivot 0 first; its Schur complement is exactly zero, ties go to the lower index.
+    v = np.array([1.0, 1.0, 0.0]) / math.sqrt(2)
+    assert _pivot_order(2 * np.eye(3) + 3 * np.outer(v, v)) == (0, 1, 2)
+    # Distinct eigenvalues: the (x, y) block [[5, 2], [2, 3]] has eigenvalues 4 +- sqrt(5), zeta has 2.5, so
+    # lambda_min = 4 - sqrt(5) ~ 1.764 and B = M - lambda_min I has diagonal (3.236, 1.236, 0.736): pivot 0;
+    # the (x, y) block of B is rank one, so the Schur complement leaves y at 0 and zeta at 0.736: then 2, then 1.
+    M = np.array([[5.0, 2.0, 0.0], [2.0, 3.0, 0.0], [0.0, 0.0, 2.5]])
+    lam = 4 - math.sqrt(5)
+    B = M - lam * np.eye(3)
+    assert B[0, 0] > B[1, 1] > B[2, 2]
+    assert B[1, 1] - B[0, 1] ** 2 / B[0, 0] == pytest.approx(0.0, abs=1e-12)
+    assert _pivot_order(M) == (0, 2, 1)
+
+
+@pytest.mark.parametrize("order", [(0, 1, 2), (1, 0, 2), (0, 2, 1), (1, 2, 0), (2, 1, 0), (2, 0, 1)])
+def test_every_pivot_order_gives_the_hand_derived_optimum(order):
+    # The epigraph rows in any factorization order: at the solution, M[order][:, order] - t I must equal L L^T
+    # (reconstructed here in numpy from the returned L), and t the hand-derived optimum of the block problem.
+    from graspopt.optimize import _Context, _scales
+
+    B, f_min = 2000.0, 0.5
+    expected = (B - 2 * f_min * (W - R) / W**2) / 2
+    problem = block_problem(budget=B, f_min=f_min)
+    opt = GraspOptimizer(problem)
+    sc = _scales(problem)
+    p = opt._parameters(problem, sc)
+    lo, hi, _ = opt._design_bounds(problem, sc)
+    lbg, ubg = opt._row_bounds(problem, sc)
+    context = _Context(opt, problem, sc, p, lo, hi, lbg, ubg, 0, 0.0)
+    z = opt._start_designs(problem, lo, hi, 2, 0, None)[1]
+    run = context.run(opt._complete_start(z, p, lo, order), opt._solver_for(order))
+    assert run.status == "optimal"
+    assert run.value == pytest.approx(expected, rel=1e-7)
+    ix = opt._x_index
+    L = np.zeros((3, 3))
+    for i, j in ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2)):
+        L[i, j] = run.x[ix[f"L{i}{j}"]]
+    M = np.asarray(opt._aux(run.x, p)[0], dtype=float)
+    t = run.x[ix["t"]]
+    assert M[np.ix_(order, order)] - t * np.eye(3) == pytest.approx(L @ L.T, abs=1e-8)
+    assert t * sc.s_ref == pytest.approx(expected, rel=1e-7)
+
+
+def test_multistart_switches_to_the_pivot_order_of_the_best_point():
+    problem = flagship_problem(multistart=3, seed=0)
+    opt = GraspOptimizer(problem)
+    res = opt.solve(problem)
+    assert res.success
+    # start 0 in M's own order; a new order was built after it (zeta, the largest direction at the optimum, first)
+    assert res.eigenvalues[2] > res.eigenvalues[1] * 1.05
+    assert list(opt._solvers) == [(2, 0, 1)]
+    assert res.timings["build_orders"] > 0
+    again = opt.solve(problem)
+    assert again.timings["build_orders"] == 0.0  # reused
+    assert again.min_eigenvalue == res.min_eigenvalue and again.contacts == res.contacts
