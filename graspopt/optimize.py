@@ -865,6 +865,8 @@ class _Context:
         return polished if np.max(np.abs(D * G2)) < np.max(np.abs(r)) else contacts
 
     def constant_violations(self, z: np.ndarray) -> str:
+        if not self.opt._constant_rows:
+            return ""  # every constraint depends on a free variable: nothing to check before solving
         try:
             contacts, locations, _ = self.contacts(z)
         except GraspInputError as exc:
