@@ -45,15 +45,16 @@ class GraspInputError(ValueError):
         super().__init__(f"{field_name} = {value!r}: {reason}")
 
 
-def _finite_scalar(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        if isinstance(value, np.ndarray) and value.shape == ():
+def _finite_scalar(name: str, value: Any, error: type[ValueError] = GraspInputError) -> float:
+    """``value`` as a finite float, else ``error(name, value, reason)`` (GraspInputError or ShapeError)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iuf":
             value = value.item()
         else:
-            raise GraspInputError(name, value, "expected a real number")
+            raise error(name, value, "expected a real number")
     value = float(value)
     if not math.isfinite(value):
-        raise GraspInputError(name, value, "must be finite (no NaN or infinity)")
+        raise error(name, value, "must be finite (no NaN or infinity)")
     return value
 
 

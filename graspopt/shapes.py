@@ -39,6 +39,8 @@ from typing import Any, ClassVar, NamedTuple
 import casadi as ca
 import numpy as np
 
+from .model import _finite_scalar
+
 __all__ = [
     "ShapeError",
     "Shape",
@@ -130,15 +132,7 @@ def _scalar(v: Any, t: Any, mode: str) -> Any:
 
 
 def _real(name: str, value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iuf":
-            value = value.item()
-        else:
-            raise ShapeError(name, value, "expected a real number")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ShapeError(name, value, "must be finite (no NaN or infinity)")
-    return value
+    return _finite_scalar(name, value, ShapeError)
 
 
 def _positive(name: str, value: Any) -> float:
