@@ -20,6 +20,7 @@ import numpy as np
 from .mechanics import friction_direction, grasp_gradient_hessian, sliding_margin
 from .model import SLIDING_FY_TOLERANCE, Contact
 from .problem import Problem, characteristic_length
+from .results_io import json_ready
 
 __all__ = ["ModelEvaluation", "DesignComparison", "Comparison", "compare", "evaluate_design_modes",
            "friction_loss"]
@@ -200,11 +201,8 @@ def _vec(v: np.ndarray) -> str:
 
 
 def _json(value: Any) -> Any:
-    array = np.asarray(value, dtype=float)
-    if array.ndim == 0:
-        x = float(array)
-        return x if np.isfinite(x) else None
-    return [_json(a) for a in array]
+    """numpy values as strict JSON (NaN -> None), the convention of :func:`graspopt.results_io.json_ready`."""
+    return json_ready(np.asarray(value, dtype=float))
 
 
 def _evaluate(contacts: list[Contact], load, L_c: float, model: str) -> ModelEvaluation:
@@ -225,8 +223,12 @@ def _evaluate(contacts: list[Contact], load, L_c: float, model: str) -> ModelEva
     return ModelEvaluation(model, True, "", w, v, float(w[0]), margins, feasible)
 
 
-def friction_loss(contacts: list[Contact], load, L_c: float, rolling_min: float | None = None) -> FrictionLoss:
-    """``H^fd = sum_k X_k X_k^T / s'22_k`` (28) of a design with f_y = 0, its rank and directions."""
+def friction_loss(contacts: list[Contact], load, L_c: float,
+                  evaluations: dict[str, ModelEvaluation] | None = None) -> FrictionLoss:
+    """``H^fd = sum_k X_k X_k^T / s'22_k`` (28) of a design with f_y = 0, its rank and directions.
+
+    ``evaluations`` (from :func:`evaluate_design_modes`) saves re-evaluating the design under both models.
+    """
     D = np.diag([1.0, 1.0, 1.0 / L_c])
     X = np.column_stack([friction_direction(c) for c in contacts])
     margins = np.array([sliding_margin(c) for c in contacts])
@@ -236,11 +238,11 @@ def friction_loss(contacts: list[Contact], load, L_c: float, rolling_min: float 
     w, v = w[order], v[:, order]
     scale = max(abs(w[0]), 1e-300)
     nonzero = np.abs(w) > _RANK_RTOL * scale
-    sliding = [c.replace(mode="sliding", force=(c.force[0], 0.0)) for c in contacts]
-    rolling = [c.replace(mode="rolling") for c in contacts]
-    w_s, v_s = np.linalg.eigh(_scaled(grasp_gradient_hessian(sliding, load)[1], L_c))
-    w_r = np.linalg.eigvalsh(_scaled(grasp_gradient_hessian(rolling, load)[1], L_c))
-    unstable = v_s[:, w_s <= 0] if w_r[0] > 0 else np.zeros((3, 0))
+    if evaluations is None:
+        evaluations = {m: _evaluate(contacts, load, L_c, m) for m in ("rolling", "sliding")}
+    rolling, sliding = evaluations["rolling"], evaluations["sliding"]
+    unstable = (sliding.eigenvectors[:, sliding.eigenvalues <= 0] if rolling.min_eigenvalue > 0
+                else np.zeros((3, 0)))
     return FrictionLoss(H_fd=H_fd, rank=int(nonzero.sum()), null_space=v[:, ~nonzero],
                         lossy_directions=v[:, nonzero], losses=w[nonzero],
                         unstable_without_friction=unstable, directions=(D @ X).T)
@@ -250,9 +252,7 @@ def evaluate_design_modes(contacts, load, L_c: float) -> tuple[dict[str, ModelEv
     """Evaluate a design (its contacts) as all-rolling and as all-sliding, plus the friction loss."""
     contacts = list(contacts)
     evaluations = {m: _evaluate(contacts, load, L_c, m) for m in ("rolling", "sliding")}
-    loss = None
-    if evaluations["sliding"].meaningful:
-        loss = friction_loss(contacts, load, L_c)
+    loss = friction_loss(contacts, load, L_c, evaluations) if evaluations["sliding"].meaningful else None
     return evaluations, loss
 
 

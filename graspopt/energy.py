@@ -168,19 +168,21 @@ def energy_derivatives(contact: Contact) -> tuple[np.ndarray, np.ndarray, float]
     return G, Uee - np.outer(Ues, Ues) / Uss, float(Uss)
 
 
+@lru_cache(maxsize=1)
+def _load_derivatives_function():
+    """Gradient and Hessian of U_e(eps; F, q, M) at eps, built once."""
+    eps = ca.SX.sym("eps", 3)
+    F, q, M = ca.SX.sym("F", 2), ca.SX.sym("q", 2), ca.SX.sym("M")
+    Ue = -ca.dot(F, _rot(eps[2]) @ q + eps[:2] - q) - M * eps[2]
+    return ca.Function("dUe", [eps, F, q, M], [ca.gradient(Ue, eps), ca.hessian(Ue, eps)[0]])
+
+
 def grasp_energy_derivatives(contacts: Sequence[Contact], load: Load | None = None):
     """G and H of the whole grasp from the energy reference (AD), load included by AD of U_e too."""
-    zeta = ca.SX.sym("zeta")
-    t = ca.SX.sym("t", 2)
     G = np.zeros(3)
     H = np.zeros((3, 3))
     if load is not None:
-        q = ca.DM(load.point)
-        F = ca.DM(load.force)
-        eps = ca.vertcat(t, zeta)
-        Ue = -ca.dot(F, _rot(zeta) @ q + t - q) - load.moment * zeta
-        fn = ca.Function("Ue", [eps], [ca.gradient(Ue, eps), ca.hessian(Ue, eps)[0]])
-        g, h = fn(np.zeros(3))
+        g, h = _load_derivatives_function()(np.zeros(3), load.force, load.point, load.moment)
         G += np.array(g).ravel()
         H += np.array(h)
     for contact in contacts:
