@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from .conventions import default_characteristic_length
 from .model import MODES, GraspInputError, Load, _finite_scalar
 
 __all__ = ["Variable", "FingerSpec", "Constraints", "SolverOptions", "Problem", "finger_contact", "initial_contacts",
@@ -344,12 +345,9 @@ def initial_contacts(problem: Problem):
 
 
 def characteristic_length(problem: Problem, contacts=None) -> float:
-    """L_c (m) used in D = diag(1, 1, 1/L_c): the problem's value, else the shape's, else the RMS contact
-    distance from the origin (at the given contacts, default the initial ones)."""
-    if problem.characteristic_length is not None:
-        return problem.characteristic_length
-    if problem.shape is not None:
-        return float(problem.shape.characteristic_length)
-    contacts = initial_contacts(problem) if contacts is None else contacts
-    rms = math.sqrt(sum(c.position[0] ** 2 + c.position[1] ** 2 for c in contacts) / len(contacts))
-    return rms if rms > 0 else 1.0
+    """L_c (m) used in D = diag(1, 1, 1/L_c), by :func:`graspopt.conventions.default_characteristic_length`
+    (the contacts default to the initial ones)."""
+    if problem.characteristic_length is None and problem.shape is None:
+        contacts = initial_contacts(problem) if contacts is None else contacts
+        return default_characteristic_length(None, None, [c.position for c in contacts])
+    return default_characteristic_length(problem.characteristic_length, problem.shape)
