@@ -28,7 +28,17 @@ __all__ = [
     "scaling_matrix",
     "scaling_diagonal",
     "scaled_stiffness",
+    "DEFINITENESS_RTOL",
+    "EQUILIBRIUM_RTOL",
+    "definiteness_margin",
+    "is_positive_definite",
+    "force_scale",
 ]
+
+#: a stiffness matrix is positive definite when lambda_min(S H S) > DEFINITENESS_RTOL, S = diag(H_ii)^(-1/2)
+DEFINITENESS_RTOL = 1e-9
+#: equilibrium holds when max |G_i| (G_zeta / L_c) <= EQUILIBRIUM_RTOL times the grasp's force scale (N)
+EQUILIBRIUM_RTOL = 1e-6
 
 
 class Status(StrEnum):
@@ -102,3 +112,33 @@ def scaled_stiffness(H: Any, characteristic_length: float) -> np.ndarray:
     H = np.asarray(H, dtype=float)
     d = np.array(scaling_diagonal(float(characteristic_length)))
     return H * d[:, None] * d[None, :]
+
+
+def definiteness_margin(H: Any) -> float:
+    """lambda_min of the dimensionless ``S H S`` with ``S = diag(H_ii)^(-1/2)`` (unit diagonal).
+
+    Independent of units, of L_c and of a common scale of stiffnesses and forces (``D H D`` has the same ``S H S``
+    for every diagonal D > 0). Returns ``-inf`` when a diagonal entry is <= 0 (H is then not positive definite) and
+    NaN when H has a non-finite entry.
+    """
+    H = np.asarray(H, dtype=float)
+    if not np.all(np.isfinite(H)):
+        return float("nan")
+    diag = np.diag(H)
+    if np.any(diag <= 0):
+        return float("-inf")
+    s = 1.0 / np.sqrt(diag)
+    A = H * s[:, None] * s[None, :]
+    return float(np.linalg.eigvalsh(0.5 * (A + A.T))[0])
+
+
+def is_positive_definite(H: Any, rtol: float = DEFINITENESS_RTOL) -> bool:
+    """The stability rule for a grasp stiffness matrix: :func:`definiteness_margin` > ``rtol`` (dimensionless)."""
+    margin = definiteness_margin(H)
+    return bool(math.isfinite(margin) and margin > rtol)
+
+
+def force_scale(forces: Iterable[Iterable[float]], load_force: Iterable[float] = (0.0, 0.0)) -> float:
+    """The grasp's force scale (N): the largest contact or load force component, at least 1e-300."""
+    values = [abs(float(v)) for f in forces for v in f] + [abs(float(v)) for v in load_force]
+    return max(values + [1e-300])

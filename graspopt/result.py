@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .conventions import EQUILIBRIUM_RTOL, force_scale, is_positive_definite
 from .model import Contact, Load
 from .problem import Constraints, FingerSpec, Problem, SolverOptions
 
@@ -228,6 +229,21 @@ class SolveResult:
             value = np.array(getattr(self, name), dtype=float)
             value.setflags(write=False)
             object.__setattr__(self, name, value)
+
+    @property
+    def stable(self) -> bool:
+        """True when the returned grasp is a stable equilibrium: G = 0 (relative to the grasp's force scale,
+        :data:`graspopt.conventions.EQUILIBRIUM_RTOL`), s'22 > 0 for every sliding finger (eq. (20)) and H
+        positive definite by the dimensionless rule :func:`graspopt.conventions.is_positive_definite`."""
+        if not self.contacts or not np.all(np.isfinite(self.H)):
+            return False
+        scale = force_scale([c.force for c in self.contacts], self.problem.load.force)
+        if not self.equilibrium_residual <= EQUILIBRIUM_RTOL * scale:
+            return False
+        for c, margin in zip(self.contacts, self.sliding_margins, strict=True):
+            if c.mode == "sliding" and not margin > 0:
+                return False
+        return is_positive_definite(self.H)
 
     @property
     def stiffnesses(self) -> tuple[tuple[float, float], ...]:
