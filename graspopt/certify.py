@@ -23,7 +23,7 @@ locations with the SDP and refines the best grid points with the NLP.
 
 Force bounds are relaxed by ``force_relaxation`` (default 1e-8 N): with three sliding fingers, fixing the
 locations fixes the normal forces by equilibrium, and a point where the NLP sits on a force bound would
-otherwise read as infeasible (shared/NLP_NOTES.md). NLP_NOTES suggest 1e-6 N; measured on random problems, 1e-6 N
+otherwise read as infeasible (docs/optimizer.md). A prototype used 1e-6 N; measured on random problems, 1e-6 N
 lifts t* by up to 5e-6 relative where |t*| is small (the relaxation is a real one), while 1e-8 N never turned a
 feasible NLP point infeasible: the NLP returns points within 1e-10 relative of its force bounds
 (``bound_relax_factor`` 1e-10) and polishes equilibrium to ~1e-16 N.

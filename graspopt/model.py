@@ -1,7 +1,7 @@
 """Physical description of a planar grasp: contacts and the external load.
 
 Frozen dataclasses, SI units throughout. Conventions follow the reference paper (Section II) and
-``shared/NOTES.md``:
+``docs/conventions.md``:
 
 * The base frame is the initial object frame. An object displacement ``eps = (x, y, zeta)`` (m, m, rad)
   maps an object point ``q`` to ``Rot(zeta) q + (x, y)``.

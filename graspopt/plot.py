@@ -7,7 +7,7 @@ optimized; the only computations are closed forms (:func:`graspopt.mechanics.gra
 energy reference (:func:`graspopt.energy.grasp_energy`) and, where no eigen-decomposition is given, a 3x3
 ``numpy.linalg.eigh`` of the scaled stiffness matrix.
 
-Conventions (``shared/NOTES.md``): the base frame is the initial object frame; a displacement
+Conventions (``docs/conventions.md``): the base frame is the initial object frame; a displacement
 ``eps = (x, y, zeta)`` (m, m, rad) moves an object point ``q`` to ``Rot(zeta) q + (x, y)``. Eigenvalues and
 eigenvectors are those of the scaled matrix ``D H D`` with ``D = diag(1, 1, 1/L_c)`` (N/m), eigenvectors as
 the *columns* of a (3, m) array (``numpy.linalg.eigh`` layout); the eigenvector ``v`` corresponds to the
@@ -1154,7 +1154,7 @@ class _Rectangle:
 
 def block_example(half_width: float = 0.03, half_height: float = 0.04, tip_radius: float = 0.02,
                   stiffness=(2000.0, 800.0), normal_force: float = 10.0, friction: float | None = 0.5):
-    """The block grasp of ``shared/NOTES.md``: two rolling fingers on opposite flat faces.
+    """The block grasp of ``docs/conventions.md``: two rolling fingers on opposite flat faces.
 
     Fingers at ``(+-w, 0)``, pointing into the block (angles pi and 0), kappa_o = 0, hemispherical tips of
     radius r, phi = pi, normal force f_n: ``H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w))``.

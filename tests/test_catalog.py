@@ -90,7 +90,7 @@ def test_paper_two_fingers_frames_are_eq_30():
 
 def test_paper_two_fingers_stiffness_and_friction_effect():
     """H^fr by hand (eqs. (15), (17) summed over the two mirror contacts) and H^fd = H^fr - H^fs, eq. (31) as
-    corrected in NOTES.md; its null space is v_x."""
+    corrected in docs/conventions.md; its null space is v_x."""
     n = paper_numbers()
     s_x, s_y, f_x, kf, ko, l_x = (n[k] for k in ("s_x", "s_y", "f_x", "kappa_f", "kappa_o", "l_x"))
     K, f_n = ko + kf, -f_x
@@ -133,7 +133,7 @@ def test_paper_two_fingers_on_a_disc_turns_freely_when_sliding():
     assert H_r[2, 2] > 0.1 * np.abs(H_r).max() * l_x**2
 
 
-# ------------------------------------------------------------------------------------------ block (NOTES.md)
+# ------------------------------------------------------------------------------------------ block (docs/conventions.md)
 
 def block_numbers():
     data = raw("block")

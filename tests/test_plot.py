@@ -1,6 +1,6 @@
 """Figures (graspopt.plot): they render headless and their artists carry the right data.
 
-Expected geometry is derived here by hand from the conventions of NOTES.md, never read back from plot.py:
+Expected geometry is derived here by hand from the conventions of docs/conventions.md, never read back from plot.py:
 
 * L_f's x axis n = (cos theta, sin theta) points into the object; the finger lies on the -x side, so a
   fingertip of curvature kappa_f is the circle of radius |1/kappa_f| about ``p - (1/kappa_f) n``, and touches
@@ -55,7 +55,7 @@ def rot(angle):
 
 
 def block_contacts(friction=0.5):
-    """NOTES.md block: fingers at (+-w, 0) on flat faces, pointing into the block (angles pi and 0)."""
+    """docs/conventions.md block: fingers at (+-w, 0) on flat faces, pointing into the block (angles pi and 0)."""
     common = dict(object_curvature=0.0, finger_curvature=1 / R_TIP, stiffness=(SX, SY), force=(-FN, 0.0),
                   stiffness_angle=math.pi, friction=friction)
     return [Contact(position=(W, 0.0), angle=math.pi, **common), Contact(position=(-W, 0.0), angle=0.0, **common)]
@@ -105,7 +105,7 @@ def write_png(fig, path):
 
 
 def test_block_example_is_the_notes_grasp():
-    # The test grasp itself: H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w)) and G = 0 (NOTES.md).
+    # The test grasp itself: H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w)) and G = 0 (docs/conventions.md).
     G, H = grasp_gradient_hessian(block_contacts())
     expected = np.diag([2 * SX, 2 * SY, 2 * SY * W**2 + 2 * FN * (R_TIP - W)])
     assert np.max(np.abs(H - expected)) <= 1e-12 * np.max(np.abs(expected))
