@@ -228,7 +228,7 @@ def dH_rolling_dstiffness(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
 
 
 def sliding_stiffness_directions(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (55) ``X'_1 = X_1 - (u2^T Rot(phi) u1 / s'22) X`` and eq. (57) as corrected in docs/conventions.md (the printed
+    """Eq. (55) ``X'_1 = X_1 - (u2^T Rot(phi) u1 / s'22) X`` and eq. (57) corrected (docs/conventions.md; the printed
     (57) is garbled): ``X'_ko = X_2 - (u2^T Rot(phi) u2 / s'22) X``."""
     t = _terms(contact)
     X1, X2 = stiffness_directions(contact)
@@ -338,7 +338,7 @@ def frame_x_split(contact: Contact) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     ``(1/f_x)(X_S2 - f_x v_z)(X_S2 - f_x v_z)^T`` (NEGATIVE semi-definite, since f_x < 0),
     ``-(1/f_x) X_S2 X_S2^T`` (POSITIVE semi-definite), and ``X_S2 - f_x v_z`` (73).
 
-    The paper's text after (72) states the reverse definiteness (docs/conventions.md): with f_x < 0 the first term is NSD and
+    The paper's text after (72) states the reverse (docs/conventions.md): with f_x < 0 the first term is NSD and
     the second PSD. Returns (first, second, direction_73).
     """
     t = _terms(contact)
@@ -437,8 +437,8 @@ def object_curvature_null_space(contact: Contact) -> tuple[np.ndarray, np.ndarra
 def finger_curvature_null_space(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (42), null space of (40): ``Y_koS2 = I_23^T Omega R_ko S_L u2`` and
     ``Z_koS2 = [-(R_ko S_L u2)(^{ko}p_o^T Omega S_L u2) ; ||S_L u2||^2]`` with the object's curvature-centre frame
-    at ``p_ko = p + R u1/kappa_o`` parallel to L_o (``R_ko = -R``, docs/conventions.md), ``^{ko}p_o = -R_ko^T p_ko``. Needs
-    kappa_o != 0 (at kappa_o = 0 the direction of (40) is v_z and the null space span(v_x, v_y))."""
+    at ``p_ko = p + R u1/kappa_o`` parallel to L_o (``R_ko = -R``, docs/conventions.md), ``^{ko}p_o = -R_ko^T p_ko``.
+    Needs kappa_o != 0 (at kappa_o = 0 the direction of (40) is v_z and the null space span(v_x, v_y))."""
     t = _terms(contact)
     if t.ko == 0:
         raise GraspInputError("object_curvature", 0.0, "(42) needs kappa_o != 0; use null_space_basis")

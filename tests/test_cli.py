@@ -259,7 +259,7 @@ def test_analyze_writes_the_report(tmp_path):
     assert_clean(proc)
     data = read_json(out / "analysis.json")
     assert data["analysis"]["stable"] is True and data["metadata"]["command"] == "analyze"
-    # block (docs/conventions.md worked check): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w)), from the file's numbers
+    # block (docs/conventions.md): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w)), from the file's numbers
     s_x, s_y, w, f_n, r = 1000.0, 400.0, 0.03, 5.0, 0.01
     np.testing.assert_allclose(data["analysis"]["H"], np.diag([2 * s_x, 2 * s_y, 2 * s_y * w**2 + 2 * f_n * (r - w)]),
                                rtol=0, atol=1e-10)

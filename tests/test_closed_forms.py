@@ -236,7 +236,7 @@ def test_frame_x_split_72_definiteness_and_73(contact):
 
 
 def test_frame_x_quadratic_form_vanishes_on_span_vx_vy_but_they_are_not_kernel_vectors():
-    """docs/conventions.md on (72) with phi = pi: v_x, v_y make the quadratic form vanish on their span, but (72) maps them
+    """(72), phi = pi (docs/conventions.md): v_x, v_y make the quadratic form vanish on their span, but (72) maps them
     to nonzero vectors (they are not in its null space)."""
     c = Contact(position=(0.03, 0.01), angle=math.pi, object_curvature=10.0, finger_curvature=40.0,
                 stiffness=(800, 300), force=(-3.0, 0.4))

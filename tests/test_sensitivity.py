@@ -293,7 +293,7 @@ def test_eigenvalue_sensitivities_equal_finite_differences_of_exact_eigenvalues(
 
 
 def test_repeated_minimum_eigenvalue_is_flagged_with_one_sided_derivatives():
-    """Block between two hemispherical tips (docs/conventions.md worked check): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f (r - w)).
+    """Block between two hemispherical tips (docs/conventions.md): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f (r - w)).
     With s_x = s_y = s and L_c = w: D H D = diag(2s, 2s, 2s + 2 f (r - w)/w^2). With r > w, lambda_min = 2s is
     double (x and y). dH/ds_x of finger 0 is X_1 X_1^T with X_1 = W Rot(pi) u1 = (1, 0, 0): it moves only the x
     eigenvalue, so the cluster-projected derivative is diag(1, 0): up = 0 (raising s_x leaves y at 2s), down = 1
