@@ -26,6 +26,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import pytest
+import yaml
 
 import graspopt
 
@@ -175,9 +176,23 @@ def test_license_and_citation():
     assert pyproject["project"]["license"] == {"text": "MIT"}
     license_text = (ROOT / "LICENSE").read_text(encoding="utf-8")
     assert license_text.startswith("MIT License") and "WITHOUT WARRANTY OF ANY KIND" in license_text
-    citation = (ROOT / "CITATION.cff").read_text(encoding="utf-8")
-    assert "cff-version: 1.2.0" in citation and "license: MIT" in citation
-    assert '"Analysis of Grasp Parameter Effects for Static Stability of Planar Grasps"' in citation
+    citation = yaml.safe_load((ROOT / "CITATION.cff").read_text(encoding="utf-8"))
+    assert citation["cff-version"] == "1.2.0" and citation["type"] == "software"
+    assert citation["license"] == "MIT" and citation["authors"] and citation["message"]
+    (paper,) = citation["references"]
+    assert paper["title"] == "Analysis of Grasp Parameter Effects for Static Stability of Planar Grasps"
+    assert paper["type"] == "article" and paper["authors"]
+
+
+def test_documented_files_exist():
+    """Every problem file, example script and benchmark that the docs name is in the repository."""
+    pattern = re.compile(r"\b((?:problems|examples|benchmarks|tools)/[\w.-]+\.(?:toml|py))\b")
+    missing = []
+    for path in DOC_FILES:
+        for name in sorted(set(pattern.findall(path.read_text(encoding="utf-8")))):
+            if not (ROOT / name).is_file():
+                missing.append(f"{path.relative_to(ROOT)}: {name}")
+    assert not missing, "\n".join(missing)
 
 
 def test_docs_cite_only_files_in_the_repository():
