@@ -31,7 +31,7 @@ import yaml
 import graspopt
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC_FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+DOC_FILES = [ROOT / "README.md", ROOT / "examples" / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 FENCE = re.compile(r"^```(\w*)\s*$")
 MARKER = re.compile(r"^<!--\s*(fragment|invalid)\s*-->$")
 
@@ -169,6 +169,9 @@ def test_version_is_defined_once():
     from importlib import metadata
 
     assert metadata.version("graspopt") == graspopt.__version__
+    from graspopt.results_io import versions
+
+    assert versions()["graspopt"] == graspopt.__version__  # what result files record
 
 
 def test_license_and_citation():
