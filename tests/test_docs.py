@@ -223,3 +223,13 @@ def test_relative_links_in_the_docs_point_to_existing_files():
             if not (path.parent / target).exists():
                 missing.append(f"{path.relative_to(ROOT)} -> {target}")
     assert not missing, "\n".join(missing)
+
+
+def test_tests_named_in_the_docs_exist():
+    """docs/conventions.md names the test that checks each formula: every such name is a test in tests/."""
+    defined = {m for path in (ROOT / "tests").glob("test_*.py")
+               for m in re.findall(r"^def (test_\w+)\(", path.read_text(encoding="utf-8"), re.M)}
+    pattern = re.compile(r"\b(test_\w+)\b(?!\.py)")  # test names, not test modules
+    named = {m for path in DOC_FILES for m in pattern.findall(path.read_text(encoding="utf-8")) if not m.endswith("_")}
+    assert len(named) >= 10
+    assert sorted(named - defined) == []
