@@ -20,7 +20,7 @@ Units: G = (N, N, N m); H blocks: translation N/m, coupling N, rotation N m/rad.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -28,6 +28,8 @@ import numpy as np
 from .model import Contact, Load
 
 __all__ = [
+    "ContactParameters",
+    "contact_parameters",
     "contact_terms",
     "sliding_margin_terms",
     "friction_direction_terms",
@@ -36,9 +38,25 @@ __all__ = [
     "friction_direction",
     "friction_difference",
     "load_gradient_hessian",
+    "load_terms",
     "grasp_gradient_hessian",
     "is_symbolic",
 ]
+
+
+class ContactParameters(NamedTuple):
+    """The ten scalars of one contact, in the call order of :func:`contact_terms` (floats, numpy or CasADi)."""
+
+    px: Any  #: contact position x (m)
+    py: Any  #: contact position y (m)
+    angle: Any  #: theta, angle of L_f (rad)
+    object_curvature: Any  #: kappa_o (1/m)
+    finger_curvature: Any  #: kappa_f (1/m)
+    stiffness_x: Any  #: s_x (N/m)
+    stiffness_y: Any  #: s_y (N/m)
+    stiffness_angle: Any  #: phi (rad)
+    force_x: Any  #: f_x in L_f (N); pushing is f_x < 0
+    force_y: Any  #: f_y in L_f (N)
 
 
 def is_symbolic(*values: Any) -> bool:
@@ -125,12 +143,11 @@ def contact_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding=
     return G, H
 
 
-def _contact_args(contact: Contact):
-    px, py = contact.position
-    sx, sy = contact.stiffness
-    fx, fy = contact.force
-    return (px, py, contact.angle, contact.object_curvature, contact.finger_curvature, sx, sy,
-            contact.stiffness_angle, fx, fy)
+def contact_parameters(contact: Contact) -> ContactParameters:
+    """The :class:`ContactParameters` of a :class:`graspopt.model.Contact`."""
+    (px, py), (sx, sy), (fx, fy) = contact.position, contact.stiffness, contact.force
+    return ContactParameters(px, py, contact.angle, contact.object_curvature, contact.finger_curvature, sx, sy,
+                             contact.stiffness_angle, fx, fy)
 
 
 def contact_gradient_hessian(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
@@ -138,7 +155,7 @@ def contact_gradient_hessian(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
 
     G is in (N, N, N m); H in N/m (translation), N (coupling), N m/rad (rotation).
     """
-    G, H = contact_terms(*_contact_args(contact), sliding=contact.mode == "sliding")
+    G, H = contact_terms(*contact_parameters(contact), sliding=contact.mode == "sliding")
     return np.array(G, dtype=float), np.array(H, dtype=float)
 
 
@@ -152,8 +169,10 @@ def sliding_margin(contact: Contact) -> float:
 
 def friction_direction(contact: Contact) -> np.ndarray:
     """X of eq. (25), the direction in which losing friction costs stiffness: (N/m, N/m, N)."""
-    px, py, theta, ko, kf, sx, sy, phi, fx, _ = _contact_args(contact)
-    return np.array(friction_direction_terms(px, py, theta, ko, kf, sx, sy, phi, fx), dtype=float)
+    v = contact_parameters(contact)
+    return np.array(friction_direction_terms(v.px, v.py, v.angle, v.object_curvature, v.finger_curvature,
+                                             v.stiffness_x, v.stiffness_y, v.stiffness_angle, v.force_x),
+                    dtype=float)
 
 
 def friction_difference(contact: Contact) -> np.ndarray:
@@ -168,18 +187,15 @@ def load_gradient_hessian(load: Load | None) -> tuple[np.ndarray, np.ndarray]:
     ``U_e = -F . (Rot(zeta) q + t - q) - M zeta``:  ``G_e = -(F_x, F_y, q x F + M)``,
     ``H_e = (F . q) v_z v_z^T``.
     """
-    G = np.zeros(3)
-    H = np.zeros((3, 3))
     if load is None:
-        return G, H
+        return np.zeros(3), np.zeros((3, 3))
     (Fx, Fy), (qx, qy) = load.force, load.point
-    G[:] = (-Fx, -Fy, -(qx * Fy - qy * Fx + load.moment))
-    H[2, 2] = Fx * qx + Fy * qy
-    return G, H
+    G, H = load_terms(float(Fx), float(Fy), float(qx), float(qy), float(load.moment))
+    return np.array(G, dtype=float), np.array(H, dtype=float)
 
 
 def load_terms(Fx, Fy, qx, qy, moment):
-    """Scalar-arithmetic form of :func:`load_gradient_hessian` (floats, numpy or CasADi)."""
+    """G_e and H_e of :func:`load_gradient_hessian` in scalar arithmetic (floats, numpy or CasADi); N, N m."""
     zero = 0 * Fx
     G = (-Fx, -Fy, -(qx * Fy - qy * Fx + moment))
     H = ((zero, zero, zero), (zero, zero, zero), (zero, zero, Fx * qx + Fy * qy))

@@ -35,18 +35,21 @@ import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
 
+from . import constraints as cons
+from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .mechanics import (
+    ContactParameters,
+    contact_parameters,
     contact_terms,
     friction_direction_terms,
     grasp_gradient_hessian,
     load_terms,
     sliding_margin,
-    sliding_margin_terms,
 )
 from .model import Contact, GraspInputError
 from .problem import Problem, characteristic_length
@@ -64,27 +67,27 @@ __all__ = [
 ]
 
 #: IPOPT ``return_status`` -> graspopt status. Anything not listed maps to "error".
-STATUS_TABLE: dict[str, str] = {
-    "Solve_Succeeded": "optimal",
-    "Solved_To_Acceptable_Level": "acceptable",
-    "Feasible_Point_Found": "acceptable",
-    "Infeasible_Problem_Detected": "infeasible",
-    "Maximum_Iterations_Exceeded": "iteration_limit",
-    "Maximum_CpuTime_Exceeded": "iteration_limit",
-    "Maximum_WallTime_Exceeded": "iteration_limit",
-    "Restoration_Failed": "error",
-    "Search_Direction_Becomes_Too_Small": "error",
-    "Diverging_Iterates": "error",
-    "User_Requested_Stop": "error",
-    "Error_In_Step_Computation": "error",
-    "Not_Enough_Degrees_Of_Freedom": "error",
-    "Invalid_Problem_Definition": "error",
-    "Invalid_Option": "error",
-    "Invalid_Number_Detected": "error",
-    "Unrecoverable_Exception": "error",
-    "NonIpopt_Exception_Thrown": "error",
-    "Insufficient_Memory": "error",
-    "Internal_Error": "error",
+STATUS_TABLE: dict[str, Status] = {
+    "Solve_Succeeded": Status.OPTIMAL,
+    "Solved_To_Acceptable_Level": Status.ACCEPTABLE,
+    "Feasible_Point_Found": Status.ACCEPTABLE,
+    "Infeasible_Problem_Detected": Status.INFEASIBLE,
+    "Maximum_Iterations_Exceeded": Status.ITERATION_LIMIT,
+    "Maximum_CpuTime_Exceeded": Status.ITERATION_LIMIT,
+    "Maximum_WallTime_Exceeded": Status.ITERATION_LIMIT,
+    "Restoration_Failed": Status.ERROR,
+    "Search_Direction_Becomes_Too_Small": Status.ERROR,
+    "Diverging_Iterates": Status.ERROR,
+    "User_Requested_Stop": Status.ERROR,
+    "Error_In_Step_Computation": Status.ERROR,
+    "Not_Enough_Degrees_Of_Freedom": Status.ERROR,
+    "Invalid_Problem_Definition": Status.ERROR,
+    "Invalid_Option": Status.ERROR,
+    "Invalid_Number_Detected": Status.ERROR,
+    "Unrecoverable_Exception": Status.ERROR,
+    "NonIpopt_Exception_Thrown": Status.ERROR,
+    "Insufficient_Memory": Status.ERROR,
+    "Internal_Error": Status.ERROR,
 }
 
 #: A constraint counts as satisfied when its violation is at most this times the size of its bound.
@@ -96,7 +99,7 @@ ACTIVE_RTOL = 1e-6
 
 _TRI = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))
 _IDENTITY_ORDER = (0, 1, 2)
-_SUCCESS = ("optimal", "acceptable")
+_SUCCESS = SUCCESS_STATUSES
 
 
 class StructureError(ValueError):
@@ -105,12 +108,43 @@ class StructureError(ValueError):
 
 # ----------------------------------------------------------------------------------------------- structure
 
-def _finger_structure(finger) -> tuple:
+class FingerStructure(NamedTuple):
+    """What one finger contributes to the NLP's structure."""
+
+    location: str  # "free", "fixed" or "frame" (frame given directly)
+    stiffness_free: bool
+    force_free: bool
+    angle_free: bool
+    mode: str  # "rolling" or "sliding"
+
+    @property
+    def free_kinds(self) -> frozenset:
+        """The free-variable kinds of the finger (see :data:`graspopt.constraints.KINDS`)."""
+        flags = {"location": self.location == "free", "stiffness": self.stiffness_free, "force": self.force_free,
+                 "angle": self.angle_free}
+        return frozenset(kind for kind, free in flags.items() if free)
+
+
+class _XSlot(NamedTuple):
+    """What one NLP variable is: kind ("location", "stiffness", "force", "angle", "slack", "t", "L"), finger
+    (None for t and L) and component."""
+
+    kind: str
+    finger: int | None
+    component: int
+
+
+def _finger_structure(finger) -> FingerStructure:
     if finger.frame is not None:
         location = "frame"
     else:
         location = "free" if finger.location.is_free else "fixed"
-    return (location, finger.stiffness.is_free, finger.force.is_free, finger.stiffness_angle.is_free, finger.mode)
+    return FingerStructure(location, finger.stiffness.is_free, finger.force.is_free, finger.stiffness_angle.is_free,
+                           finger.mode)
+
+
+#: optional constraints that add NLP rows: their presence is part of the structure
+_ROW_MAKING = tuple(spec for spec in cons.CONSTRAINTS if spec.variable_bound is None)
 
 
 #: Shapes whose size fields enter the NLP as parameters (exact types only; their formulas are plain arithmetic
@@ -184,9 +218,7 @@ def structure_key(problem: Problem) -> tuple:
         tuple(_finger_structure(f) for f in problem.fingers),
         _shape_key(problem.shape),
         _piece_indices(problem),
-        c.stiffness_budget is not None,
-        c.force_budget is not None,
-        c.min_contact_distance is not None,
+        tuple(spec.present(c) for spec in _ROW_MAKING),
         problem.solver.tol,
         problem.solver.max_iter,
     )
@@ -194,9 +226,15 @@ def structure_key(problem: Problem) -> tuple:
 
 def _describe_key_difference(a: tuple, b: tuple) -> str:
     labels = ("fingers (location/stiffness/force/angle free, mode)", "shape", "pieces of free locations",
-              "stiffness_budget present",
-              "force_budget present", "min_contact_distance present", "solver.tol", "solver.max_iter")
-    diffs = [label for label, x, y in zip(labels, a, b, strict=True) if x != y]
+              "constraints present", "solver.tol", "solver.max_iter")
+    diffs = []
+    for label, x, y in zip(labels, a, b, strict=True):
+        if x == y:
+            continue
+        if label == "constraints present":
+            diffs.extend(f"{spec.name} present" for spec, u, v in zip(_ROW_MAKING, x, y, strict=True) if u != v)
+        else:
+            diffs.append(label)
     return ", ".join(diffs)
 
 
@@ -290,11 +328,23 @@ class _Slots:
 
 @dataclass(frozen=True)
 class _Row:
+    """One NLP row: a piece of a declared constraint (``spec``), a slack's tie ``(slack - value) / ref = 0``, or
+    an entry of the epigraph ``sdp``."""
+
     name: str
     group: str
-    kind: str  # "eq0", "sdp", "cone", "margin", "stiffness_budget", "force_budget", "distance"
-    finger: int | None = None
-    pair: tuple[int, int] | None = None
+    kind: str  # "spec", "slack" or "sdp"
+    spec: cons.ConstraintSpec | None = None
+
+
+class _FingerData(NamedTuple):
+    """The finger data a constraint expression reads besides the contact parameters (friction may be symbolic)."""
+
+    friction: Any
+
+
+def replace_labels(spec: cons.ConstraintSpec, labels: tuple[str, ...]) -> cons.ConstraintSpec:
+    return dataclasses.replace(spec, labels=labels)
 
 
 def _depends(expr, x) -> bool:
@@ -331,20 +381,31 @@ class GraspOptimizer:
         G_e, H_e = load_terms(*load)
         G = [G_e[i] for i in range(3)]
         H = [[H_e[i][j] for j in range(3)] for i in range(3)]
-        finger_values = []
+        finger_values: list[ContactParameters] = []
+        locations = []
         margin_exprs = []  # per sliding finger: s'22 expression (N/m)
         rows: list[_Row] = []
         g: list[ca.SX] = []
-        self._x_kind: list[tuple[str, int | None, int]] = []  # (kind, finger, component)
+        self._x_kind: list[_XSlot] = []
+        refs = {"force": f_ref, "stiffness": s_ref, "length": L_c}
+        c = problem.constraints
 
         def free(name, kind, k, comp=0):
-            self._x_kind.append((kind, k, comp))
+            self._x_kind.append(_XSlot(kind, k, comp))
             return x.add(name)
 
+        def add_rows(spec, values, prefix):
+            ref = refs[spec.reference] ** (2 if spec.squared else 1)
+            for label, value in zip(spec.labels, values, strict=True):
+                rows.append(_Row(f"{prefix}{label}", spec.name, "spec", spec))
+                g.append(value / ref)
+
         positions = []
+        self._slack_specs: list[cons.ConstraintSpec] = []
         shape = _symbolic_shape(problem.shape, p)
         for k, finger in enumerate(problem.fingers):
             loc_mode, s_free, f_free, a_free, mode = self._structure[k]
+            free_kinds = self._structure[k].free_kinds
             tag = f"finger{k}"
             t_loc = ca.SX(math.nan)
             if loc_mode == "frame":
@@ -374,58 +435,75 @@ class GraspOptimizer:
                 fx = p.add(f"{tag}.force_x")
                 fy = p.add(f"{tag}.force_y") if mode == "rolling" else ca.SX(0)
             phi = free(f"{tag}.stiffness_angle", "angle", k) if a_free else p.add(f"{tag}.stiffness_angle")
-            Gk, Hk = contact_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding=False)
+            v = ContactParameters(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy)
+            Gk, Hk = contact_terms(*v, sliding=False)
+            # the finger's declared constraints; those that no free variable changes are checked before solving,
+            # those that are bounds of one free variable are its bounds (see _design_bounds)
+            slacks = {}
+            for spec in cons.CONSTRAINTS:
+                if spec.scope != cons.FINGER or not (spec.present(c) and cons.applies(spec, finger)):
+                    continue
+                if not spec.changes_with & free_kinds:
+                    continue
+                if spec.variable_bound is not None:
+                    continue  # a bound of the (free) variable
+                values = spec.pieces(v, _FingerData(mu))
+                if spec.nlp_slack:
+                    ref = refs[spec.reference]
+                    slacks[spec.name] = slack = free(f"{tag}.{spec.name}", "slack", k) * ref
+                    self._slack_specs.append(spec)
+                    rows.append(_Row(f"{tag}.{spec.name}", spec.name, "slack", spec))
+                    g.append((slack - values[0]) / ref)
+                else:
+                    add_rows(spec, values, f"{tag}.{spec.name}")
             if mode == "sliding":
-                s22 = sliding_margin_terms(kappa_o, kappa_f, sx, sy, phi, fx)
+                (s22,) = cons.BY_NAME["sliding_margin"].pieces(v, finger)
                 X = friction_direction_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx)
                 margin_exprs.append(s22)
-                if s_free or f_free or a_free or loc_mode == "free":
-                    m = free(f"{tag}.sliding_margin", "margin", k) * s_ref
-                    rows.append(_Row(f"{tag}.sliding_margin", "sliding_margin", "margin", k))
-                    g.append((m - s22) / s_ref)
-                else:
-                    m = s22
+                m = slacks.get("sliding_margin", s22)
                 Hk = [[Hk[i][j] - X[i] * X[j] / m for j in range(3)] for i in range(3)]
-            elif f_free:
-                rows.append(_Row(f"{tag}.friction_cone+", "friction_cone", "cone", k))
-                g.append((fy + mu * fx) / f_ref)
-                rows.append(_Row(f"{tag}.friction_cone-", "friction_cone", "cone", k))
-                g.append((-fy + mu * fx) / f_ref)
             for i in range(3):
                 G[i] = G[i] + Gk[i]
                 for j in range(3):
                     H[i][j] = H[i][j] + Hk[i][j]
-            finger_values.append([px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, t_loc])
+            finger_values.append(v)
+            locations.append(t_loc)
 
         xs_design = x.vector()
-        # equilibrium (scaled: D G / f_ref)
-        eq = [G[0] / f_ref, G[1] / f_ref, G[2] / (L_c * f_ref)]
-        eq_rows = []
-        for i, axis in enumerate(("x", "y", "zeta")):
-            if _depends(eq[i], xs_design):
-                eq_rows.append(_Row(f"equilibrium.{axis}", "equilibrium", "eq0"))
-                g.append(eq[i])
-        rows.extend(eq_rows)
-        self._equilibrium_constant = not eq_rows
-
-        # budgets
-        c = problem.constraints
-        if c.stiffness_budget is not None and any(s[1] for s in self._structure):
-            total = sum(v[5] + v[6] for v in finger_values)
-            rows.append(_Row("stiffness_budget", "stiffness_budget", "stiffness_budget"))
-            g.append(total / s_ref)
-        if c.force_budget is not None and any(s[2] for s in self._structure):
-            total = sum(-v[8] for v in finger_values)
-            rows.append(_Row("force_budget", "force_budget", "force_budget"))
-            g.append(total / f_ref)
-        if c.min_contact_distance is not None:
-            for i in range(self._n):
-                for j in range(i + 1, self._n):
-                    d2 = (positions[i][0] - positions[j][0]) ** 2 + (positions[i][1] - positions[j][1]) ** 2
-                    if _depends(d2, xs_design):
-                        rows.append(_Row(f"min_contact_distance.{i}-{j}", "min_contact_distance", "distance",
-                                         pair=(i, j)))
-                        g.append(d2 / L_c**2)
+        any_free = frozenset().union(*(s.free_kinds for s in self._structure))
+        constant = set()  # constraints no free variable can change: checked before solving
+        for spec in cons.CONSTRAINTS:
+            if not spec.present(c) or spec.scope == cons.FINGER:
+                continue
+            if spec.scope == cons.GRASP:  # equilibrium: the rows that depend on a design variable
+                for label, value in zip(spec.labels, spec.pieces(G, L_c), strict=True):
+                    if _depends(value, xs_design):
+                        add_rows(replace_labels(spec, (label,)), (value,), spec.name)
+                    else:
+                        constant.add(f"{spec.name}{label}")
+            elif spec.scope == cons.TOTAL:
+                if not spec.changes_with & any_free:
+                    constant.add(spec.name)
+                    continue
+                total = [0] * len(spec.labels)
+                for v, finger in zip(finger_values, problem.fingers, strict=True):
+                    if cons.applies(spec, finger):
+                        total = [a + b for a, b in zip(total, spec.pieces(v, _FingerData(0.0)), strict=True)]
+                add_rows(spec, total, spec.name)
+            elif spec.scope == cons.PAIR:
+                for i in range(self._n):
+                    for j in range(i + 1, self._n):
+                        kinds = self._structure[i].free_kinds | self._structure[j].free_kinds
+                        if spec.changes_with & kinds:
+                            add_rows(spec, spec.pieces(positions[i], positions[j]), f"{spec.name}.{i}-{j}")
+                        else:
+                            constant.add(f"{spec.name}.{i}-{j}")
+        for k, (structure, finger) in enumerate(zip(self._structure, problem.fingers, strict=True)):
+            for spec in cons.CONSTRAINTS:
+                if spec.scope == cons.FINGER and spec.present(c) and cons.applies(spec, finger) and not (
+                        spec.changes_with & structure.free_kinds):
+                    constant.add(f"finger{k}.{spec.name}")
+        self._constant_rows = frozenset(constant)
 
         # epigraph: D H D / s_ref - t I = P L L^T P^T (P: the pivot order, see _solver_for); rows "sdp.ab" are
         # always the lower-triangle entries (a, b) of M itself, whatever the order
@@ -433,7 +511,7 @@ class GraspOptimizer:
         Lsym = {}
         for i, j in _TRI:
             Lsym[i, j] = free(f"L{i}{j}", "L", None, 3 * i + j)
-        D = (1.0, 1.0, 1.0 / L_c)
+        D = scaling_diagonal(L_c)
         M = [[H[i][j] * D[i] * D[j] / s_ref for j in range(3)] for i in range(3)]
         for i, j in _TRI:
             rows.append(_Row(f"sdp.{i}{j}", "sdp", "sdp"))
@@ -465,27 +543,9 @@ class GraspOptimizer:
         Mm = ca.vertcat(*[ca.horzcat(*row) for row in M])
         margins = ca.vertcat(*margin_exprs) if margin_exprs else ca.SX(0, 1)
         self._aux = ca.Function("aux", [xv, pv], [Mm, margins, gv], ["x", "p"], ["M", "margins", "g"])
-        values = ca.vertcat(*[ca.horzcat(*v) for v in finger_values])
+        values = ca.vertcat(*[ca.horzcat(*v, t_loc) for v, t_loc in zip(finger_values, locations, strict=True)])
         self._unpack = ca.Function("unpack", [xv, pv], [values], ["x", "p"], ["values"])
-        self._sliding = tuple(k for k, s in enumerate(self._structure) if s[4] == "sliding")
-        # constraints that no decision variable can change: checked before solving
-        constant = set()
-        if self._equilibrium_constant:
-            constant.add("equilibrium")
-        for k, (loc_mode, s_free, f_free, a_free, mode) in enumerate(self._structure):
-            if not f_free:
-                constant.update({f"finger{k}.min_normal_force", f"finger{k}.friction_cone"})
-            if mode == "sliding" and not (s_free or f_free or a_free or loc_mode == "free"):
-                constant.add(f"finger{k}.sliding_margin")
-        if not any(s[1] for s in self._structure):
-            constant.add("stiffness_budget")
-        if not any(s[2] for s in self._structure):
-            constant.add("force_budget")
-        for i in range(self._n):
-            for j in range(i + 1, self._n):
-                if self._structure[i][0] != "free" and self._structure[j][0] != "free":
-                    constant.add(f"min_contact_distance.{i}-{j}")
-        self._constant_rows = frozenset(constant)
+        self._sliding = tuple(k for k, s in enumerate(self._structure) if s.mode == "sliding")
 
     def _epigraph_rows(self, order: tuple[int, ...]) -> list:
         """Rows ``M_ab - t delta_ab - (L L^T)_{ij}`` for (a, b) in M's lower triangle, i = pos(a), j = pos(b).
@@ -556,11 +616,13 @@ class GraspOptimizer:
         return p
 
     def _design_bounds(self, problem: Problem, sc: _Scales):
-        """Physical bounds (lo, hi) per design x entry (excluding t and L), and of the margin slacks."""
+        """Scaled bounds (lo, hi) per x entry: the variables' own bounds intersected with the declared constraints
+        that bound one variable (:func:`graspopt.constraints.variable_bounds`), and the slacks' bounds."""
         c = problem.constraints
-        f_min = max(c.min_normal_force, 1e-9 * sc.f_ref)
+        refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
         lo, hi = np.full(len(self.x_names), -np.inf), np.full(len(self.x_names), np.inf)
         conflicts = []
+        slack_specs = iter(self._slack_specs)
         for i, (kind, k, comp) in enumerate(self._x_kind):
             if k is None:
                 if kind == "L" and comp in (0, 4, 8):
@@ -570,34 +632,34 @@ class GraspOptimizer:
             if kind == "location":
                 lo[i], hi[i] = _location_bounds(problem, k)
             elif kind == "stiffness":
-                lo[i], hi[i] = finger.stiffness.lower[comp] / sc.s_ref, finger.stiffness.upper[comp] / sc.s_ref
+                a, b = cons.variable_bounds(finger, c, ("stiffness_x", "stiffness_y")[comp], sc.s_ref)
+                lo[i], hi[i] = a / sc.s_ref, b / sc.s_ref
             elif kind == "force":
-                a, b = finger.force.lower[comp], finger.force.upper[comp]
-                if comp == 0:
-                    b = min(b, -f_min)
+                a, b = cons.variable_bounds(finger, c, ("force_x", "force_y")[comp], sc.f_ref)
                 lo[i], hi[i] = a / sc.f_ref, b / sc.f_ref
             elif kind == "angle":
-                lo[i], hi[i] = finger.stiffness_angle.lower[0], finger.stiffness_angle.upper[0]
-            elif kind == "margin":
-                lo[i] = max(c.sliding_margin, 1e-9 * sc.s_ref) / sc.s_ref
+                lo[i], hi[i] = cons.variable_bounds(finger, c, "stiffness_angle")
+            elif kind == "slack":
+                spec = next(slack_specs)
+                ref = refs[spec.reference]
+                a, b = spec.bounds(c, ref)
+                lo[i], hi[i] = a / ref, b / ref
             if lo[i] > hi[i]:
                 conflicts.append(f"{self.x_names[i]}: lower {lo[i]:.6g} > upper {hi[i]:.6g} (scaled)")
         return lo, hi, conflicts
 
     def _row_bounds(self, problem: Problem, sc: _Scales):
+        """Scaled bounds of the NLP rows: those of the declared constraints; 0 for slack ties and the epigraph."""
         c = problem.constraints
+        refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
         lbg, ubg = np.zeros(len(self._rows)), np.zeros(len(self._rows))
         for i, row in enumerate(self._rows):
-            if row.kind in ("eq0", "sdp", "margin"):
+            if row.kind != "spec":
                 continue
-            if row.kind == "cone":
-                lbg[i], ubg[i] = -np.inf, 0.0
-            elif row.kind == "stiffness_budget":
-                lbg[i], ubg[i] = -np.inf, c.stiffness_budget / sc.s_ref
-            elif row.kind == "force_budget":
-                lbg[i], ubg[i] = -np.inf, c.force_budget / sc.f_ref
-            elif row.kind == "distance":
-                lbg[i], ubg[i] = (c.min_contact_distance / sc.L_c) ** 2, np.inf
+            spec = row.spec
+            ref = refs[spec.reference] ** (2 if spec.squared else 1)
+            a, b = spec.bounds(c, refs[spec.reference])
+            lbg[i], ubg[i] = a / ref, b / ref
         return lbg, ubg
 
     def _start_designs(self, problem: Problem, lo, hi, n_starts: int, seed: int, warm_start):
@@ -639,7 +701,7 @@ class GraspOptimizer:
                         order: tuple[int, ...] = _IDENTITY_ORDER) -> np.ndarray:
         """Fill the margin slacks, t0 = lambda_min(M0) - 5 % and L0 = chol((M0 - t0 I)[order, order]) into a start."""
         x0 = z.copy()
-        margin_slots = [i for i, (kind, _, _) in enumerate(self._x_kind) if kind == "margin"]
+        margin_slots = [i for i, slot in enumerate(self._x_kind) if slot.kind == "slack"]
         if margin_slots:
             _, margins, _ = self._aux(x0, p)
             margins = np.asarray(margins, dtype=float).ravel()
@@ -772,7 +834,7 @@ class _Context:
             return _Run(None, None, None, "error", f"{type(exc).__name__}: {exc}", 0,
                         time.perf_counter() - start, math.nan, math.inf)
         message = str(stats.get("return_status", "unknown"))
-        status = STATUS_TABLE.get(message, "error")
+        status = STATUS_TABLE.get(message, Status.ERROR)
         x = np.asarray(sol["x"], dtype=float).ravel()
         g = np.asarray(sol["g"], dtype=float).ravel()
         violation = max(
@@ -788,7 +850,7 @@ class _Context:
             else:
                 M = None
         else:
-            status, message = "error", message + " (non-finite point)"
+            status, message = Status.ERROR, message + " (non-finite point)"
         iterations = stats.get("iter_count", 0)
         if not isinstance(iterations, (int, np.integer)) or not 0 <= iterations <= 10 * self.problem.solver.max_iter:
             iterations = 0  # IPOPT failed before iterating: the counter is garbage
@@ -808,13 +870,15 @@ class _Context:
         problem = self.problem
         contacts = []
         for k, finger in enumerate(problem.fingers):
-            px, py, theta, ko, kf, sx, sy, phi, fx, fy, _ = values[k]
+            v = ContactParameters(*(float(a) for a in values[k, :10]))
+            fx, fy = v.force_x, v.force_y
             if finger.mode == "sliding":
                 fy = 0.0
             elif finger.force.is_free:  # clip a tiny friction-cone violation (the polish restores equilibrium)
                 fy = min(max(fy, finger.friction * fx), -finger.friction * fx)
-            contacts.append(Contact(position=(px, py), angle=theta, object_curvature=ko, finger_curvature=kf,
-                                    stiffness=(sx, sy), force=(fx, fy), stiffness_angle=phi, mode=finger.mode,
+            contacts.append(Contact(position=(v.px, v.py), angle=v.angle, object_curvature=v.object_curvature,
+                                    finger_curvature=v.finger_curvature, stiffness=(v.stiffness_x, v.stiffness_y),
+                                    force=(fx, fy), stiffness_angle=v.stiffness_angle, mode=finger.mode,
                                     friction=finger.friction))
         locations = tuple(None if finger.frame is not None else float(values[k, 10])
                           for k, finger in enumerate(problem.fingers))
@@ -828,19 +892,17 @@ class _Context:
         """
         problem, sc = self.problem, self.sc
         G, _ = grasp_gradient_hessian(contacts, problem.load)
-        D = np.array([1.0, 1.0, 1.0 / sc.L_c])
+        D = np.array(scaling_diagonal(sc.L_c))
         r = D * G
         if np.max(np.abs(r)) == 0.0:
             return contacts
         columns, slots = [], []
-        f_min = max(problem.constraints.min_normal_force, 1e-9 * sc.f_ref)
         for k, (c, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
             if not finger.force.is_free:
                 continue
             comps = (0,) if c.mode == "sliding" else (0, 1)
             for comp in comps:
-                lo = finger.force.lower[comp]
-                hi = min(finger.force.upper[comp], -f_min) if comp == 0 else finger.force.upper[comp]
+                lo, hi = cons.variable_bounds(finger, problem.constraints, ("force_x", "force_y")[comp], sc.f_ref)
                 v = c.force[comp]
                 if min(v - lo, hi - v) <= 1e-6 * max(abs(lo), abs(hi), sc.f_ref):
                     continue  # at a bound: keep it there
@@ -916,13 +978,14 @@ class _Context:
             status, message = run.status, run.message
         else:
             statuses = {r.status for r in runs}
-            status = next(s for s in ("infeasible", "iteration_limit", "error") if s in statuses or s == "error")
+            status = next(s for s in (Status.INFEASIBLE, Status.ITERATION_LIMIT, Status.ERROR)
+                          if s in statuses or s == Status.ERROR)
             message = run.message
         return self._result(status, message, None, contacts, locations, runs, run, x, best=best)
 
     def _result(self, status, message, diagnosis, contacts, locations, runs, run, x, *, best):
         problem, sc = self.problem, self.sc
-        D = np.diag([1.0, 1.0, 1.0 / sc.L_c])
+        D = np.diag(scaling_diagonal(sc.L_c))
         nan3, nan33 = np.full(3, np.nan), np.full((3, 3), np.nan)
         G, H, SH, eigval, eigvec = nan3, nan33, nan33, nan3, nan33
         residuals, groups, active, margins = {}, {}, (), ()
@@ -942,7 +1005,7 @@ class _Context:
             margins = tuple(sliding_margin(c) for c in contacts)
             violated = sorted({r.group for r in rows if r.relative_violation > FEASIBILITY_RTOL})
             if violated and status in _SUCCESS:
-                status = "infeasible"
+                status = Status.INFEASIBLE
                 message = message + " (but the returned point violates constraints)"
             if status not in _SUCCESS and diagnosis is None:
                 diagnosis = _diagnosis(rows, status)
@@ -969,9 +1032,8 @@ class _Context:
         timings = {"build": self.opt.build_time, "build_orders": self.order_build_time, "solve": solve_time,
                    "best_start": run.time if run is not None else 0.0,
                    "total": time.perf_counter() - self.t_start}
-        success = status in _SUCCESS
         return SolveResult(
-            status=status, success=success, min_eigenvalue=min_eig, contacts=tuple(contacts),
+            status=Status(status), min_eigenvalue=min_eig, contacts=tuple(contacts),
             locations=tuple(locations), G=G, H=H, scaled_H=SH, eigenvalues=eigval, eigenvectors=eigvec,
             epigraph=epigraph, residuals=residuals, residual_groups=groups, equilibrium_residual=eq_res,
             active_constraints=active, multipliers=multipliers, sliding_margins=margins,
@@ -1057,19 +1119,20 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
                     ) -> list[ConstraintRow]:
     """Every constraint of the design problem evaluated at physical contacts (independent of the NLP).
 
-    Groups: "equilibrium" (G_x, G_y in N, G_zeta / L_c in N; eq. (12)), "bounds" (each free variable),
-    "min_normal_force" (-f_x >= f_min, eq. (16)), "friction_cone" (rolling: |f_y| <= mu (-f_x)),
-    "sliding_margin" (sliding: s'22 >= margin, eq. (20)), "stiffness_budget", "force_budget",
-    "min_contact_distance". ``locations``: per finger the location parameter (None for frame fingers).
+    Rows: "bounds" (each free variable within its own bounds), then every declared constraint of
+    :data:`graspopt.constraints.CONSTRAINTS` present in ``problem.constraints`` ("equilibrium": G_x, G_y in N,
+    G_zeta / L_c in N, eq. (12); "min_normal_force", "max_normal_force", "friction_cone" (rolling, the most
+    binding of its two rows), "sliding_margin" (sliding, eq. (20)), "stiffness_budget", "force_budget",
+    "min_contact_distance"), evaluated on floats. ``locations``: per finger the location parameter (None for
+    frame fingers).
     """
     sc = _scales(problem) if scales is None else scales
     c = problem.constraints
+    refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
     rows: list[ConstraintRow] = []
-    G, _ = grasp_gradient_hessian(contacts, problem.load)
-    for i, axis in enumerate(("x", "y", "zeta")):
-        value = G[i] / sc.L_c if i == 2 else G[i]
-        rows.append(ConstraintRow(f"equilibrium.{axis}", "equilibrium", float(value), 0.0, 0.0, sc.f_ref, "N"))
     locations = locations if locations is not None else [None] * len(contacts)
+    params = [contact_parameters(contact) for contact in contacts]
+    G, _ = grasp_gradient_hessian(contacts, problem.load)
     for k, (contact, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
         tag = f"finger{k}"
 
@@ -1090,35 +1153,36 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
         if finger.stiffness_angle.is_free:
             bound("stiffness_angle", contact.stiffness_angle, finger.stiffness_angle.lower[0],
                   finger.stiffness_angle.upper[0], "rad")
-        fn = -contact.force[0]
-        rows.append(ConstraintRow(f"{tag}.min_normal_force", "min_normal_force", fn, c.min_normal_force, math.inf,
-                                  max(c.min_normal_force, 1e-9 * sc.f_ref), "N"))
-        if finger.mode == "rolling":
-            slack = finger.friction * fn - abs(contact.force[1])
-            rows.append(ConstraintRow(f"{tag}.friction_cone", "friction_cone", slack, 0.0, math.inf,
-                                      max(finger.friction * fn, 1e-9 * sc.f_ref), "N"))
-        else:
-            # s'22 is a difference of u2^T S_L u2 and (kappa_o kappa_f / K) f_x: relative to their size
-            ko, kf = contact.object_curvature, contact.finger_curvature
-            terms = sliding_margin(contact) - ko * kf / (ko + kf) * contact.force[0]
-            terms += abs(ko * kf / (ko + kf) * contact.force[0])
-            rows.append(ConstraintRow(f"{tag}.sliding_margin", "sliding_margin", sliding_margin(contact),
-                                      c.sliding_margin, math.inf, max(c.sliding_margin, terms, 1e-9 * sc.s_ref),
-                                      "N/m"))
-    if c.stiffness_budget is not None:
-        total = sum(ct.stiffness[0] + ct.stiffness[1] for ct in contacts)
-        rows.append(ConstraintRow("stiffness_budget", "stiffness_budget", total, -math.inf, c.stiffness_budget,
-                                  c.stiffness_budget, "N/m"))
-    if c.force_budget is not None:
-        total = sum(-ct.force[0] for ct in contacts)
-        rows.append(ConstraintRow("force_budget", "force_budget", total, -math.inf, c.force_budget, c.force_budget,
-                                  "N"))
-    if c.min_contact_distance is not None:
-        for i in range(len(contacts)):
-            for j in range(i + 1, len(contacts)):
-                d = math.dist(contacts[i].position, contacts[j].position)
-                rows.append(ConstraintRow(f"min_contact_distance.{i}-{j}", "min_contact_distance", d,
-                                          c.min_contact_distance, math.inf, c.min_contact_distance, "m"))
+
+    def add(spec, name, value, lo, hi, scale):
+        floor = 1e-9 * refs[spec.reference]
+        if spec.squared:
+            value, lo, hi, scale = (math.sqrt(max(a, 0.0)) for a in (value, lo, hi, scale))
+        rows.append(ConstraintRow(name, spec.name, float(value), lo, hi, max(scale, floor), spec.unit))
+
+    for spec in cons.CONSTRAINTS:
+        if not spec.present(c):
+            continue
+        lo, hi = spec.bounds(c)
+        size = max((abs(b) for b in (lo, hi) if math.isfinite(b)), default=0.0)
+        if spec.scope == cons.GRASP:
+            for label, value in zip(spec.labels, spec.pieces(G, sc.L_c), strict=True):
+                rows.append(ConstraintRow(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
+        elif spec.scope == cons.FINGER:
+            for k, (v, finger) in enumerate(zip(params, problem.fingers, strict=True)):
+                if cons.applies(spec, finger):
+                    scale = spec.scale(v, finger, c) if spec.scale is not None else size
+                    add(spec, f"finger{k}.{spec.name}", cons.check_value(spec, spec.pieces(v, finger), c), lo, hi,
+                        scale)
+        elif spec.scope == cons.TOTAL:
+            terms = [spec.pieces(v, f) for v, f in zip(params, problem.fingers, strict=True) if cons.applies(spec, f)]
+            total = [sum(float(t[i]) for t in terms) for i in range(len(spec.labels))]
+            add(spec, spec.name, cons.check_value(spec, total, c), lo, hi, size)
+        elif spec.scope == cons.PAIR:
+            for i in range(len(contacts)):
+                for j in range(i + 1, len(contacts)):
+                    value = cons.check_value(spec, spec.pieces(contacts[i].position, contacts[j].position), c)
+                    add(spec, f"{spec.name}.{i}-{j}", value, lo, hi, size)
     return rows
 
 

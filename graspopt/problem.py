@@ -200,6 +200,9 @@ class Constraints:
         force_budget: upper bound (N) on ``sum_k -f_xk``, or None.
         sliding_margin: lower bound (N/m) on ``s'22`` of every sliding finger (eq. (20)).
         min_contact_distance: minimum distance (m) between any two contact points, or None.
+        max_normal_force: upper bound (N) on every finger's normal force ``-f_x``, or None (no bound).
+
+    The constraints themselves (expressions, bounds, units) are declared in :mod:`graspopt.constraints`.
     """
 
     min_normal_force: float = 0.01
@@ -207,6 +210,7 @@ class Constraints:
     force_budget: float | None = None
     sliding_margin: float = 1.0
     min_contact_distance: float | None = None
+    max_normal_force: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("min_normal_force", "sliding_margin"):
@@ -214,13 +218,16 @@ class Constraints:
             if value < 0:
                 raise GraspInputError(name, value, "must be >= 0")
             object.__setattr__(self, name, value)
-        for name in ("stiffness_budget", "force_budget", "min_contact_distance"):
+        for name in ("stiffness_budget", "force_budget", "min_contact_distance", "max_normal_force"):
             value = getattr(self, name)
             if value is not None:
                 value = _finite_scalar(name, value)
                 if value <= 0:
                     raise GraspInputError(name, value, "must be > 0")
                 object.__setattr__(self, name, value)
+        if self.max_normal_force is not None and self.max_normal_force < self.min_normal_force:
+            raise GraspInputError("max_normal_force", self.max_normal_force,
+                                  f"must be >= min_normal_force = {self.min_normal_force:g} N")
 
     def to_dict(self) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self.__dataclass_fields__}

@@ -462,11 +462,11 @@ def _read_constraints(reader: _Reader, data: Mapping[str, Any] | None) -> Constr
         return Constraints()
     reader.check_keys(data, _CONSTRAINT_KEYS, "constraints", "[constraints]")
     units = {"min_normal_force": "N", "stiffness_budget": "N/m", "force_budget": "N", "sliding_margin": "N/m",
-             "min_contact_distance": "m"}
+             "min_contact_distance": "m", "max_normal_force": "N"}
     values: dict[str, Any] = {}
     for name, unit in units.items():
         if name in data:
-            strict = name in ("stiffness_budget", "force_budget", "min_contact_distance")
+            strict = name in ("stiffness_budget", "force_budget", "min_contact_distance", "max_normal_force")
             values[name] = reader.number(data[name], f"constraints.{name}", unit, minimum=0.0, strict_minimum=strict)
     if _BAD in values.values():
         return _BAD

@@ -18,14 +18,16 @@ from typing import Any
 
 import numpy as np
 
-from .conventions import EQUILIBRIUM_RTOL, force_scale, is_positive_definite
+from .conventions import EQUILIBRIUM_RTOL, Status, force_scale, is_positive_definite, is_success
 from .model import Contact, Load
 from .problem import Constraints, FingerSpec, Problem, SolverOptions
 
 __all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "STATUSES"]
 
-#: The status vocabulary of :class:`SolveResult` (mapped from IPOPT by ``graspopt.optimize.STATUS_TABLE``).
-STATUSES = ("optimal", "acceptable", "infeasible", "iteration_limit", "error")
+#: The status vocabulary of :class:`SolveResult` (mapped from IPOPT by ``graspopt.optimize.STATUS_TABLE``): the
+#: solver outcomes of :class:`graspopt.conventions.Status` (the study-only "invalid"/"failed" excluded).
+STATUSES = tuple(s.value for s in (Status.OPTIMAL, Status.ACCEPTABLE, Status.INFEASIBLE, Status.ITERATION_LIMIT,
+                                   Status.ERROR))
 
 
 def problem_to_dict(problem: Problem) -> dict[str, Any]:
@@ -161,7 +163,6 @@ class SolveResult:
 
     Attributes:
         status: one of :data:`STATUSES` ("optimal", "acceptable", "infeasible", "iteration_limit", "error").
-        success: ``status in ("optimal", "acceptable")`` and every constraint satisfied at the returned point.
         min_eigenvalue: lambda_min of the scaled stiffness matrix ``D H D`` (N/m) at the returned contacts,
             computed from the contacts (not the NLP's epigraph variable); NaN when there is no point.
         contacts: the optimal contacts (:class:`graspopt.model.Contact`), one per finger; empty when no contact
@@ -195,7 +196,6 @@ class SolveResult:
     """
 
     status: str
-    success: bool
     min_eigenvalue: float
     contacts: tuple[Contact, ...]
     locations: tuple[float | None, ...]
@@ -225,10 +225,17 @@ class SolveResult:
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
             raise ValueError(f"status = {self.status!r}: must be one of {STATUSES}")
+        object.__setattr__(self, "status", Status(self.status))
         for name in _ARRAY_FIELDS:
             value = np.array(getattr(self, name), dtype=float)
             value.setflags(write=False)
             object.__setattr__(self, name, value)
+
+    @property
+    def success(self) -> bool:
+        """``status`` is optimal or acceptable (the optimizer downgrades a point that violates a constraint to
+        "infeasible", so success also means every constraint holds at the returned point)."""
+        return is_success(self.status)
 
     @property
     def stable(self) -> bool:
@@ -270,10 +277,12 @@ class SolveResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible dict (numpy arrays -> nested lists, NaN -> None, inf -> "inf")."""
-        data: dict[str, Any] = {}
+        data: dict[str, Any] = {"success": self.success}
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in _ARRAY_FIELDS:
+            if f.name == "status":
+                value = str(value.value)
+            elif f.name in _ARRAY_FIELDS:
                 value = _array_to_json(value)
             elif f.name == "contacts":
                 value = [c.to_dict() for c in value]
