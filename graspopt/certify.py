@@ -21,16 +21,22 @@ equilibrium G = 0, the bounds, friction cones, sliding margins and budgets is a 
 global. :func:`certify` solves it and compares with an NLP result; :func:`global_search` grids contact
 locations with the SDP and refines the best grid points with the NLP.
 
-Force bounds are relaxed by ``force_relaxation`` (default 1e-8 N): with three sliding fingers, fixing the
-locations fixes the normal forces by equilibrium, and a point where the NLP sits on a force bound would
-otherwise read as infeasible (shared/NLP_NOTES.md). NLP_NOTES suggest 1e-6 N; measured on random problems, 1e-6 N
+The affine coefficients are not derived a second time: at fixed locations they are read off the one
+implementation, :func:`graspopt.mechanics.contact_terms` / ``friction_direction_terms`` for G, H^fr and X, and the
+declared constraints of :data:`graspopt.constraints.CONSTRAINTS` for every other row (each is affine in (s, f) at
+fixed geometry; :func:`graspopt.constraints.affine_coefficients` evaluates it at s = f = 0 and unit values).
+
+Force rows (bounds, friction cones, force budget, normal-force limits) are relaxed by ``force_relaxation``
+(default 1e-8 N): with three sliding fingers, fixing the locations fixes the normal forces by equilibrium, and a
+point where the NLP sits on a force bound would otherwise read as infeasible. Measured on random problems, 1e-6 N
 lifts t* by up to 5e-6 relative where |t*| is small (the relaxation is a real one), while 1e-8 N never turned a
 feasible NLP point infeasible: the NLP returns points within 1e-10 relative of its force bounds
-(``bound_relax_factor`` 1e-10) and polishes equilibrium to ~1e-16 N.
+(``bound_relax_factor`` 1e-10) and polishes equilibrium to ~1e-16 N (see docs/optimizer.md).
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import time
@@ -40,11 +46,15 @@ from typing import Any
 
 import numpy as np
 
+from . import constraints as cons
+from .conventions import Status, is_success, scaling_diagonal
+from .mechanics import ContactParameters, contact_terms, friction_direction_terms, load_gradient_hessian
 from .model import Contact, GraspInputError
 from .problem import Problem, Variable, characteristic_length
 from .result import SolveResult
 
-__all__ = ["Certificate", "FixedLocationSDP", "certify", "global_search", "GlobalSearchResult", "CVXPY_STATUS"]
+__all__ = ["Certificate", "FixedLocationSDP", "certify", "global_search", "GlobalSearchResult",
+           "CVXPY_STATUS"]  # noqa: F822 - built on first use by the module __getattr__
 
 class _LazyCvxpy:
     """cvxpy, imported on first use: it costs ~0.7 s, which every ``import graspopt`` would otherwise pay."""
@@ -57,17 +67,25 @@ class _LazyCvxpy:
 
 cp = _LazyCvxpy()
 
-#: cvxpy status (the values of cvxpy.OPTIMAL, ...) -> graspopt status vocabulary.
-CVXPY_STATUS = {
-    "optimal": "optimal",
-    "optimal_inaccurate": "acceptable",
-    "infeasible": "infeasible",
-    "infeasible_inaccurate": "infeasible",
-    "unbounded": "error",
-    "unbounded_inaccurate": "error",
-    "user_limit": "iteration_limit",
-    "solver_error": "error",
-}
+@functools.cache
+def _cvxpy_status() -> dict[str, Status]:
+    """:data:`CVXPY_STATUS`: cvxpy status (cvxpy's own constants) -> graspopt status; others map to "error"."""
+    from cvxpy import settings as st
+
+    table = {st.OPTIMAL: Status.OPTIMAL, st.OPTIMAL_INACCURATE: Status.ACCEPTABLE,
+             st.USER_LIMIT: Status.ITERATION_LIMIT}
+    for status in st.INF_OR_UNB:  # the SDP's variables are bounded: "unbounded" is a numerical failure
+        table[status] = Status.INFEASIBLE if status.startswith("infeasible") else Status.ERROR
+    for status in st.ERROR + st.INACCURATE:
+        table.setdefault(status, Status.ERROR)
+    return table
+
+
+def __getattr__(name: str) -> Any:
+    if name == "CVXPY_STATUS":  # built on first use: cvxpy is imported lazily
+        return _cvxpy_status()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 _CLARABEL = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9, "tol_ktratio": 1e-7,
              "max_iter": 200}
@@ -105,9 +123,13 @@ class Certificate:
     solve_time: float
     message: str = ""
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", Status(self.status))
+
     @property
     def success(self) -> bool:
-        return self.status in ("optimal", "acceptable")
+        """``status`` is optimal or acceptable (a property, as :attr:`SolveResult.success`)."""
+        return is_success(self.status)
 
 
 def _frame(problem: Problem, k: int, location: float | None):
@@ -119,26 +141,26 @@ def _frame(problem: Problem, k: int, location: float | None):
     return float(position[0]), float(position[1]), float(theta), float(kappa_o)
 
 
-def _geometry(px, py, theta, kappa_o, kappa_f, phi):
-    """Coefficient vectors of one finger's affine G, H, X, s'22 in (s_x, s_y, f_x, f_y)."""
-    c, s = math.cos(theta), math.sin(theta)
-    w1 = np.array([c, s, px * s - py * c])
-    w2 = np.array([-s, c, px * c + py * s])
-    W = np.column_stack([w1, w2])
-    cp_, sp_ = math.cos(phi), math.sin(phi)
-    a = W @ np.array([cp_, sp_])  # W Rot(phi) u1
-    b = W @ np.array([-sp_, cp_])  # W Rot(phi) u2
-    K = kappa_o + kappa_f
-    lpo1 = -(c * px + s * py)
-    lpo2 = s * px - c * py
-    return {
-        "w1": w1, "w2": w2, "A": np.outer(a, a), "B": np.outer(b, b),
-        "c_fx": lpo1 - 1.0 / K, "c_fy": lpo2,
-        # X = s_x a (u2 . Rot(phi) u1) + s_y b (u2 . Rot(phi) u2) - (kappa_f / K) f_x v_z
-        "X_sx": a * sp_, "X_sy": b * cp_, "X_fx": np.array([0.0, 0.0, -kappa_f / K]),
-        # s'22 = s_x sin^2 phi + s_y cos^2 phi + (kappa_o kappa_f / K) f_x
-        "m_sx": sp_ * sp_, "m_sy": cp_ * cp_, "m_fx": kappa_o * kappa_f / K,
-    }
+_AFFINE = ("stiffness_x", "stiffness_y", "force_x", "force_y")  # the SDP's variables, per finger
+
+
+def _contact_GH(v: ContactParameters) -> tuple:
+    """G (3 entries) and H^fr (6 lower-triangle entries) of one contact at f_y = given, rolling form."""
+    G, H = contact_terms(*v, sliding=False)
+    return tuple(G) + tuple(H[i][j] for i in range(3) for j in range(i + 1))
+
+
+def _contact_X(v: ContactParameters) -> tuple:
+    return friction_direction_terms(v.px, v.py, v.angle, v.object_curvature, v.finger_curvature, v.stiffness_x,
+                                    v.stiffness_y, v.stiffness_angle, v.force_x)
+
+
+def _coefficients(function, v: ContactParameters) -> np.ndarray:
+    """(outputs, 5) array: constant and d/d(s_x, s_y, f_x, f_y) of an affine function of one contact."""
+    return np.array(cons.affine_coefficients(function, v, _AFFINE))
+
+
+_TRIL = [(i, j) for i in range(3) for j in range(i + 1)]
 
 
 class FixedLocationSDP:
@@ -167,72 +189,93 @@ class FixedLocationSDP:
         n = len(problem.fingers)
         c = problem.constraints
         relax = self.force_relaxation / f_ref
-        D = np.diag([1.0, 1.0, 1.0 / self.L_c])
+        d = np.array(scaling_diagonal(self.L_c))
+        refs = {"force": f_ref, "stiffness": s_ref, "length": self.L_c}
+        # physical (s_x, s_y, f_x, f_y) = (s_ref, s_ref, f_ref, f_ref) * (sigma, nu): scales of the coefficients
+        self._z_scale = np.array([1.0, s_ref, s_ref, f_ref, f_ref])
         self._sigma = cp.Variable((n, 2), name="stiffness")  # s / s_ref
         self._nu = cp.Variable((n, 2), name="force")  # f / f_ref
         self._tau = cp.Variable(name="t")  # t / s_ref
         sigma, nu, tau = self._sigma, self._nu, self._tau
-        P = {}
-        cons = []
-        G = _load_G(problem.load) / f_ref * np.array([1.0, 1.0, 1.0 / self.L_c])
-        H_e = D @ _load_H(problem.load) @ D / s_ref
-        M = H_e
+        # per finger: (parameter, coefficient function of ContactParameters, row scale) filled by solve()
+        self._params: list[list[tuple[Any, Any, np.ndarray]]] = [[] for _ in range(n)]
+
+        def affine(k, function, n_out, row_scale, name):
+            param = cp.Parameter((n_out, 5), name=f"{name}{k}")
+            self._params[k].append((param, function, np.asarray(row_scale, dtype=float)))
+            return param @ z[k]
+
+        G_e, H_e = load_gradient_hessian(problem.load)
+        Gsum = G_e / f_ref
+        M = (d[:, None] * H_e * d[None, :]) / s_ref
+        basis = []
+        for i, j in _TRIL:
+            E = np.zeros((3, 3))
+            E[i, j] = E[j, i] = d[i] * d[j] / s_ref
+            basis.append(E)
+        gh_scale = np.concatenate([np.full(3, 1.0 / f_ref), np.ones(6)])
+        z = [cp.hstack([1.0, sigma[k, 0], sigma[k, 1], nu[k, 0], nu[k, 1]]) for k in range(n)]
+        cons_: list = []
         X_cols, margins = [], []
-        Gsum = G
-        ratio = f_ref / s_ref
-        f_min = max(c.min_normal_force, 1e-9 * f_ref)
+        rows = {spec.name: [] for spec in cons.CONSTRAINTS}
         for k, finger in enumerate(problem.fingers):
             sliding = finger.mode == "sliding"
-            P[k] = {name: cp.Parameter(shape, name=f"{name}{k}") for name, shape in (
-                ("w1", 3), ("w2", 3), ("A", (3, 3)), ("B", (3, 3)), ("c_fx", ()), ("c_fy", ()),
-                ("X_sx", 3), ("X_sy", 3), ("X_fx", 3), ("m_sx", ()), ("m_sy", ()), ("m_fx", ()))}
-            p = P[k]
-            sx, sy, fx, fy = sigma[k, 0], sigma[k, 1], nu[k, 0], nu[k, 1]
-            # D w (w of G) scaled: G_k / f_ref = fx w1 + fy w2 (unscaled f = f_ref nu)
-            Gk = cp.multiply(fx, p["w1"]) + (0 if sliding else cp.multiply(fy, p["w2"]))
-            Gsum = Gsum + cp.multiply(np.array([1.0, 1.0, 1.0 / self.L_c]), Gk)
-            geo = ratio * (p["c_fx"] * fx + (0 if sliding else p["c_fy"] * fy))
-            e33 = np.zeros((3, 3))
-            e33[2, 2] = 1.0 / self.L_c**2
-            M = M + D @ (sx * p["A"] + sy * p["B"]) @ D + geo * e33
+            GH = affine(k, _contact_GH, 9, gh_scale, "GH")
+            Gsum = Gsum + GH[:3]
+            M = M + sum(GH[3 + e] * basis[e] for e in range(6))
             if sliding:
-                cons.append(fy == 0)
-                X = D @ (sx * p["X_sx"] + sy * p["X_sy"] + ratio * fx * p["X_fx"])
-                m = sx * p["m_sx"] + sy * p["m_sy"] + ratio * fx * p["m_fx"]
-                X_cols.append(X)
-                margins.append(m)
-                cons.append(m >= max(c.sliding_margin, 1e-9 * s_ref) / s_ref)
-            # bounds
+                cons_.append(nu[k, 1] == 0)
+                X_cols.append(affine(k, _contact_X, 3, d / s_ref, "X"))
+            for spec in cons.CONSTRAINTS:
+                if spec.scope in (cons.FINGER, cons.TOTAL) and spec.present(c) and cons.applies(spec, finger):
+                    ref = refs[spec.reference]
+                    value = affine(k, lambda v, spec=spec, finger=finger: spec.pieces(v, finger), len(spec.labels),
+                                   np.full(len(spec.labels), 1.0 / ref), spec.name)
+                    rows[spec.name].append(value)
+                    if spec.name == "sliding_margin":
+                        margins.append(value[0])
+            # the variables' own bounds (stiffness and force of the FingerSpec)
             for comp in range(2):
                 lo, hi = _bounds(finger.stiffness, comp)
                 if lo == hi:
-                    cons.append(sigma[k, comp] == lo / s_ref)
+                    cons_.append(sigma[k, comp] == lo / s_ref)
                 else:
-                    cons += [sigma[k, comp] >= lo / s_ref, sigma[k, comp] <= hi / s_ref]
-            lo, hi = _bounds(finger.force, 0)
-            hi = min(hi, -f_min)
-            cons += [nu[k, 0] >= lo / f_ref - relax, nu[k, 0] <= hi / f_ref + relax]
-            if not sliding:
-                lo, hi = _bounds(finger.force, 1)
-                cons += [nu[k, 1] >= lo / f_ref - relax, nu[k, 1] <= hi / f_ref + relax]
-                mu = finger.friction
-                cons += [nu[k, 1] <= -mu * nu[k, 0] + relax, -nu[k, 1] <= -mu * nu[k, 0] + relax]
-        cons.append(Gsum == 0)
-        if c.stiffness_budget is not None:
-            cons.append(cp.sum(sigma) <= c.stiffness_budget / s_ref)
-        if c.force_budget is not None:
-            cons.append(-cp.sum(nu[:, 0]) <= c.force_budget / f_ref + relax)
+                    cons_ += [sigma[k, comp] >= lo / s_ref, sigma[k, comp] <= hi / s_ref]
+            for comp in (0,) if sliding else (0, 1):
+                lo, hi = _bounds(finger.force, comp)
+                cons_ += [nu[k, comp] >= lo / f_ref - relax, nu[k, comp] <= hi / f_ref + relax]
+        # the declared constraints, scaled by their reference; force rows relaxed
+        for spec in cons.CONSTRAINTS:
+            if not spec.present(c) or spec.scope == cons.PAIR:
+                continue  # pairs depend on the locations only: checked by solve()
+            ref = refs[spec.reference]
+            lo, hi = spec.bounds(c, ref)
+            slack = relax if spec.reference == "force" and lo != hi else 0.0
+            if spec.scope == cons.GRASP:
+                values = list(spec.pieces(Gsum, self.L_c))  # already per f_ref
+            elif spec.scope == cons.TOTAL:
+                values = [sum(r[i] for r in rows[spec.name]) for i in range(len(spec.labels))] if rows[spec.name] \
+                    else []
+            else:
+                values = [r[i] for r in rows[spec.name] for i in range(len(spec.labels))]
+            for value in values:
+                if lo == hi:
+                    cons_.append(value == lo / ref)
+                    continue
+                if math.isfinite(lo):
+                    cons_.append(value >= lo / ref - slack)
+                if math.isfinite(hi):
+                    cons_.append(value <= hi / ref + slack)
         m_sl = len(X_cols)
         size = 3 + m_sl
         Z = cp.Variable((size, size), PSD=True, name="Z")
-        cons.append(Z[:3, :3] == M - tau * np.eye(3))
+        cons_.append(Z[:3, :3] == M - tau * np.eye(3))
         for j, (X, m) in enumerate(zip(X_cols, margins, strict=True)):
-            cons.append(Z[:3, 3 + j] == X)
-            cons.append(Z[3 + j, 3 + j] == m)
+            cons_.append(Z[:3, 3 + j] == X)
+            cons_.append(Z[3 + j, 3 + j] == m)
             for i in range(j + 1, m_sl):
-                cons.append(Z[3 + j, 3 + i] == 0)
-        self._params = P
-        self._problem = cp.Problem(cp.Maximize(tau), cons)
+                cons_.append(Z[3 + j, 3 + i] == 0)
+        self._problem = cp.Problem(cp.Maximize(tau), cons_)
 
     def solve(self, locations=None, stiffness_angles=None, *, nlp_value: float | None = None) -> Certificate:
         """Global optimum at the given locations (default: the problem's initial values) and stiffness angles.
@@ -257,16 +300,20 @@ class FixedLocationSDP:
             if finger.location is not None and locations[k] is None:
                 raise GraspInputError(f"locations[{k}]", None, "finger has a location on the shape")
             frames.append(_frame(problem, k, locations[k]))
-            g = _geometry(*frames[k], finger.tip_curvature, stiffness_angles[k])
-            for name, param in self._params[k].items():
-                param.value = g[name]
+            v = ContactParameters(*frames[k], finger.tip_curvature, 0.0, 0.0, stiffness_angles[k], 0.0, 0.0)
+            for param, function, row_scale in self._params[k]:
+                param.value = _coefficients(function, v) * row_scale[:, None] * self._z_scale[None, :]
         message = ""
         c = problem.constraints
-        if c.min_contact_distance is not None:
+        for spec in cons.CONSTRAINTS:  # constraints of the locations alone
+            if spec.scope != cons.PAIR or not spec.present(c):
+                continue
+            lo, hi = spec.bounds(c)
             for i, j in itertools.combinations(range(n), 2):
-                d = math.dist(frames[i][:2], frames[j][:2])
-                if d < c.min_contact_distance * (1 - 1e-9):
-                    message = f"min_contact_distance violated by fingers {i}, {j} ({d:.6g} m)"
+                value = cons.check_value(spec, spec.pieces(frames[i][:2], frames[j][:2]), c)
+                if value < lo * (1 - 2e-9) or value > hi * (1 + 2e-9):
+                    shown = math.sqrt(value) if spec.squared else value
+                    message = f"{spec.name} violated by fingers {i}, {j} ({shown:.6g} {spec.unit})"
         start = time.perf_counter()
         try:
             with warnings.catch_warnings():  # "inaccurate" is reported through the status instead
@@ -276,11 +323,11 @@ class FixedLocationSDP:
         except cp.error.SolverError as exc:
             solver_status = f"solver error: {exc}"
         elapsed = time.perf_counter() - start
-        status = CVXPY_STATUS.get(solver_status, "error")
-        if message and status in ("optimal", "acceptable"):
-            status = "infeasible"
+        status = _cvxpy_status().get(solver_status, Status.ERROR)
+        if message and is_success(status):
+            status = Status.INFEASIBLE
         value, stiffness, forces, contacts = math.nan, (), (), ()
-        if status in ("optimal", "acceptable") or (status == "infeasible" and message):
+        if is_success(status) or (status == Status.INFEASIBLE and message):
             sigma, nu = self._sigma.value, self._nu.value
             if sigma is not None and self._tau.value is not None:
                 value = float(self._tau.value) * self._s_ref
@@ -308,18 +355,6 @@ def _bounds(var: Variable, comp: int) -> tuple[float, float]:
     if var.is_free:
         return var.lower[comp], var.upper[comp]
     return var.value[comp], var.value[comp]
-
-
-def _load_G(load) -> np.ndarray:
-    (Fx, Fy), (qx, qy) = load.force, load.point
-    return np.array([-Fx, -Fy, -(qx * Fy - qy * Fx + load.moment)])
-
-
-def _load_H(load) -> np.ndarray:
-    (Fx, Fy), (qx, qy) = load.force, load.point
-    H = np.zeros((3, 3))
-    H[2, 2] = Fx * qx + Fy * qy
-    return H
 
 
 def certify(problem_or_result: Problem | SolveResult, *, locations=None, stiffness_angles=None,

@@ -12,7 +12,7 @@ from conftest import contacts
 from hypothesis import given, settings
 
 import graspopt.mechanics as mech
-from graspopt.certify import FixedLocationSDP, _geometry, certify, global_search
+from graspopt.certify import FixedLocationSDP, certify, global_search
 from graspopt.examples import flagship_problem
 from graspopt.model import Load
 from graspopt.optimize import solve
@@ -23,22 +23,29 @@ from graspopt.shapes import Ellipse
 @settings(max_examples=150)
 @given(contact=contacts())
 def test_affine_pieces_reproduce_closed_forms(contact):
-    """H^fr, X and s'22 from the SDP's coefficients equal mechanics' closed forms (so they are affine)."""
-    (px, py), (sx, sy), (fx, fy) = contact.position, contact.stiffness, contact.force
-    g = _geometry(px, py, contact.angle, contact.object_curvature, contact.finger_curvature, contact.stiffness_angle)
-    rolling = contact.replace(mode="rolling")
-    G, H = mech.contact_gradient_hessian(rolling)
-    H_aff = sx * g["A"] + sy * g["B"]
-    H_aff[2, 2] += fx * g["c_fx"] + fy * g["c_fy"]
+    """G, H^fr, X and s'22 rebuilt from the SDP's coefficients (read at s = f = 0 and unit values) equal the closed
+    forms at the contact's own s, f: they are affine in (s, f), so the SDP is exact; the LMI's Schur complement
+    is H^fs."""
+    from graspopt.certify import _coefficients, _contact_GH, _contact_X
+    from graspopt.constraints import BY_NAME
+
+    v = mech.contact_parameters(contact)
+    z = np.array([1.0, v.stiffness_x, v.stiffness_y, v.force_x, v.force_y])
+    GH = _coefficients(_contact_GH, v) @ z
+    G, H = mech.contact_gradient_hessian(contact.replace(mode="rolling"))
+    H_aff = np.zeros((3, 3))
+    for e, (i, j) in enumerate([(a, b) for a in range(3) for b in range(a + 1)]):
+        H_aff[i, j] = H_aff[j, i] = GH[3 + e]
     scale = np.max(np.abs(H))
     assert np.max(np.abs(H_aff - H)) <= 1e-12 * scale
-    assert np.max(np.abs(fx * g["w1"] + fy * g["w2"] - G)) <= 1e-12 * max(np.max(np.abs(G)), 1e-300)
-    X = sx * g["X_sx"] + sy * g["X_sy"] + fx * g["X_fx"]
+    assert np.max(np.abs(GH[:3] - G)) <= 1e-12 * max(np.max(np.abs(G)), 1e-300)
+    X = _coefficients(_contact_X, v) @ z
     X_ref = mech.friction_direction(contact)
     assert np.max(np.abs(X - X_ref)) <= 1e-12 * max(np.max(np.abs(X_ref)), 1.0)
-    m = sx * g["m_sx"] + sy * g["m_sy"] + fx * g["m_fx"]
-    assert m == pytest.approx(mech.sliding_margin(contact), rel=1e-12, abs=1e-12 * (sx + sy))
-    if contact.mode == "sliding" and m > 1e-3 * (sx + sy):
+    spec = BY_NAME["sliding_margin"]
+    (m,) = _coefficients(lambda w: spec.pieces(w, None), v) @ z
+    assert m == pytest.approx(mech.sliding_margin(contact), rel=1e-12, abs=1e-12 * (v.stiffness_x + v.stiffness_y))
+    if contact.mode == "sliding" and m > 1e-3 * (v.stiffness_x + v.stiffness_y):
         # Schur complement of the LMI block = H^fs (22, corrected)
         _, H_fs = mech.contact_gradient_hessian(contact)
         assert np.max(np.abs(H - np.outer(X, X) / m - H_fs)) <= 1e-9 * np.max(np.abs(H_fs))
@@ -158,10 +165,16 @@ def test_free_stiffness_angles_certified_at_the_returned_angles():
 
 
 def test_status_table_covers_every_cvxpy_status():
-    import cvxpy as cp
+    """Every status cvxpy can report (its own lists in cvxpy.settings) maps to the right graspopt status."""
+    from cvxpy import settings as st
 
     from graspopt.certify import CVXPY_STATUS
+    from graspopt.conventions import Status
 
-    statuses = {cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED,
-                cp.UNBOUNDED_INACCURATE, cp.USER_LIMIT, cp.SOLVER_ERROR}
-    assert set(CVXPY_STATUS) == statuses
+    every = set(st.SOLUTION_PRESENT) | set(st.INF_OR_UNB) | set(st.ERROR) | set(st.INACCURATE)
+    assert set(CVXPY_STATUS) == every
+    assert CVXPY_STATUS[st.OPTIMAL] == Status.OPTIMAL and CVXPY_STATUS[st.OPTIMAL_INACCURATE] == "acceptable"
+    assert CVXPY_STATUS[st.USER_LIMIT] == Status.ITERATION_LIMIT
+    assert {CVXPY_STATUS[s] for s in (st.INFEASIBLE, st.INFEASIBLE_INACCURATE)} == {Status.INFEASIBLE}
+    assert {CVXPY_STATUS[s] for s in st.ERROR} == {Status.ERROR}
+    assert all(isinstance(v, Status) for v in CVXPY_STATUS.values())
