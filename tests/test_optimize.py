@@ -370,3 +370,112 @@ def test_multistart_switches_to_the_pivot_order_of_the_best_point():
     again = opt.solve(problem)
     assert again.timings["build_orders"] == 0.0  # reused
     assert again.min_eigenvalue == res.min_eigenvalue and again.contacts == res.contacts
+
+
+# ------------------------------------------------------------------------------------------- max_normal_force
+
+def _with_force_lower(problem: Problem, lower_x: float) -> Problem:
+    """The same problem with every finger's f_x lower bound raised to ``lower_x`` (N) in its FingerSpec."""
+    fingers = []
+    for f in problem.fingers:
+        lo = (max(f.force.lower[0], lower_x), f.force.lower[1])
+        fingers.append(replace(f, force=Variable.free(f.force.value, lo, f.force.upper)))
+    return problem.replace(fingers=tuple(fingers))
+
+
+def _wide_tip_block(max_normal_force=None):
+    """block_problem with tips wider than the block (R_f = 0.05 m > W): pushing harder stiffens the rotation."""
+    problem = block_problem(budget=200.0)
+    fingers = tuple(replace(f, tip_curvature=1 / 0.05) for f in problem.fingers)
+    return problem.replace(fingers=fingers, characteristic_length=0.06,
+                           constraints=replace(problem.constraints, max_normal_force=max_normal_force))
+
+
+@pytest.mark.parametrize("X", [2.0, 5.0])
+def test_max_normal_force_equals_per_finger_force_bounds(X):
+    """max_normal_force = X (a declared constraint) and per-finger bounds f_x >= -X (the variables' own domains)
+    describe one feasible set: same optimum, equal to the hand-derived one.
+
+    Flat faces (kappa_o = 0), tips kappa_f = 1/R_f: the geometric term of (17) is f_x (W - R_f) per finger, so with
+    both normal forces f_n: D H D = diag(S_x, S_y, (W^2 S_y + 2 f_n (R_f - W)) / L_c^2) (S = sums over the two
+    fingers). With S_x + S_y = budget B, the optimum t = S_x = (W^2/L_c^2 S_y + 2 (R_f - W) X / L_c^2) and
+    S_y = B - t give t = (W^2 B + 2 (R_f - W) X) / (L_c^2 + W^2): f_n = X binds (the unlimited optimum pushes
+    with ~8.2 N and reaches t = B / 2).
+    """
+    B, R_f, L_c = 200.0, 0.05, 0.06
+    expected = (W**2 * B + 2 * (R_f - W) * X) / (L_c**2 + W**2)
+    unlimited = solve(_wide_tip_block())
+    assert unlimited.min_eigenvalue == pytest.approx(B / 2, rel=1e-6)
+    limited = solve(_wide_tip_block(X))
+    bounded = solve(_with_force_lower(_wide_tip_block(), -X))
+    assert limited.status == "optimal" and bounded.status == "optimal"
+    assert limited.min_eigenvalue == pytest.approx(expected, rel=1e-6)
+    assert limited.min_eigenvalue == pytest.approx(bounded.min_eigenvalue, rel=1e-6)
+    assert [-f[0] for f in limited.forces] == pytest.approx([X, X], rel=1e-6)
+    assert {"finger0.max_normal_force", "finger1.max_normal_force"} <= set(limited.active_constraints)
+    assert max(limited.residuals[f"finger{k}.max_normal_force"] for k in range(2)) == 0.0
+
+
+def test_max_normal_force_in_the_sdp_certificate():
+    """The fixed-location SDP honours the limit: its global optimum equals the hand-derived value and the SDP of
+    the per-finger bound formulation; the unlimited SDP is strictly better."""
+    from graspopt.certify import certify
+
+    X, B, R_f, L_c = 5.0, 200.0, 0.05, 0.06
+    expected = (W**2 * B + 2 * (R_f - W) * X) / (L_c**2 + W**2)
+    result = solve(_wide_tip_block(X))
+    cert = certify(result)
+    other = certify(_with_force_lower(_wide_tip_block(), -X))
+    assert cert.success and other.success
+    assert max(-f[0] for f in cert.forces) <= X + 2e-8
+    assert cert.min_eigenvalue == pytest.approx(expected, rel=1e-6)
+    assert cert.min_eigenvalue == pytest.approx(other.min_eigenvalue, rel=1e-6)
+    assert abs(cert.gap) <= 1e-6
+    assert certify(_wide_tip_block()).min_eigenvalue == pytest.approx(B / 2, rel=1e-6)
+
+
+def test_max_normal_force_violated_by_fixed_forces_is_infeasible():
+    problem = block_problem()
+    fixed = tuple(replace(f, force=Variable.fixed((-2.0, 0.0))) for f in problem.fingers)
+    problem = problem.replace(fingers=fixed, constraints=replace(problem.constraints, max_normal_force=1.0))
+    res = solve(problem, multistart=1)
+    assert res.status == "infeasible"
+    assert "finger0.max_normal_force violated by 1" in res.diagnosis
+
+
+@pytest.mark.parametrize("kwargs, reason", [({"max_normal_force": 0.0}, "must be > 0"),
+                                            ({"max_normal_force": -1.0}, "must be > 0"),
+                                            ({"max_normal_force": 0.5, "min_normal_force": 1.0},
+                                             "must be >= min_normal_force")])
+def test_max_normal_force_validation(kwargs, reason):
+    with pytest.raises(GraspInputError, match="max_normal_force") as info:
+        Constraints(**kwargs)
+    assert reason in str(info.value)
+
+
+def test_max_normal_force_in_problem_files(tmp_path):
+    from graspopt.problem_file import ProblemFileError, load_problem_file
+
+    text = """
+[object]
+shape = "circle"
+radius = 0.04
+[constraints]
+max_normal_force = VALUE
+[[fingers]]
+location = 0.0
+stiffness = [300.0, 300.0]
+force = [-1.0, 0.0]
+[[fingers]]
+location = 3.14
+stiffness = [300.0, 300.0]
+force = [-1.0, 0.0]
+"""
+    path = tmp_path / "p.toml"
+    path.write_text(text.replace("VALUE", "3.0"))
+    assert load_problem_file(path).problem.constraints.max_normal_force == 3.0
+    for bad, reason in (("0.0", "> 0"), ("0.001", "min_normal_force")):
+        path.write_text(text.replace("VALUE", bad))
+        with pytest.raises(ProblemFileError, match=r"constraints\.max_normal_force") as info:
+            load_problem_file(path)
+        assert reason in str(info.value)
