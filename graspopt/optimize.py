@@ -500,7 +500,8 @@ class GraspOptimizer:
                             constant.add(f"{spec.name}.{i}-{j}")
         for k, (structure, finger) in enumerate(zip(self._structure, problem.fingers, strict=True)):
             for spec in cons.CONSTRAINTS:
-                if spec.scope == cons.FINGER and spec.present(c) and cons.applies(spec, finger) and not (
+                # all finger constraints, present or not: presence of a variable bound is not part of the structure
+                if spec.scope == cons.FINGER and cons.applies(spec, finger) and not (
                         spec.changes_with & structure.free_kinds):
                     constant.add(f"finger{k}.{spec.name}")
         self._constant_rows = frozenset(constant)
