@@ -6,8 +6,9 @@ from the same starts, with the time ratio.
 
 SLSQP alternative ("the obvious approach"): maximize lambda_min(D H D) computed by numpy ``eigvalsh`` of the
 closed-form H (graspopt.mechanics.contact_terms on floats, sliding H^fs of (22) corrected), subject to the
-same constraints (equilibrium, friction cones, sliding margin, stiffness budget, bounds), with the same
-variable scaling (s / s_ref, f / f_ref) and SLSQP's default finite-difference gradients.
+same constraints, generated from the same declared table (graspopt.constraints.CONSTRAINTS: equilibrium,
+friction cones, sliding margin, budgets, ...; those that bound one variable are the variables' bounds, as in
+the NLP), with the same variable scaling (s / s_ref, f / f_ref) and SLSQP's default finite-difference gradients.
 
 The IPOPT solve time per start is the wall time of the IPOPT call alone (``multistart.solve_times``); the
 "total per start" adds start generation, result assembly and the independent checks (``timings["total"]``).
@@ -27,8 +28,10 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
+from graspopt import constraints as cons
+from graspopt.conventions import scaling_diagonal
 from graspopt.examples import flagship_problem
-from graspopt.mechanics import contact_terms, load_gradient_hessian, sliding_margin_terms
+from graspopt.mechanics import ContactParameters, contact_terms, load_gradient_hessian
 from graspopt.model import Contact
 from graspopt.optimize import FEASIBILITY_RTOL, GraspOptimizer, _scales, constraint_rows
 
@@ -43,12 +46,13 @@ class SlsqpModel:
                       if kind in ("location", "stiffness", "force", "angle")]
         lo, hi, _ = opt._design_bounds(problem, self.sc)
         self.bounds = [(lo[i], hi[i]) for i, *_ in self.slots]
-        self.D = np.array([1.0, 1.0, 1.0 / self.sc.L_c])
+        self.D = np.array(scaling_diagonal(self.sc.L_c))
+        self.refs = {"force": self.sc.f_ref, "stiffness": self.sc.s_ref, "length": self.sc.L_c}
         self.G_e, self.H_e = load_gradient_hessian(problem.load)
         self._cache = {}
 
     def values(self, z):
-        """Per finger (px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, t)."""
+        """Per finger (ContactParameters, location t)."""
         out = []
         problem, sc = self.problem, self.sc
         design = {(kind, k, comp): v for (_, kind, k, comp), v in zip(self.slots, z, strict=True)}
@@ -59,8 +63,8 @@ class SlsqpModel:
             sy = design.get(("stiffness", k, 1), f.stiffness.value[1] / sc.s_ref) * sc.s_ref
             fx = design.get(("force", k, 0), f.force.value[0] / sc.f_ref) * sc.f_ref
             fy = 0.0 if f.mode == "sliding" else design.get(("force", k, 1), f.force.value[1] / sc.f_ref) * sc.f_ref
-            out.append((float(position[0]), float(position[1]), float(theta), float(kappa_o), f.tip_curvature,
-                        sx, sy, f.stiffness_angle.value[0], fx, fy, t))
+            out.append((ContactParameters(float(position[0]), float(position[1]), float(theta), float(kappa_o),
+                                          f.tip_curvature, sx, sy, f.stiffness_angle.value[0], fx, fy), t))
         return out
 
     def GH(self, z):
@@ -74,8 +78,8 @@ class SlsqpModel:
 
     def _GH_eval(self, z):
         G, H = self.G_e.copy(), self.H_e.copy()
-        for v, f in zip(self.values(z), self.problem.fingers, strict=True):
-            Gk, Hk = contact_terms(*v[:10], sliding=f.mode == "sliding")
+        for (v, _), f in zip(self.values(z), self.problem.fingers, strict=True):
+            Gk, Hk = contact_terms(*v, sliding=f.mode == "sliding")
             G += np.array(Gk)
             H += np.array(Hk)
         return G, H
@@ -87,28 +91,53 @@ class SlsqpModel:
             return 1e6
         return -float(np.linalg.eigvalsh(0.5 * (M + M.T))[0])
 
-    def equality(self, z):
+    def _rows(self, z, equality: bool):
+        """Every declared constraint present in the problem, as SLSQP rows (``== 0`` or ``>= 0``), scaled."""
+        c = self.problem.constraints
         G, _ = self.GH(z)
-        return self.D * G / self.sc.f_ref
+        values = self.values(z)
+        rows = []
+        for spec in cons.CONSTRAINTS:
+            if not spec.present(c) or spec.variable_bound is not None:
+                continue  # bounds of one variable are in self.bounds
+            ref = self.refs[spec.reference] ** (2 if spec.squared else 1)
+            lo, hi = spec.bounds(c, self.refs[spec.reference])
+            if spec.scope == cons.GRASP:
+                pieces = spec.pieces(G, self.sc.L_c)
+            elif spec.scope == cons.FINGER:
+                pieces = [p for (v, _), f in zip(values, self.problem.fingers, strict=True) if cons.applies(spec, f)
+                          for p in spec.pieces(v, f)]
+            elif spec.scope == cons.TOTAL:
+                terms = [spec.pieces(v, f) for (v, _), f in zip(values, self.problem.fingers, strict=True)
+                         if cons.applies(spec, f)]
+                pieces = [sum(t[i] for t in terms) for i in range(len(spec.labels))]
+            else:
+                positions = [(v.px, v.py) for v, _ in values]
+                pieces = [p for i in range(len(positions)) for j in range(i + 1, len(positions))
+                          for p in spec.pieces(positions[i], positions[j])]
+            for p in pieces:
+                if lo == hi:
+                    if equality:
+                        rows.append((p - lo) / ref)
+                elif not equality:
+                    if math.isfinite(lo):
+                        rows.append((p - lo) / ref)
+                    if math.isfinite(hi):
+                        rows.append((hi - p) / ref)
+        return np.array(rows, dtype=float)
+
+    def equality(self, z):
+        return self._rows(z, equality=True)
 
     def inequality(self, z):
-        rows = []
-        c = self.problem.constraints
-        total = 0.0
-        for v, f in zip(self.values(z), self.problem.fingers, strict=True):
-            _, _, _, ko, kf, sx, sy, phi, fx, fy, _ = v
-            total += sx + sy
-            if f.mode == "rolling":
-                rows += [(f.friction * -fx - fy) / self.sc.f_ref, (f.friction * -fx + fy) / self.sc.f_ref]
-            else:
-                rows.append((sliding_margin_terms(ko, kf, sx, sy, phi, fx) - c.sliding_margin) / self.sc.s_ref)
-        rows.append((c.stiffness_budget - total) / self.sc.s_ref)
-        return np.array(rows)
+        return self._rows(z, equality=False)
 
     def contacts(self, z):
-        return [Contact(position=v[:2], angle=v[2], object_curvature=v[3], finger_curvature=v[4],
-                        stiffness=v[5:7], stiffness_angle=v[7], force=(v[8], v[9]), mode=f.mode, friction=f.friction)
-                for v, f in zip(self.values(z), self.problem.fingers, strict=True)]
+        return [Contact(position=(v.px, v.py), angle=v.angle, object_curvature=v.object_curvature,
+                        finger_curvature=v.finger_curvature, stiffness=(v.stiffness_x, v.stiffness_y),
+                        stiffness_angle=v.stiffness_angle, force=(v.force_x, v.force_y), mode=f.mode,
+                        friction=f.friction)
+                for (v, _), f in zip(self.values(z), self.problem.fingers, strict=True)]
 
     def solve(self, z0):
         start = time.perf_counter()
@@ -121,7 +150,7 @@ class SlsqpModel:
         z = np.clip(res.x, [b[0] for b in self.bounds], [b[1] for b in self.bounds])
         try:
             contacts = self.contacts(z)
-            locations = [v[10] for v in self.values(z)]
+            locations = [t for _, t in self.values(z)]
             rows = constraint_rows(self.problem, contacts, locations)
             feasible = all(r.relative_violation <= FEASIBILITY_RTOL for r in rows)
         except ValueError:
@@ -200,7 +229,7 @@ def main() -> None:
 def _count(items):
     counts = {}
     for item in items:
-        counts[item] = counts.get(item, 0) + 1
+        counts[str(item)] = counts.get(str(item), 0) + 1
     return counts.items()
 
 

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from .batch_eval import evaluate_grasps
+from .conventions import default_characteristic_length, scaling_matrix
 from .mechanics import contact_gradient_hessian, load_gradient_hessian, sliding_margin
 from .model import Contact, GraspInputError, Load
 from .sensitivity import (
@@ -41,8 +42,6 @@ from .sensitivity import (
     _num,
     deviated_frame_terms,
     grasp_sensitivities,
-    rms_contact_distance,
-    scaling_matrix,
 )
 
 __all__ = [
@@ -747,7 +746,8 @@ def analyze(problem_or_contacts, load: Load | None = None, *, characteristic_len
             raise GraspInputError("load", load, "expected a graspopt.Load or None")
         load = Load() if load is None else load
         if characteristic_length is None:
-            L, source = rms_contact_distance(contacts), "RMS contact distance"
+            L = default_characteristic_length(None, None, [c.position for c in contacts])
+            source = "RMS contact distance"
         else:
             L, source = characteristic_length, "given"
         sensitivities = False if sensitivities is None else sensitivities

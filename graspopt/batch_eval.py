@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from .mechanics import contact_terms, sliding_margin_terms
+from .conventions import scaling_diagonal
+from .mechanics import contact_terms, load_terms, sliding_margin_terms
 from .model import SLIDING_FY_TOLERANCE, Contact, GraspInputError, Load
 
 __all__ = [
@@ -73,8 +74,8 @@ class BatchEvaluation:
     @property
     def scaled_H(self) -> np.ndarray:
         """D H D (N/m), (*B, 3, 3)."""
-        L = np.asarray(self.characteristic_length)[..., None]
-        d = np.concatenate([np.ones(L.shape[:-1] + (2,)), 1.0 / L], axis=-1)
+        d = np.stack(np.broadcast_arrays(*scaling_diagonal(np.asarray(self.characteristic_length, dtype=float))),
+                     axis=-1)
         return self.H * d[..., :, None] * d[..., None, :]
 
 
@@ -317,11 +318,10 @@ def evaluate_grasps(position, angle, object_curvature, finger_curvature, stiffne
     except ValueError:
         raise GraspInputError("load", {"load_force": lf.shape, "load_point": lp.shape, "load_moment": lm.shape},
                               f"does not broadcast to the batch shape {batch}") from None
-    # G_e = -(F_x, F_y, q x F + M), H_e = (F . q) v_z v_z^T (graspopt.mechanics.load_terms)
-    sums[0] -= Fx
-    sums[1] -= Fy
-    sums[2] -= qx * Fy - qy * Fx + M
-    sums[8] += Fx * qx + Fy * qy
+    G_e, H_e = load_terms(Fx, Fy, qx, qy, M)  # one implementation of the load's G and H, on arrays
+    for i in range(3):
+        sums[i] += G_e[i]
+    sums[8] += H_e[2][2]
     valid &= np.isfinite(Fx) & np.isfinite(Fy) & np.isfinite(qx) & np.isfinite(qy) & np.isfinite(M)
     r2 = (cols[0] ** 2 + cols[1] ** 2).reshape(m, n).mean(axis=1)
     rms = np.sqrt(r2)

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .conventions import scaled_stiffness, scaling_matrix
 from .mechanics import friction_direction, grasp_gradient_hessian, sliding_margin
 from .model import SLIDING_FY_TOLERANCE, Contact
 from .problem import Problem, characteristic_length
@@ -32,8 +33,7 @@ _RANK_RTOL = 1e-9
 
 
 def _scaled(H: np.ndarray, L_c: float) -> np.ndarray:
-    D = np.diag([1.0, 1.0, 1.0 / L_c])
-    return D @ H @ D
+    return scaled_stiffness(H, L_c)
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,7 +229,7 @@ def friction_loss(contacts: list[Contact], load, L_c: float,
 
     ``evaluations`` (from :func:`evaluate_design_modes`) saves re-evaluating the design under both models.
     """
-    D = np.diag([1.0, 1.0, 1.0 / L_c])
+    D = scaling_matrix(L_c)
     X = np.column_stack([friction_direction(c) for c in contacts])
     margins = np.array([sliding_margin(c) for c in contacts])
     H_fd = D @ (X / margins) @ X.T @ D

@@ -767,11 +767,11 @@ class GraspOptimizer:
 
         # infeasible before any solve: contradictory bounds or violated constraints nothing can change
         if conflicts:
-            return context.failed("infeasible", "contradictory bounds", "bounds: " + "; ".join(conflicts))
+            return context.failed(Status.INFEASIBLE, "contradictory bounds", "bounds: " + "; ".join(conflicts))
         starts = self._start_designs(problem, lo, hi, n_starts, seed, warm_start)
         pre = context.constant_violations(starts[0])
         if pre:
-            return context.failed("infeasible", "a constraint no free variable can change is violated", pre,
+            return context.failed(Status.INFEASIBLE, "a constraint no free variable can change is violated", pre,
                                   x=starts[0])
         runs = []
         # Cholesky pivot order: M's own order until a start succeeds (so start 0, warm or not, is solved as
@@ -783,7 +783,7 @@ class GraspOptimizer:
             try:
                 x0 = self._complete_start(z, p, lo, order)
             except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
-                runs.append(_Run(None, None, None, "error", f"no start point: {exc}", 0, 0.0, math.nan, math.inf))
+                runs.append(_Run(None, None, None, Status.ERROR, f"no start point: {exc}", 0, 0.0, math.nan, math.inf))
                 continue
             run = context.run(x0, self._solver_for(order))
             runs.append(run)
@@ -793,7 +793,7 @@ class GraspOptimizer:
         try:
             return context.finish(runs)
         except (GraspInputError, np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
-            return context.failed("error", f"{type(exc).__name__}: {exc}", "the solution could not be evaluated",
+            return context.failed(Status.ERROR, f"{type(exc).__name__}: {exc}", "the solution could not be evaluated",
                                   runs=runs)
 
 
@@ -832,7 +832,7 @@ class _Context:
             elapsed = time.perf_counter() - start  # the IPOPT call only (stats and conversions excluded)
             stats = solver.stats()
         except Exception as exc:  # noqa: BLE001 - any failure inside CasADi/IPOPT becomes status "error"
-            return _Run(None, None, None, "error", f"{type(exc).__name__}: {exc}", 0,
+            return _Run(None, None, None, Status.ERROR, f"{type(exc).__name__}: {exc}", 0,
                         time.perf_counter() - start, math.nan, math.inf)
         message = str(stats.get("return_status", "unknown"))
         status = STATUS_TABLE.get(message, Status.ERROR)
@@ -965,14 +965,14 @@ class _Context:
         else:
             finite = [i for i, r in enumerate(runs) if r.x is not None]
             if not finite:
-                return self._result("error", runs[0].message, "IPOPT produced no point", (), (None,) * len(
+                return self._result(Status.ERROR, runs[0].message, "IPOPT produced no point", (), (None,) * len(
                     self.problem.fingers), runs, None, None, best=None)
             best = min(finite, key=lambda i: runs[i].violation)
         run = runs[best]
         try:
             contacts, locations, x = self.contacts(run.x)
         except GraspInputError as exc:
-            return self._result("error", f"{run.message}; no valid contact at the solution: {exc}",
+            return self._result(Status.ERROR, f"{run.message}; no valid contact at the solution: {exc}",
                                 f"contact could not be built: {exc}", (), (None,) * len(self.problem.fingers),
                                 runs, run, None, best=best)
         if ok:

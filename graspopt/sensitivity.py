@@ -63,6 +63,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .conventions import default_characteristic_length, scaling_matrix
 from .mechanics import contact_terms, is_symbolic, load_terms, sliding_margin_terms, to_casadi
 from .model import Contact, GraspInputError, Load
 
@@ -356,19 +357,6 @@ def _eigen_clusters(eigenvalues: np.ndarray, tolerance: float) -> list[list[int]
     return clusters
 
 
-def scaling_matrix(characteristic_length: float) -> np.ndarray:
-    """D = diag(1, 1, 1/L_c) (L_c in m): ``D H D`` has all entries (and eigenvalues) in N/m."""
-    return np.diag([1.0, 1.0, 1.0 / characteristic_length])
-
-
-def rms_contact_distance(contacts: Sequence[Contact]) -> float:
-    """RMS distance (m) of the contact points from the object origin; 1 m when all are at the origin."""
-    if not contacts:
-        return 1.0
-    rms = math.sqrt(sum(c.position[0] ** 2 + c.position[1] ** 2 for c in contacts) / len(contacts))
-    return rms if rms > 0 else 1.0
-
-
 @dataclass(frozen=True)
 class GraspSensitivity:
     """Sensitivities of a grasp's G, H, each finger's s'22 and the eigenvalues of ``D H D``.
@@ -478,7 +466,7 @@ def grasp_sensitivities(contacts: Sequence[Contact], load: Load | None = None, *
             raise GraspInputError(f"contacts[{i}]", c, "expected a graspopt.Contact")
     if load is not None and not isinstance(load, Load):
         raise GraspInputError("load", load, "expected a graspopt.Load or None")
-    L = rms_contact_distance(contacts) if characteristic_length is None else float(characteristic_length)
+    L = default_characteristic_length(characteristic_length, None, [c.position for c in contacts])
     if not (math.isfinite(L) and L > 0):
         raise GraspInputError("characteristic_length", characteristic_length, "must be > 0 (m)")
     load = Load() if load is None else load
