@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from .conventions import scaling_diagonal
-from .mechanics import contact_terms, load_terms, sliding_margin_terms
+from .mechanics import ContactParameters, contact_terms, load_terms, sliding_margin_terms
 from .model import SLIDING_FY_TOLERANCE, Contact, GraspInputError, Load
 
 __all__ = [
@@ -134,7 +134,8 @@ def _assemble(a, b, c, d, e, f) -> np.ndarray:
 
 
 def _contact_chunk(cols: np.ndarray, sliding: np.ndarray, out: np.ndarray) -> None:
-    """(11, m) inputs -> ``out`` (10, m): G (3), H upper triangle (00, 01, 02, 11, 12, 22), s'22."""
+    """(11, m) inputs (the :class:`ContactParameters` rows, then the mode) -> ``out`` (10, m): G (3), H upper
+    triangle (00, 01, 02, 11, 12, 22), s'22."""
     mode: bool | np.ndarray
     if sliding.all():
         mode = True
@@ -154,14 +155,16 @@ def _contact_chunk(cols: np.ndarray, sliding: np.ndarray, out: np.ndarray) -> No
                 G, H = contact_terms(*cols[:10, redo], sliding=False)
                 for i, v in enumerate((*G, H[0][0], H[0][1], H[0][2], H[1][1], H[1][2], H[2][2])):
                     out[i, redo] = v
-        px, py, th, ko, kf, sx, sy, phi, fx, fy = cols[:10]
-        out[9] = sliding_margin_terms(ko, kf, sx, sy, phi, fx)
+        v = ContactParameters(*cols[:10])
+        out[9] = sliding_margin_terms(v.object_curvature, v.finger_curvature, v.stiffness_x, v.stiffness_y,
+                                      v.stiffness_angle, v.force_x)
 
 
 def _valid(cols: np.ndarray, sliding: np.ndarray, margin: np.ndarray) -> np.ndarray:
-    px, py, th, ko, kf, sx, sy, phi, fx, fy = cols[:10]
-    ok = np.all(np.isfinite(cols[:10]), axis=0) & (ko + kf > 0) & (sx > 0) & (sy > 0) & (fx < 0)
-    slide_ok = (np.abs(fy) <= SLIDING_FY_TOLERANCE * np.maximum(1.0, np.abs(fx))) & (margin > 0)
+    v = ContactParameters(*cols[:10])
+    ok = (np.all(np.isfinite(cols[:10]), axis=0) & (v.object_curvature + v.finger_curvature > 0)
+          & (v.stiffness_x > 0) & (v.stiffness_y > 0) & (v.force_x < 0))
+    slide_ok = (np.abs(v.force_y) <= SLIDING_FY_TOLERANCE * np.maximum(1.0, np.abs(v.force_x))) & (margin > 0)
     return ok & (~sliding | slide_ok)
 
 
@@ -194,8 +197,9 @@ def _contact_columns(position, angle, object_curvature, finger_curvature, stiffn
     sliding = np.asarray(sliding)
     if sliding.dtype.kind not in "bif":
         raise GraspInputError("sliding", sliding, "expected booleans (True = sliding contact)")
-    fields = [position[..., 0], position[..., 1], scalars[0], scalars[1], scalars[2], stiffness[..., 0],
-              stiffness[..., 1], scalars[3], force[..., 0], force[..., 1], sliding.astype(float)]
+    fields = [*ContactParameters(position[..., 0], position[..., 1], scalars[0], scalars[1], scalars[2],
+                                 stiffness[..., 0], stiffness[..., 1], scalars[3], force[..., 0], force[..., 1]),
+              sliding.astype(float)]
     try:
         fields = np.broadcast_arrays(*fields)
     except ValueError:
