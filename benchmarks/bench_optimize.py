@@ -103,7 +103,7 @@ class SlsqpModel:
             ref = self.refs[spec.reference] ** (2 if spec.squared else 1)
             lo, hi = spec.bounds(c, self.refs[spec.reference])
             if spec.scope == cons.GRASP:
-                pieces = spec.pieces(G, self.sc.L_c)
+                pieces = spec.pieces(G, self.sc.L_c, 1.0)
             elif spec.scope == cons.FINGER:
                 pieces = [p for (v, _), f in zip(values, self.problem.fingers, strict=True) if cons.applies(spec, f)
                           for p in spec.pieces(v, f)]

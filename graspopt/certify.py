@@ -252,7 +252,7 @@ class FixedLocationSDP:
             lo, hi = spec.bounds(c, ref)
             slack = relax if spec.reference == "force" and lo != hi else 0.0
             if spec.scope == cons.GRASP:
-                values = list(spec.pieces(Gsum, self.L_c))  # already per f_ref
+                values = list(spec.pieces(Gsum, self.L_c, 1.0))  # Gsum is already per f_ref
             elif spec.scope == cons.TOTAL:
                 values = [sum(r[i] for r in rows[spec.name]) for i in range(len(spec.labels))] if rows[spec.name] \
                     else []

@@ -12,8 +12,9 @@ is affine in stiffnesses and forces at fixed locations, on cvxpy expressions), i
 
 Scopes: ``"finger"`` (one value per finger, ``pieces(v, finger)`` with ``v`` the finger's
 :class:`graspopt.mechanics.ContactParameters`), ``"total"`` (a sum over fingers of ``pieces(v, finger)``),
-``"pair"`` (one value per pair of contacts, ``pieces(p_i, p_j)`` of two positions) and ``"grasp"`` (from the
-grasp totals G and L_c). ``pieces`` returns a tuple of smooth scalars that must each lie within the bounds (the
+``"pair"`` (one value per pair of contacts, ``pieces(p_i, p_j)`` of two positions) and ``"grasp"``
+(``pieces(G, L_c, ref)`` from the grasp totals G, L_c and the reference the rows are divided by, 1 for physical
+units). ``pieces`` returns a tuple of smooth scalars that must each lie within the bounds (the
 friction cone ``|f_y| <= mu (-f_x)`` is two smooth rows). A constraint with ``variable_bound = (field, sign)`` is
 ``sign * field`` of one variable, so solvers apply it as a bound of that variable when it is free.
 """
@@ -120,8 +121,9 @@ def _distance2(p, q):
     return (dx * dx + dy * dy,)
 
 
-def _equilibrium(G, L_c):
-    return (G[0], G[1], G[2] / L_c)
+def _equilibrium(G, L_c, ref):
+    # D G / ref (ref = f_ref in the NLP, 1 for physical units): one expression, so the NLP's rounding is fixed
+    return (G[0] / ref, G[1] / ref, G[2] / (L_c * ref))
 
 
 #: The design constraints (bounds of single free variables, from the FingerSpec, are not listed: they are the

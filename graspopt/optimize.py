@@ -343,10 +343,6 @@ class _FingerData(NamedTuple):
     friction: Any
 
 
-def replace_labels(spec: cons.ConstraintSpec, labels: tuple[str, ...]) -> cons.ConstraintSpec:
-    return dataclasses.replace(spec, labels=labels)
-
-
 def _depends(expr, x) -> bool:
     return bool(ca.depends_on(expr, x)) if x.numel() else False
 
@@ -476,9 +472,10 @@ class GraspOptimizer:
             if not spec.present(c) or spec.scope == cons.FINGER:
                 continue
             if spec.scope == cons.GRASP:  # equilibrium: the rows that depend on a design variable
-                for label, value in zip(spec.labels, spec.pieces(G, L_c), strict=True):
-                    if _depends(value, xs_design):
-                        add_rows(replace_labels(spec, (label,)), (value,), spec.name)
+                for label, value in zip(spec.labels, spec.pieces(G, L_c, refs[spec.reference]), strict=True):
+                    if _depends(value, xs_design):  # pieces of the GRASP scope are already divided by the reference
+                        rows.append(_Row(f"{spec.name}{label}", spec.name, "spec", spec))
+                        g.append(value)
                     else:
                         constant.add(f"{spec.name}{label}")
             elif spec.scope == cons.TOTAL:
@@ -1167,7 +1164,7 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
         lo, hi = spec.bounds(c)
         size = max((abs(b) for b in (lo, hi) if math.isfinite(b)), default=0.0)
         if spec.scope == cons.GRASP:
-            for label, value in zip(spec.labels, spec.pieces(G, sc.L_c), strict=True):
+            for label, value in zip(spec.labels, spec.pieces(G, sc.L_c, 1.0), strict=True):
                 rows.append(ConstraintRow(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
         elif spec.scope == cons.FINGER:
             for k, (v, finger) in enumerate(zip(params, problem.fingers, strict=True)):

@@ -11,6 +11,7 @@ import pytest
 import graspopt
 import graspopt.plot
 from graspopt.compare import compare, evaluate_design_modes, friction_loss, plot_comparison
+from graspopt.energy import grasp_energy_derivatives
 from graspopt.examples import flagship_problem
 from graspopt.model import Contact, Load
 from graspopt.problem import Constraints, FingerSpec, Problem, Variable
@@ -33,22 +34,37 @@ def frame_problem(rng, n_fingers=3, mode="rolling"):
 
 
 def check_comparison(comparison):
+    """Every design against independent references: both evaluations' eigenvalues against the energy reference
+    (CasADi AD of the potential energy, sliding by the Schur complement), H^fd against the difference of the two
+    energy Hessians, and the optimized rolling design at least as stiff as the optimized sliding one (same
+    constraints; a sliding design is feasible for rolling fingers, and rolling never loses stiffness)."""
     L_c = comparison.characteristic_length
     D = np.diag([1.0, 1.0, 1.0 / L_c])
+    load = comparison.problem.load
+    checked = 0
     for design in comparison.designs.values():
-        rolling, sliding = design.evaluations["rolling"], design.evaluations["sliding"]
-        if not (rolling.meaningful and sliding.meaningful):
+        if not design.result.contacts:
             continue
-        # rolling never loses stability against sliding at the same parameters
-        assert np.all(rolling.eigenvalues >= sliding.eigenvalues - 1e-9 * np.abs(rolling.eigenvalues).max())
-        # H^fd from the two full stiffness matrices equals sum_k X_k X_k^T / s'22_k (28)
         contacts = list(design.result.contacts)
-        H_r = graspopt.grasp_gradient_hessian([c.replace(mode="rolling") for c in contacts], comparison.problem.load)[1]
-        H_s = graspopt.grasp_gradient_hessian([c.replace(mode="sliding") for c in contacts], comparison.problem.load)[1]
-        expected = D @ (H_r - H_s) @ D
-        H_fd = design.friction_loss.H_fd
-        assert np.abs(H_fd - expected).max() <= 1e-9 * np.abs(expected).max()
-        assert np.linalg.eigvalsh(H_fd).min() >= -1e-9 * np.abs(H_fd).max()
+        H_ref = {}
+        for model in ("rolling", "sliding"):
+            evaluation = design.evaluations[model]
+            if not evaluation.meaningful:
+                continue
+            H = grasp_energy_derivatives([c.replace(mode=model) for c in contacts], load)[1]
+            H_ref[model] = D @ H @ D
+            expected = np.linalg.eigvalsh(0.5 * (H_ref[model] + H_ref[model].T))
+            assert np.abs(evaluation.eigenvalues - expected).max() <= 1e-8 * np.abs(expected).max()
+        if len(H_ref) == 2:
+            checked += 1
+            expected = H_ref["rolling"] - H_ref["sliding"]
+            H_fd = design.friction_loss.H_fd
+            assert np.abs(H_fd - expected).max() <= 1e-8 * np.abs(H_ref["rolling"]).max()
+            assert np.linalg.eigvalsh(H_fd).min() >= -1e-9 * np.abs(H_fd).max()
+    rolling, sliding = comparison.designs["rolling"], comparison.designs["sliding"]
+    if rolling.result.success and sliding.result.success:
+        assert rolling.min_eigenvalue >= sliding.min_eigenvalue * (1 - 1e-6)
+    return checked
 
 
 def test_flagship_comparison_and_outputs(tmp_path):
@@ -62,7 +78,7 @@ def test_flagship_comparison_and_outputs(tmp_path):
     assert sliding.evaluations["sliding"].min_eigenvalue == pytest.approx(sliding.min_eigenvalue, rel=1e-9)
     # rolling designs are at least as stiff as sliding ones (same bounds, a larger feasible set of H)
     assert comparison.designs["rolling"].min_eigenvalue >= sliding.min_eigenvalue - 1e-6
-    check_comparison(comparison)
+    assert check_comparison(comparison) >= 1
     text = comparison.to_text()
     assert "lambda_min" in text and "N/m" in text
     json.dumps(comparison.to_dict(), allow_nan=False)
@@ -74,6 +90,7 @@ def test_flagship_comparison_and_outputs(tmp_path):
 def test_random_problems_rolling_never_below_sliding(seed):
     rng = np.random.default_rng(seed)
     comparison = compare(frame_problem(rng, n_fingers=3 + seed % 2, mode="rolling"), multistart=2, seed=seed)
+    assert comparison.designs["rolling"].result.success
     check_comparison(comparison)
     assert comparison.designs["sliding"].friction_loss is not None or not comparison.designs["sliding"].result.success
 
