@@ -31,7 +31,13 @@ from typing import Any
 import numpy as np
 
 from .batch_eval import evaluate_grasps
-from .conventions import default_characteristic_length, scaling_matrix
+from .conventions import (
+    DEFINITENESS_RTOL,
+    default_characteristic_length,
+    definiteness_margin,
+    is_positive_definite,
+    scaling_matrix,
+)
 from .mechanics import contact_gradient_hessian, load_gradient_hessian, sliding_margin
 from .model import Contact, GraspInputError, Load
 from .sensitivity import (
@@ -60,8 +66,9 @@ __all__ = [
 
 #: Relative equilibrium tolerance: ``|D G| <= EQUILIBRIUM_TOLERANCE * force scale``.
 EQUILIBRIUM_TOLERANCE = 1e-6
-#: H counts as positive definite when ``lambda_min > DEFINITENESS_TOLERANCE * max |lambda|`` (of D H D).
-DEFINITENESS_TOLERANCE = 1e-9
+#: H counts as positive definite when the scale-free margin lambda_min(S H S) > DEFINITENESS_TOLERANCE
+#: (:func:`graspopt.conventions.is_positive_definite`, the rule of ``SolveResult.stable`` too).
+DEFINITENESS_TOLERANCE = DEFINITENESS_RTOL
 #: Relative slack of the friction-cone check, as a fraction of the normal force.
 CONE_TOLERANCE = 1e-6
 
@@ -641,13 +648,12 @@ def _grasp_checks(contacts, G, H, L, load, equilibrium_tolerance):
     DHD = D @ H @ D
     DHD = 0.5 * (DHD + DHD.T)
     w, V = np.linalg.eigh(DHD)
-    threshold = DEFINITENESS_TOLERANCE * max(float(np.max(np.abs(w))), 1e-300)
-    pd = bool(w[0] > threshold)
+    pd = is_positive_definite(H, DEFINITENESS_TOLERANCE)
     if pd:
         msg = f"H positive definite: lambda_min(D H D) = {_fmt(w[0], 'N/m')} > 0"
     elif w[0] > 0:
-        msg = (f"H numerically singular: lambda_min(D H D) = {_fmt(w[0], 'N/m')} is below "
-               f"{DEFINITENESS_TOLERANCE:g} x max |lambda| = {_fmt(threshold, 'N/m')}")
+        msg = (f"H numerically singular: lambda_min(D H D) = {_fmt(w[0], 'N/m')}; the scale-free margin "
+               f"lambda_min(S H S) = {_fmt(definiteness_margin(H), '', 3)} is below {DEFINITENESS_TOLERANCE:g}")
     else:
         v = V[:, 0]
         msg = (f"H not positive definite: lambda_min(D H D) = {_fmt(w[0], 'N/m')} <= 0, unstable direction "

@@ -14,6 +14,8 @@ import pytest
 import graspopt
 from graspopt import Contact, Load
 from graspopt.analysis import DEFAULT_TOLERANCES, analyze, error_budget
+from graspopt.conventions import is_positive_definite
+from graspopt.energy import grasp_energy_derivatives
 from graspopt.problem import FingerSpec, Problem, Variable
 from graspopt.shapes import Ellipse, RoundedRectangle
 
@@ -175,7 +177,41 @@ def test_problem_catalog_files_analyze():
     for path in files:
         report = analyze(load_problem(path), error_budget_samples=50)
         json.dumps(report.to_dict(), allow_nan=False)
-        assert "Verdict" in report.to_text()
+        check_report_text(report)
+
+
+def _number(pattern: str, text: str) -> float:
+    match = re.search(pattern, text)
+    assert match, pattern
+    return float(match.group(1))
+
+
+def check_report_text(report):
+    """The report's text states the values of an independent evaluation of the same grasp: lambda_min of D H D
+    and the equilibrium residual |D G| from the energy reference (AD), L_c, and the verdict by the
+    conventions' rule; printed with 4 significant digits."""
+    text = report.to_text()
+    G, H = grasp_energy_derivatives(report.contacts, report.load)
+    L = report.characteristic_length
+    d = np.array([1.0, 1.0, 1.0 / L])
+    lam = np.linalg.eigvalsh(H * d[:, None] * d[None, :])[0]
+    number = r"(-?[0-9.]+(?:e[-+]?\d+)?)"
+    assert _number(r"lambda_min\(D H D\) = " + number + " N/m", text) == pytest.approx(lam, rel=6e-4, abs=1e-9)
+    assert _number(r"L_c = " + number + " m", text) == pytest.approx(L, rel=6e-4)
+    residual = np.linalg.norm(d * G)
+    assert _number(r"\|D G\| = " + number + " N", text) == pytest.approx(residual, rel=6e-4, abs=1e-9 *
+                                                                           report.force_scale)
+    verdict = re.search(r"Verdict: (NOT STABLE|STABLE);", text).group(1)
+    scale = sum(math.hypot(*c.force) for c in report.contacts) + math.hypot(*report.load.force) + abs(
+        report.load.moment) / L
+    independent = (is_positive_definite(H) and residual <= 1e-6 * scale
+                   and all(m > 0 for c, m in zip(report.contacts, (graspopt.sliding_margin(c)
+                                                                   for c in report.contacts), strict=True)
+                           if c.mode == "sliding")
+                   and all(c.force[0] < 0 for c in report.contacts)
+                   and all(abs(c.force[1]) <= c.friction * -c.force[0] * (1 + 1e-6) for c in report.contacts
+                           if c.mode == "rolling"))
+    assert (verdict == "STABLE") == report.stable == independent
 
 
 def test_analyze_input_errors():

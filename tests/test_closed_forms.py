@@ -113,17 +113,6 @@ def test_misprint_62_sign():
     assert dH[2, 2] == pytest.approx(lpo2, rel=1e-13)
 
 
-def test_misprint_81_sign_convention():
-    """Our location_finger (forward along the finger) is the negative of the printed (81) combination."""
-    c = Contact(position=(0.01, 0.04), angle=0.3, object_curvature=5.0, finger_curvature=40.0, stiffness=(500, 300),
-                force=(-3.0, 0.5))
-    s = contact_sensitivities(c)
-    printed_G = s.get("frame_y")[0] - 40.0 * s.get("frame_angle")[0]
-    printed_H = s.get("frame_y")[1] - 40.0 * s.get("frame_angle")[1]
-    assert rel(s.get("location_finger")[0], -printed_G) <= 1e-14
-    assert rel(s.get("location_finger")[1], -printed_H) <= 1e-13
-
-
 # ------------------------------------------------------------------------------------- directions, null spaces
 
 

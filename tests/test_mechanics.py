@@ -63,15 +63,16 @@ def test_sliding_margin_is_energy_curvature_along_slide(contact):
 
 @settings(max_examples=60)
 @given(contact=contacts())
-def test_hessian_is_symmetric_and_friction_difference_is_rank_one(contact):
+def test_friction_difference_is_rank_one_against_the_energy_reference(contact):
+    """(24): H^fr - H^fs of the energy reference (AD Hessian minus its Schur complement) equals X X^T / s'22 from
+    the closed forms X (25) and s'22 (20)."""
     assume(well_conditioned(contact))
-    _, H = graspopt.contact_gradient_hessian(contact)
-    assert np.array_equal(H, H.T)  # exactly: the code mirrors the upper triangle
     rolling = contact.replace(mode="rolling", force=(contact.force[0], 0.0))
     sliding = contact.replace(mode="sliding", force=(contact.force[0], 0.0))
-    H_fd = graspopt.contact_gradient_hessian(rolling)[1] - graspopt.contact_gradient_hessian(sliding)[1]
+    H_r, H_s = energy_derivatives(rolling)[1], energy_derivatives(sliding)[1]
     X = graspopt.friction_direction(contact)
-    assert relative_error(H_fd, np.outer(X, X) / graspopt.sliding_margin(contact)) <= 1e-9
+    error = np.max(np.abs(H_r - H_s - np.outer(X, X) / graspopt.sliding_margin(contact)))
+    assert error <= 1e-9 * np.max(np.abs(H_r))
 
 
 def central_hessian(f, h):

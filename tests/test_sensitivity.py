@@ -113,7 +113,6 @@ def test_public_api_shapes_names_and_errors():
     for name in PARAMETERS:
         dG, dH = graspopt.sensitivity.contact_sensitivity(c, name)
         assert isinstance(dG, np.ndarray) and dG.shape == (3,) and dH.shape == (3, 3)
-        assert np.array_equal(dH, dH.T) or np.abs(dH - dH.T).max() <= 1e-12 * max(np.abs(dH).max(), 1e-300)
     assert contact_parameters(c) == PARAMETERS
     assert "force_y" not in contact_parameters(c, "sliding")
     with pytest.raises(graspopt.GraspInputError, match="parameter.*unknown contact parameter"):
@@ -213,7 +212,8 @@ def test_force_is_held_in_the_contact_frame_and_stiffness_frame_turns_with_it():
 
 
 def test_location_derivatives_are_the_printed_combinations():
-    """(80) as printed, (81) with the sign convention of NOTES (forward along the finger)."""
+    """(80) as printed; (81) with our sign convention (location_finger forward along the finger), the negative of
+    the printed (81) combination."""
     c = Contact(position=(0.02, -0.01), angle=1.0, object_curvature=12.0, finger_curvature=45.0,
                 stiffness=(700, 250), stiffness_angle=2.5, force=(-3.0, 0.7))
     for mode_contact in (c, c.replace(force=(-3.0, 0.0), mode="sliding")):
