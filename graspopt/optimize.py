@@ -99,7 +99,6 @@ ACTIVE_RTOL = 1e-6
 
 _TRI = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))
 _IDENTITY_ORDER = (0, 1, 2)
-_SUCCESS = SUCCESS_STATUSES
 
 
 class StructureError(ValueError):
@@ -784,7 +783,7 @@ class GraspOptimizer:
                 continue
             run = context.run(x0, self._solver_for(order))
             runs.append(run)
-            if run.status in _SUCCESS and run.value > best_value and run.M is not None:
+            if run.status in SUCCESS_STATUSES and run.value > best_value and run.M is not None:
                 best_value, order = run.value, _pivot_order(run.M)
         context.order_build_time = self.order_build_time - built_before
         try:
@@ -932,7 +931,7 @@ class _Context:
         except GraspInputError as exc:
             return f"the fixed data give no valid contact ({exc})"
         rows = constraint_rows(self.problem, contacts, locations, scales=self.sc)
-        bad = [r for r in rows if _is_constant(r.name, self.opt._constant_rows) and r.relative_violation >
+        bad = [r for r in rows if r.name in self.opt._constant_rows and r.relative_violation >
                FEASIBILITY_RTOL]
         return "; ".join(f"{r.name} violated by {r.violation:.3g} {r.unit}" for r in bad)
 
@@ -956,7 +955,7 @@ class _Context:
 
     def finish(self, runs: list[_Run]) -> SolveResult:
         values = [r.value for r in runs]
-        ok = [i for i, r in enumerate(runs) if r.status in _SUCCESS and math.isfinite(r.value)]
+        ok = [i for i, r in enumerate(runs) if r.status in SUCCESS_STATUSES and math.isfinite(r.value)]
         if ok:
             best = max(ok, key=lambda i: values[i])
         else:
@@ -1002,10 +1001,10 @@ class _Context:
             active = tuple(r.name for r in rows if r.active)
             margins = tuple(sliding_margin(c) for c in contacts)
             violated = sorted({r.group for r in rows if r.relative_violation > FEASIBILITY_RTOL})
-            if violated and status in _SUCCESS:
+            if violated and status in SUCCESS_STATUSES:
                 status = Status.INFEASIBLE
                 message = message + " (but the returned point violates constraints)"
-            if status not in _SUCCESS and diagnosis is None:
+            if status not in SUCCESS_STATUSES and diagnosis is None:
                 diagnosis = _diagnosis(rows, status)
         elif diagnosis is None:
             diagnosis = "no point to diagnose"
@@ -1017,7 +1016,7 @@ class _Context:
         if run is not None and run.x is not None:
             epigraph = float(run.x[self.opt._x_index["t"]] * sc.s_ref)
         solve_time = sum(r.time for r in runs)
-        ok_values = [r.value for r in runs if r.status in _SUCCESS and math.isfinite(r.value)]
+        ok_values = [r.value for r in runs if r.status in SUCCESS_STATUSES and math.isfinite(r.value)]
         if ok_values:
             top = max(ok_values)
             n_best = sum(1 for v in ok_values if abs(v - top) <= BEST_RTOL * max(abs(top), 1e-9 * sc.s_ref))
@@ -1056,12 +1055,6 @@ def _pivot_order(A: np.ndarray) -> tuple[int, ...]:
             v = B[:, k] / math.sqrt(B[k, k])
             B = B - np.outer(v, v)
     return tuple(order)
-
-
-def _is_constant(name: str, constant: frozenset) -> bool:
-    if name in constant:
-        return True
-    return name.split(".")[0] in constant  # e.g. "equilibrium.x" with "equilibrium"
 
 
 def _diagnosis(rows, status: str) -> str:
