@@ -3,9 +3,9 @@
 Each function takes a :class:`graspopt.model.Contact` and returns numpy arrays in the object frame. Every one
 is tested against CasADi AD of the mechanics code (:mod:`graspopt.sensitivity`), which in turn is tested
 against finite differences of the energy reference. Where the printed formula is misprinted or singular at
-zero curvature, the form implemented is the one of ``shared/NOTES.md`` and the docstring says so.
+zero curvature, the form implemented is the one of docs/conventions.md and the docstring says so.
 
-Notation (NOTES.md): ``R = Rot(theta)`` orientation of L_f, ``W = [R ; p x R]`` (3x2), ``S_L = Rot(phi) S
+Notation (docs/conventions.md): ``R = Rot(theta)`` orientation of L_f, ``W = [R ; p x R]`` (3x2), ``S_L = Rot(phi) S
 Rot(phi)^T`` (N/m), ``f_L = (f_x, f_y)`` (N), ``^{L}p_o = -R^T p`` (m), ``K = kappa_o + kappa_f`` (1/m),
 ``s_22 = u2^T S_L u2``, ``s_12 = u1^T S_L u2``, ``s'22 = s_22 + (kappa_o kappa_f / K) f_x`` (20),
 ``X = W S_L u2 - (kappa_f f_x / K) v_z`` (25), ``Omega = Rot(pi/2)``. "x" between 3-vectors is the cross
@@ -182,7 +182,7 @@ def finger_centre_direction(contact: Contact) -> np.ndarray:
 
 def object_centre_direction(contact: Contact) -> np.ndarray:
     """X_koS2 of eq. (41): ``W_ko ^{ko}S u2``, W_ko of the object's curvature-centre frame at
-    ``p + R u1 / kappa_o`` taken parallel to L_o (NOTES), so ``R_ko = -R`` and ``^{ko}S = S_L``:
+    ``p + R u1 / kappa_o`` taken parallel to L_o (docs/conventions.md), so ``R_ko = -R`` and ``^{ko}S = S_L``:
     ``X_koS2 = -(W S_L u2 + (s_22 / kappa_o) v_z)``. Singular at kappa_o = 0 (use the regular
     ``kappa_o X_koS2 = -(kappa_o X + s'22 v_z)`` of :func:`dH_sliding_dfinger_curvature`).
     """
@@ -228,8 +228,8 @@ def dH_rolling_dstiffness(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
 
 
 def sliding_stiffness_directions(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (55) ``X'_1 = X_1 - (u2^T Rot(phi) u1 / s'22) X`` and eq. (57) as corrected in NOTES (the printed
-    (57) is garbled): ``X'_ko = X_2 - (u2^T Rot(phi) u2 / s'22) X``."""
+    """Eq. (55) ``X'_1 = X_1 - (u2^T Rot(phi) u1 / s'22) X`` and eq. (57) as corrected in docs/conventions.md
+    (the printed (57) is garbled): ``X'_ko = X_2 - (u2^T Rot(phi) u2 / s'22) X``."""
     t = _terms(contact)
     X1, X2 = stiffness_directions(contact)
     return X1 - (t.Rphi[1, 0] / t.sp) * t.X, X2 - (t.Rphi[1, 1] / t.sp) * t.X
@@ -278,7 +278,7 @@ def outside_in_margin(contact: Contact) -> float:
 
 
 def dH_rolling_dforce(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (60) ``dH^fr/df_x = (^{L}p_o . u1 - 1/K) v_z v_z^T`` and eq. (62) as corrected in NOTES
+    """Eq. (60) ``dH^fr/df_x = (^{L}p_o . u1 - 1/K) v_z v_z^T`` and eq. (62) as corrected in docs/conventions.md
     ``dH^fr/df_y = +(^{L}p_o . u2) v_z v_z^T`` (the printed minus sign is a misprint). Units m (N m/rad per N)."""
     t = _terms(contact)
     vv = np.outer(_VZ, _VZ)
@@ -286,7 +286,7 @@ def dH_rolling_dforce(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
 
 
 def dH_sliding_dforce_x(contact: Contact) -> np.ndarray:
-    """Eq. (64) in the regular form of NOTES (the printed coefficient ``1/(^{kf}p_{ko} . u1)`` is
+    """Eq. (64) in the regular form of docs/conventions.md (the printed coefficient ``1/(^{kf}p_{ko} . u1)`` is
     ``kappa_o kappa_f / K``):
 
     ``dH^fs/df_x = (^{L}p_o . u1 - 1/K) v_z v_z^T + (kappa_f/K)(v_z X^T + X v_z^T)/s'22
@@ -338,8 +338,8 @@ def frame_x_split(contact: Contact) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     ``(1/f_x)(X_S2 - f_x v_z)(X_S2 - f_x v_z)^T`` (NEGATIVE semi-definite, since f_x < 0),
     ``-(1/f_x) X_S2 X_S2^T`` (POSITIVE semi-definite), and ``X_S2 - f_x v_z`` (73).
 
-    The paper's text after (72) states the reverse definiteness (NOTES): with f_x < 0 the first term is NSD and
-    the second PSD. Returns (first, second, direction_73).
+    The paper's text after (72) states the reverse definiteness (docs/conventions.md): with f_x < 0 the first
+    term is NSD and the second PSD. Returns (first, second, direction_73).
     """
     t = _terms(contact)
     XS2 = t.W @ t.SL[:, 1]
@@ -348,7 +348,7 @@ def frame_x_split(contact: Contact) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def dH_sliding_dframe(contact: Contact) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eqs. (77), (78) and (79) as corrected in NOTES, derivatives of H^fs w.r.t. (x_Lo, y_Lo, zeta_Lo):
+    """Eqs. (77), (78) and (79) as corrected in docs/conventions.md, derivatives of H^fs w.r.t. (x_Lo, y_Lo, zeta_Lo):
 
     * (77) ``dH^fr/dx_Lo + s_22 (v_z X^T + X v_z^T) / s'22``
     * (78) ``dH^fr/dy_Lo - s_12 (v_z X^T + X v_z^T) / s'22``
@@ -369,7 +369,7 @@ def dH_sliding_dframe_x_centres(contact: Contact) -> np.ndarray:
 
     ``dH^fs/dx_Lo = f_x [ (v_z X_koS2^T + X_koS2 v_z^T) / ((^{kf}p_{ko} . u1) s'22) + v_z v_z^T ]``
 
-    with X_koS2 of (41) (object's curvature-centre frame parallel to L_o, NOTES) and
+    with X_koS2 of (41) (object's curvature-centre frame parallel to L_o, docs/conventions.md) and
     ``1 / (^{kf}p_{ko} . u1) = kappa_o kappa_f / K`` (the distance between the centres of curvature is
     ``1/kappa_o + 1/kappa_f``). Equal to :func:`dH_sliding_dframe`'s first entry.
     """
@@ -437,8 +437,9 @@ def object_curvature_null_space(contact: Contact) -> tuple[np.ndarray, np.ndarra
 def finger_curvature_null_space(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (42), null space of (40): ``Y_koS2 = I_23^T Omega R_ko S_L u2`` and
     ``Z_koS2 = [-(R_ko S_L u2)(^{ko}p_o^T Omega S_L u2) ; ||S_L u2||^2]`` with the object's curvature-centre frame
-    at ``p_ko = p + R u1/kappa_o`` parallel to L_o (``R_ko = -R``, NOTES), ``^{ko}p_o = -R_ko^T p_ko``. Needs
-    kappa_o != 0 (at kappa_o = 0 the direction of (40) is v_z and the null space span(v_x, v_y))."""
+    at ``p_ko = p + R u1/kappa_o`` parallel to L_o (``R_ko = -R``, docs/conventions.md),
+    ``^{ko}p_o = -R_ko^T p_ko``. Needs kappa_o != 0 (at kappa_o = 0 the direction of (40) is v_z and the null
+    space span(v_x, v_y))."""
     t = _terms(contact)
     if t.ko == 0:
         raise GraspInputError("object_curvature", 0.0, "(42) needs kappa_o != 0; use null_space_basis")

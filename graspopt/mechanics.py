@@ -1,4 +1,4 @@
-"""Closed-form force/moment vector G and grasp stiffness matrix H (paper Section II.D, NOTES.md).
+"""Closed-form force/moment vector G and grasp stiffness matrix H (paper Section II.D, docs/conventions.md).
 
 Every formula is written once in scalar arithmetic (:func:`contact_terms`), so the same code evaluates on
 Python floats, on numpy arrays of any shape (a batch of contacts, broadcast element by element) and on
@@ -10,7 +10,7 @@ Notation (all in the object frame unless said otherwise): ``R = Rot(theta)`` is 
 
 * rolling, eqs. (15), (17): ``G = W f_L``,
   ``H^fr = W S_L W^T + f_L . (^{L}p_o - u1 / K) v_z v_z^T``
-* sliding, eqs. (21), (22 corrected in NOTES): ``G = W u1 f_x`` (f_y = 0) and
+* sliding, eqs. (21), (22 corrected in docs/conventions.md): ``G = W u1 f_x`` (f_y = 0) and
   ``H^fs = H^fr - X X^T / s'22`` with ``X = W S_L u2 - (kappa_f f_x / K) v_z`` (25) and
   ``s'22 = u2^T S_L u2 + (kappa_o kappa_f / K) f_x`` (20).
 

@@ -19,7 +19,7 @@ Parameters of one finger (names exactly as below; the parameter's unit in bracke
 * ``location_object``: a_o [m], arc length along the object's local circle (eqs. (3), (80))
 * ``location_finger``: a_f [m], arc length along the fingertip's local circle (eq. (81); sign: see below)
 
-What is held fixed (NOTES.md): the contact force is held fixed in L_f (``f_L``), so the spring preload x_f0
+What is held fixed (docs/conventions.md): the contact force is held fixed in L_f (``f_L``), so the spring preload x_f0
 changes with the stiffness. For the frame deviations and the locations, phi, f_L and S are held: the finger's
 stiffness frame and its force turn with the deviated contact frame. The curvatures stay those of the local
 circles (the paper's local model), also when the contact moves along them.
@@ -38,7 +38,7 @@ object) and the frames turn by kappa_o a_o. At a_o = 0: ``d/da_o = d/dy_Lo + kap
 Location along the finger (81), SIGN CONVENTION: a_f is measured *forward* along the fingertip surface,
 ``^oA_{Lf}' = ^oA_{Lf} ^{Lf}A_{Cf}(a_f)``: the contact point moves along the tip's local circle in the direction
 of L_f's y axis (counter-clockwise around the fingertip) and the frames turn by kappa_f a_f. Then
-``d/da_f = -d/dy_Lo + kappa_f d/dzeta_Lo``, the NEGATIVE of the printed (81) (NOTES.md). The printed form is
+``d/da_f = -d/dy_Lo + kappa_f d/dzeta_Lo``, the NEGATIVE of the printed (81) (docs/conventions.md). The printed form is
 the derivative with respect to a shift that enters inverted, as ``A_Cf^-1`` does in (5); negate
 ``location_finger`` results to obtain it.
 

@@ -22,7 +22,7 @@ from graspopt.shapes import Ellipse, RoundedRectangle
 
 def block(w=0.03, r=0.05, sx=1200.0, sy=300.0, fn=4.0, fy=0.0, mu=0.5, modes=("rolling", "rolling"),
           kappa_o=0.0):
-    """Two hemispherical tips (radius r) on opposite faces x = +-w of a block (NOTES worked check), with
+    """Two hemispherical tips (radius r) on opposite faces x = +-w of a block (docs/conventions.md worked check), with
     tangential forces f_y carrying a load F = (0, -2 f_y) at the origin.
 
     Finger 1 at (w, 0), L_f angle pi (R = -I); finger 2 at (-w, 0), angle 0 (R = I). G_k = W f_L:

@@ -73,7 +73,7 @@ def test_grasps_with_loads_match_grasp_gradient_hessian():
 
 
 def test_broadcasting_sweep_and_given_characteristic_length():
-    """A sweep of the Cutkosky-Kao block (NOTES): tip radius r on one axis, fingers on the last axis.
+    """A sweep of the Cutkosky-Kao block (docs/conventions.md): tip radius r on one axis, fingers on the last axis.
     H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f (r - w)), so with L_c = w the eigenvalues are
     {2 s_x, 2 s_y, 2 s_y + 2 f (r - w) / w^2}."""
     w, sx, sy, f = 0.03, 1200.0, 300.0, 4.0

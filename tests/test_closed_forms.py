@@ -213,7 +213,7 @@ def test_zero_curvature_null_spaces_fall_back_to_translations():
 @settings(max_examples=150)
 @given(contact=contacts(mode="rolling"))
 def test_frame_x_split_72_definiteness_and_73(contact):
-    """(72) = first + second with first NSD and second PSD (f_x < 0; NOTES corrects the paper's text), and
+    """(72) = first + second with first NSD and second PSD (f_x < 0; docs/conventions.md corrects the paper's text), and
     (73) is the first term's direction."""
     first, second, d73 = cf.frame_x_split(contact)
     dx = cf.dH_rolling_dframe(contact)[0]
@@ -225,8 +225,8 @@ def test_frame_x_split_72_definiteness_and_73(contact):
 
 
 def test_frame_x_quadratic_form_vanishes_on_span_vx_vy_but_they_are_not_kernel_vectors():
-    """NOTES on (72) with phi = pi: v_x, v_y make the quadratic form vanish on their span, but (72) maps them
-    to nonzero vectors (they are not in its null space)."""
+    """docs/conventions.md on (72) with phi = pi: v_x, v_y make the quadratic form vanish on their span, but (72)
+    maps them to nonzero vectors (they are not in its null space)."""
     c = Contact(position=(0.03, 0.01), angle=math.pi, object_curvature=10.0, finger_curvature=40.0,
                 stiffness=(800, 300), force=(-3.0, 0.4))
     dx = cf.dH_rolling_dframe(c)[0]

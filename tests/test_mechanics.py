@@ -53,7 +53,7 @@ def test_sliding_closed_form_equals_energy_schur_complement(contact):
 @settings(max_examples=250)
 @given(contact=contacts())
 def test_sliding_margin_is_energy_curvature_along_slide(contact):
-    # NOTES: d2U/ds2 at 0 = K^2 s'22 for every curvature, kappa_f = 0 included.
+    # docs/conventions.md: d2U/ds2 at 0 = K^2 s'22 for every curvature, kappa_f = 0 included.
     _, _, U_ss = energy_derivatives(contact)
     K = contact.total_curvature
     expected = U_ss / K**2
@@ -122,7 +122,7 @@ def paper_two_finger(kappa_o, kappa_f, sx, sy, fx, lx, mode):
 
 @pytest.mark.parametrize("kappa_o, kappa_f", [(20.0, 50.0), (0.0, 100.0), (-10.0, 60.0), (30.0, 0.0)])
 def test_paper_two_finger_example(kappa_o, kappa_f):
-    """Eqs. (30)-(31) as corrected in NOTES, derived by hand:
+    """Eqs. (30)-(31) as corrected in docs/conventions.md, derived by hand:
     with R_1 = -I, p_1 = (l_x, 0), R_2 = I, p_2 = (-l_x, 0) and S_L = S (phi = pi):
     X_1 = (0, -s_y, -s_y l_x - kappa_f f_x / K), X_2 = (0, s_y, -s_y l_x - kappa_f f_x / K), so
     H^fd = (2 / s'22) diag(0, s_y^2, (kappa_f f_x / K + s_y l_x)^2), null space v_x.
@@ -143,7 +143,7 @@ def test_paper_two_finger_example(kappa_o, kappa_f):
 
 
 def test_paper_two_finger_degenerate_null_space():
-    """When s_y l_x = -kappa_f f_x / K the null space of H^fd is span(v_x, v_z) (NOTES on (31))."""
+    """When s_y l_x = -kappa_f f_x / K the null space of H^fd is span(v_x, v_z) (docs/conventions.md on (31))."""
     kappa_o, kappa_f, sx, sy, fx = 10.0, 50.0, 900.0, 400.0, -3.0
     lx = -kappa_f * fx / (kappa_o + kappa_f) / sy
     H_r = graspopt.grasp_gradient_hessian(paper_two_finger(kappa_o, kappa_f, sx, sy, fx, lx, "rolling"))[1]
@@ -155,7 +155,7 @@ def test_paper_two_finger_degenerate_null_space():
 
 @pytest.mark.parametrize("w, r", [(0.03, 0.01), (0.02, 0.05)])
 def test_block_between_hemispherical_tips(w, r):
-    """NOTES worked check (Cutkosky and Kao 1989): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w))."""
+    """docs/conventions.md worked check (Cutkosky and Kao 1989): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w))."""
     sx, sy, fn = 1200.0, 300.0, 4.0
     common = dict(object_curvature=0.0, finger_curvature=1 / r, stiffness=(sx, sy), force=(-fn, 0.0))
     fingers = [Contact(position=(w, 0.0), angle=math.pi, **common), Contact(position=(-w, 0.0), angle=0.0, **common)]

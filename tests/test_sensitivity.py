@@ -170,7 +170,7 @@ def test_location_object_derivative_follows_a_general_shape():
 
 def test_location_finger_moves_along_the_fingertip():
     """a_f > 0 moves the contact point counter-clockwise around the fingertip's centre (forward along the tip,
-    NOTES (81)); the frame's x axis stays the tip's outward normal."""
+    docs/conventions.md (81)); the frame's x axis stays the tip's outward normal."""
     rf = 0.01
     c = Contact(position=(0.03, 0.02), angle=2.0, object_curvature=10.0, finger_curvature=1 / rf,
                 stiffness=(500, 300), force=(-2.0, 0.0))
@@ -293,7 +293,8 @@ def test_eigenvalue_sensitivities_equal_finite_differences_of_exact_eigenvalues(
 
 
 def test_repeated_minimum_eigenvalue_is_flagged_with_one_sided_derivatives():
-    """Block between two hemispherical tips (NOTES worked check): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f (r - w)).
+    """Block between two hemispherical tips (docs/conventions.md worked check):
+    H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f (r - w)).
     With s_x = s_y = s and L_c = w: D H D = diag(2s, 2s, 2s + 2 f (r - w)/w^2). With r > w, lambda_min = 2s is
     double (x and y). dH/ds_x of finger 0 is X_1 X_1^T with X_1 = W Rot(pi) u1 = (1, 0, 0): it moves only the x
     eigenvalue, so the cluster-projected derivative is diag(1, 0): up = 0 (raising s_x leaves y at 2s), down = 1
