@@ -161,3 +161,21 @@ def test_every_catalog_problem_rolling_never_below_sliding(path):
     sliding = comparison.designs["sliding"]
     # a successful all-sliding design has f_y = 0 everywhere, so it is always cross-evaluated (and checked above)
     assert not sliding.result.success or sliding.friction_loss is not None
+
+
+def test_compare_honours_max_normal_force():
+    """Every design of a comparison respects the declared max_normal_force (without it the rolling design pushes
+    with up to 5.8 N and the sliding one with 1.4 N), and its check rows are reported."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(0)
+    problem = frame_problem(rng, n_fingers=3)
+    X = 1.0
+    problem = problem.replace(constraints=replace(problem.constraints, max_normal_force=X))
+    comparison = compare(problem, multistart=2, seed=0)
+    for design in comparison.designs.values():
+        if not design.result.contacts:
+            continue
+        assert max(-c.force[0] for c in design.result.contacts) <= X * (1 + 1e-9)
+        assert {f"finger{k}.max_normal_force" for k in range(3)} <= set(design.result.residuals)
+    assert comparison.designs["rolling"].result.success

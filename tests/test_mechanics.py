@@ -230,3 +230,23 @@ def test_batched_numpy_evaluation_matches_single_contacts():
                     force=(args[8][k], 0.0), mode="sliding" if sliding[k] else "rolling")
         Gk, Hk = graspopt.contact_gradient_hessian(c)
         assert relative_error(G[k], Gk) <= 1e-14 and relative_error(H[k], Hk) <= 1e-14
+
+
+def test_contact_parameters_define_the_call_order_of_contact_terms():
+    """The positional order of contact_terms is ContactParameters' field order, and contact_parameters(c) feeds
+    it: the result equals the call with every argument by its own name from the Contact."""
+    import inspect
+
+    from graspopt.mechanics import ContactParameters, contact_parameters
+
+    names = list(inspect.signature(contact_terms).parameters)[:10]
+    assert names == ["px", "py", "theta", "kappa_o", "kappa_f", "sx", "sy", "phi", "fx", "fy"]
+    assert len(ContactParameters._fields) == 10
+    c = Contact(position=(0.02, -0.01), angle=1.0, object_curvature=12.0, finger_curvature=45.0,
+                stiffness=(700.0, 250.0), stiffness_angle=2.5, force=(-3.0, 0.7))
+    v = contact_parameters(c)
+    assert (v.px, v.py, v.angle, v.object_curvature, v.finger_curvature) == (0.02, -0.01, 1.0, 12.0, 45.0)
+    assert (v.stiffness_x, v.stiffness_y, v.stiffness_angle, v.force_x, v.force_y) == (700.0, 250.0, 2.5, -3.0, 0.7)
+    by_name = contact_terms(px=0.02, py=-0.01, theta=1.0, kappa_o=12.0, kappa_f=45.0, sx=700.0, sy=250.0, phi=2.5,
+                            fx=-3.0, fy=0.7)
+    assert contact_terms(*v) == by_name
