@@ -68,9 +68,13 @@ class FastOptions:
         convexify: None or a ``convexify_strategy`` of sqpmethod ("regularize", "eigen-clip", "eigen-reflect").
         max_iter: SQP iteration limit.
         tol: ``tol_pr`` and ``tol_du`` of sqpmethod (scaled NLP units).
-        polish: number of distinct best screening end points polished by IPOPT in :func:`screen_and_polish`.
+        polish: number of distinct best screening values (N/m, groups within BEST_RTOL) whose first end point is
+            polished by IPOPT in :func:`screen_and_polish`; when IPOPT improves on a group's value (the SQP stopped
+            at a stationary point that is no local optimum) every member of the group is polished.
         warm_polish: polish with IPOPT warm-started from the SQP point and multipliers (``mu_init`` 1e-4)
             rather than a cold start completed from the SQP design (t0 = lambda_min - 5 %, L0 = chol).
+        rerun_failures: in :func:`screen_and_polish`, solve every start whose SQP run did not succeed again with
+            IPOPT from the same start (the IPOPT path's run of that start), so no start is lost to an SQP failure.
     """
 
     qpsol: str = "daqp"
@@ -79,8 +83,9 @@ class FastOptions:
     convexify: str | None = None
     max_iter: int = 100
     tol: float = 1e-8
-    polish: int = 2
+    polish: int = 3
     warm_polish: bool = False
+    rerun_failures: bool = True
 
     def __post_init__(self) -> None:
         if self.qpsol not in QP_SOLVERS:
@@ -226,18 +231,20 @@ def sqp_solve(optimizer: GraspOptimizer, problem: Problem, *, multistart: int | 
     return screening.context.finish(list(screening.runs))
 
 
-def _candidates(runs, scale: float, n: int) -> list[int]:
-    """Indices of the successful runs with the ``n`` largest *distinct* values (within BEST_RTOL: one)."""
+def _groups(runs, scale: float, n: int) -> list[list[int]]:
+    """The successful runs grouped by value (within BEST_RTOL of the group's largest), the ``n`` best groups."""
     ok = sorted((i for i, r in enumerate(runs) if is_success(r.status) and math.isfinite(r.value) and r.x is not None),
                 key=lambda i: -runs[i].value)
-    chosen: list[int] = []
+    groups: list[list[int]] = []
     for i in ok:
-        v = runs[i].value
-        if all(abs(v - runs[j].value) > BEST_RTOL * max(abs(runs[j].value), scale) for j in chosen):
-            chosen.append(i)
-        if len(chosen) == n:
+        head = runs[groups[-1][0]].value if groups else math.nan
+        if groups and abs(runs[i].value - head) <= BEST_RTOL * max(abs(head), scale):
+            groups[-1].append(i)
+        elif len(groups) == n:
             break
-    return chosen
+        else:
+            groups.append([i])
+    return groups
 
 
 def _polish_run(optimizer: GraspOptimizer, context: _Context, run: _Run, z, order, warm: bool) -> _Run:
@@ -268,13 +275,32 @@ def screen_and_polish(optimizer: GraspOptimizer, problem: Problem, multistart: i
     context, runs = screening.context, list(screening.runs)
     screen_time = sum(r.time for r in runs)
     scale = 1e-9 * context.sc.s_ref
-    chosen = _candidates(runs, scale, options.polish)
-    if not chosen:
+    groups = _groups(runs, scale, options.polish)
+    if not groups:  # no SQP start succeeded: the IPOPT path
         return optimizer.solve(problem, multistart=len(runs), seed=context.seed)
     polished: dict[int, _Run] = {}
-    for i in chosen:
-        order = _pivot_order(runs[i].M)
-        polished[i] = _polish_run(optimizer, context, runs[i], screening.starts[i], order, options.warm_polish)
+
+    def polish(i: int) -> _Run:
+        polished[i] = _polish_run(optimizer, context, runs[i], screening.starts[i], _pivot_order(runs[i].M),
+                                  options.warm_polish)
+        return polished[i]
+
+    for group in groups:
+        head = runs[group[0]].value
+        first = polish(group[0])
+        if is_success(first.status) and first.value - head > BEST_RTOL * max(abs(head), scale):
+            # IPOPT left this SQP end point for a better one (a stationary point of the epigraph NLP that is not
+            # a local optimum): polish the group's other members too
+            for i in group[1:]:
+                polish(i)
+    if options.rerun_failures:
+        for i, run in enumerate(runs):
+            if not is_success(run.status):
+                try:
+                    x0 = optimizer._complete_start(screening.starts[i], context.p, context.lo, screening.orders[i])
+                except (np.linalg.LinAlgError, RuntimeError, ValueError):
+                    continue
+                polished[i] = context.run(x0, optimizer._solver_for(screening.orders[i]))
     best_polish = max((i for i in polished if is_success(polished[i].status)), key=lambda i: polished[i].value,
                       default=None)
     if best_polish is None:  # IPOPT failed from every candidate: the IPOPT path
