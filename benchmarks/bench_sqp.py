@@ -52,20 +52,26 @@ def quiet_stdout():
 def variants(opt: GraspOptimizer) -> list[tuple[str, str, dict]]:
     """(label, nlpsol plugin, options) of every measured choice."""
     quiet = {"print_time": False, "error_on_fail": False}
+    def fo(**kw):  # sqpmethod options: BFGS(10), tol 1e-8 unless given
+        return fs.FastOptions(**{"lbfgs_memory": 10, "tol": 1e-8, **kw})
+
     sqp = [
-        ("sqpmethod daqp BFGS(10)", fs.FastOptions(lbfgs_memory=10)),
-        ("sqpmethod daqp BFGS(20)", fs.FastOptions(lbfgs_memory=20)),
-        ("sqpmethod daqp BFGS(40)", fs.FastOptions(lbfgs_memory=40)),
-        ("sqpmethod daqp BFGS(20) tol 1e-6", fs.FastOptions(lbfgs_memory=20, tol=1e-6)),
-        ("sqpmethod daqp BFGS(20) max_iter 60", fs.FastOptions(lbfgs_memory=20, max_iter=60)),
-        ("sqpmethod daqp BFGS(10) regularize", fs.FastOptions(lbfgs_memory=10, convexify="regularize")),
-        ("sqpmethod daqp exact regularize", fs.FastOptions(hessian="exact", convexify="regularize")),
-        ("sqpmethod daqp exact eigen-clip", fs.FastOptions(hessian="exact", convexify="eigen-clip")),
-        ("sqpmethod daqp exact eigen-reflect", fs.FastOptions(hessian="exact", convexify="eigen-reflect")),
-        ("sqpmethod qrqp BFGS(10)", fs.FastOptions(qpsol="qrqp", lbfgs_memory=10)),
-        ("sqpmethod qrqp BFGS(20)", fs.FastOptions(qpsol="qrqp", lbfgs_memory=20)),
-        ("sqpmethod qpoases BFGS(10)", fs.FastOptions(qpsol="qpoases", lbfgs_memory=10)),
-        ("sqpmethod osqp BFGS(10)", fs.FastOptions(qpsol="osqp", lbfgs_memory=10)),
+        ("sqpmethod daqp BFGS(20) tol 1e-6 DEFAULT", fs.DEFAULT_OPTIONS),
+        ("sqpmethod daqp BFGS(10)", fo()),
+        ("sqpmethod daqp BFGS(20)", fo(lbfgs_memory=20)),
+        ("sqpmethod daqp BFGS(40)", fo(lbfgs_memory=40)),
+        ("sqpmethod daqp BFGS(40) tol 1e-6", fo(lbfgs_memory=40, tol=1e-6)),
+        ("sqpmethod daqp BFGS(20) tol 1e-6 max_iter 60", fo(lbfgs_memory=20, tol=1e-6, max_iter=60)),
+        ("sqpmethod daqp BFGS(10) regularize", fo(convexify="regularize")),
+        ("sqpmethod daqp exact regularize", fo(hessian="exact", convexify="regularize")),
+        ("sqpmethod daqp exact eigen-clip", fo(hessian="exact", convexify="eigen-clip")),
+        ("sqpmethod daqp exact eigen-reflect", fo(hessian="exact", convexify="eigen-reflect")),
+        ("sqpmethod qrqp BFGS(10)", fo(qpsol="qrqp")),
+        ("sqpmethod qrqp BFGS(20) tol 1e-6", fo(qpsol="qrqp", lbfgs_memory=20, tol=1e-6)),
+        ("sqpmethod qpoases BFGS(10)", fo(qpsol="qpoases")),
+        ("sqpmethod qpoases BFGS(20) tol 1e-6", fo(qpsol="qpoases", lbfgs_memory=20, tol=1e-6)),
+        ("sqpmethod hpipm BFGS(20) tol 1e-6", fo(qpsol="hpipm", lbfgs_memory=20, tol=1e-6)),
+        ("sqpmethod osqp BFGS(10)", fo(qpsol="osqp")),
     ]
     out = [(label, "sqpmethod", o.nlpsol_options()) for label, o in sqp]
     out += [

@@ -67,7 +67,8 @@ class FastOptions:
         lbfgs_memory: BFGS memory (CasADi's default is 10; 20 reached the best from more starts).
         convexify: None or a ``convexify_strategy`` of sqpmethod ("regularize", "eigen-clip", "eigen-reflect").
         max_iter: SQP iteration limit.
-        tol: ``tol_pr`` and ``tol_du`` of sqpmethod (scaled NLP units).
+        tol: ``tol_pr`` and ``tol_du`` of sqpmethod (scaled NLP units; 1e-6 screens faster and more starts
+            succeed than at 1e-8, and the IPOPT polish restores full accuracy).
         polish: number of distinct best screening values (N/m, groups within BEST_RTOL) whose first end point is
             polished by IPOPT in :func:`screen_and_polish`; when IPOPT improves on a group's value (the SQP stopped
             at a stationary point that is no local optimum) every member of the group is polished.
@@ -82,7 +83,7 @@ class FastOptions:
     lbfgs_memory: int = 20
     convexify: str | None = None
     max_iter: int = 100
-    tol: float = 1e-8
+    tol: float = 1e-6
     polish: int = 3
     warm_polish: bool = False
     rerun_failures: bool = True
