@@ -7,6 +7,7 @@ check, with at least as many starts reaching the best value.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from pathlib import Path
@@ -138,3 +139,12 @@ def test_solvers_are_built_once_per_order(catalog):
     assert fs.build_solver(opt, "sqpmethod", options) is fs.build_solver(opt, "sqpmethod", options)
     with pytest.raises(TypeError, match="GraspOptimizer"):
         fs.build_solver(problem, "sqpmethod", options)
+
+
+def test_infeasible_before_solving_is_the_ipopt_paths_verdict(catalog):
+    problem, opt, _ = catalog["block"]
+    bad = problem.replace(constraints=dataclasses.replace(problem.constraints, min_normal_force=1e4))  # > |f_x| max
+    auto = fs.screen_and_polish(opt, bad, 3, 0)
+    direct = graspopt.solve(bad, multistart=3, seed=0)
+    assert direct.status == "infeasible"
+    assert (auto.status, auto.diagnosis, auto.multistart.n_starts) == (direct.status, direct.diagnosis, 0)
