@@ -285,7 +285,7 @@ class Problem:
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
     description: str = ""
-    source: str | None = None
+    source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         fingers = tuple(self.fingers)

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from .keypaths import KeyPathError, format_path, set_path
 from .model import MODES, GraspInputError, Load
 from .problem import Constraints, FingerSpec, Problem, SolverOptions, Variable, finger_contact
 
@@ -48,6 +49,7 @@ __all__ = [
     "problem_from_dict",
     "problem_file_from_dict",
     "problem_from_toml",
+    "problem_to_dict",
     "problem_to_file_dict",
     "problem_to_toml",
     "with_overrides",
@@ -213,7 +215,7 @@ class _Reader:
         if field_name:
             field_name = {"t": "location", "load.force": "force", "load.point": "point",
                           "load.moment": "moment"}.get(field_name, field_name)
-            key = field_name if field_name.startswith("fingers[") or not prefix else f"{prefix}.{field_name}"
+            key = field_name if field_name.startswith("fingers[") or not prefix else format_path(prefix, field_name)
             text = repr(getattr(exc, "value", None))
             text = text if len(text) <= 80 else text[:77] + "..."
             message = f"{reason} (got {text})" if reason else str(exc)
@@ -236,7 +238,7 @@ class _Reader:
         for name in data:
             if name in allowed:
                 continue
-            key = f"{prefix}.{name}" if prefix else str(name)
+            key = format_path(prefix, name) if prefix else str(name)
             message = f"unknown key in {what}"
             close = difflib.get_close_matches(str(name), list(allowed), n=1, cutoff=0.6)
             if close:
@@ -297,7 +299,7 @@ class _Reader:
         out = []
         ok = True
         for i, item in enumerate(value):
-            number = self.number(item, f"{key}[{i}]", unit)
+            number = self.number(item, format_path(key, i), unit)
             ok = ok and number is not _BAD
             out.append(number)
         return tuple(out) if ok else _BAD
@@ -311,9 +313,9 @@ class _Reader:
             if missing:
                 return self.error(key, f"a free variable needs both min and max ({' and '.join(missing)} missing); "
                                        "give a plain value to fix it")
-            lo = self.vector(value["min"], f"{key}.min", size, unit, names, broadcast=True)
-            hi = self.vector(value["max"], f"{key}.max", size, unit, names, broadcast=True)
-            init = (self.vector(value["init"], f"{key}.init", size, unit, names, broadcast=True)
+            lo = self.vector(value["min"], format_path(key, "min"), size, unit, names, broadcast=True)
+            hi = self.vector(value["max"], format_path(key, "max"), size, unit, names, broadcast=True)
+            init = (self.vector(value["init"], format_path(key, "init"), size, unit, names, broadcast=True)
                     if "init" in value else None)
             if _BAD in (lo, hi, init):
                 return _BAD
@@ -321,11 +323,11 @@ class _Reader:
             for i in range(size):
                 name = names[i] if size > 1 else quantity
                 if lo[i] > hi[i]:
-                    self.error(f"{key}.min", f"min {name} = {_fmt(lo[i], unit)} is above max {name} = "
+                    self.error(format_path(key, "min"), f"min {name} = {_fmt(lo[i], unit)} is above max {name} = "
                                              f"{_fmt(hi[i], unit)}")
                     ok = False
                 elif init is not None and not lo[i] <= init[i] <= hi[i]:
-                    self.error(f"{key}.init", f"init {name} = {_fmt(init[i], unit)} is outside "
+                    self.error(format_path(key, "init"), f"init {name} = {_fmt(init[i], unit)} is outside "
                                               f"[min, max] = [{_fmt(lo[i])}, {_fmt(hi[i], unit)}]")
                     ok = False
             if not ok:
@@ -348,7 +350,7 @@ def _read_shared(reader: _Reader, data: Mapping[str, Any], prefix: str) -> dict[
     out: dict[str, tuple[Any, str]] = {}
 
     def key(name: str) -> str:
-        return f"{prefix}.{name}"
+        return format_path(prefix, name)
 
     if "mode" in data:
         out["mode"] = (reader.string(data["mode"], key("mode"), choices=MODES), key("mode"))
@@ -507,7 +509,7 @@ _DEFAULT_SHARED = {
 
 def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[Any, str]], has_shape: bool):
     """One [[fingers]] entry -> (FingerSpec kwargs with their key paths) or _BAD."""
-    prefix = f"fingers[{i}]"
+    prefix = format_path("fingers", i)
     if not isinstance(data, Mapping):
         return reader.error(prefix, f"expected a table ([[fingers]]), got {_describe(data)}")
     reader.check_keys(data, _FINGER_KEYS, prefix, "[[fingers]]")
@@ -518,7 +520,7 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     ok = True
     for name in ("stiffness", "force"):
         if name not in merged:
-            reader.error(f"{prefix}.{name}", f"missing: give {name} here or in [finger_defaults] "
+            reader.error(format_path(prefix, name), f"missing: give {name} here or in [finger_defaults] "
                                              f"({_QUANTITY[name][0]})")
             ok = False
     if any(value is _BAD for value, _ in merged.values()):
@@ -532,33 +534,35 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     location = frame = None
     frame_keys = [k for k in ("position", "angle", "object_curvature") if k in data]
     if "location" in data and frame_keys:
-        reader.error(f"{prefix}.location", f"give either location (on the shape) or a contact frame "
+        reader.error(format_path(prefix, "location"), f"give either location (on the shape) or a contact frame "
                                            f"({', '.join(frame_keys)}), not both")
         ok = False
     elif "location" in data:
         if not has_shape:
-            reader.error(f"{prefix}.location", "a location needs an object shape ([object] shape = ...); without "
+            reader.error(format_path(prefix, "location"),
+                         "a location needs an object shape ([object] shape = ...); without "
                                                "a shape give the contact frame: position, angle, object_curvature")
             ok = False
         else:
-            location = reader.variable(data["location"], f"{prefix}.location", "location", 1)
+            location = reader.variable(data["location"], format_path(prefix, "location"), "location", 1)
             ok = ok and location is not _BAD
     elif frame_keys:
         missing = [k for k in ("position", "angle") if k not in data]
         if missing:
-            reader.error(f"{prefix}.{missing[0]}", "missing: a contact frame needs position (m) and angle (rad) "
+            reader.error(format_path(prefix, missing[0]), "missing: a contact frame needs position (m) and angle (rad) "
                                                    "(and optionally object_curvature, 1/m, default 0)")
             ok = False
         else:
-            position = reader.vector(data["position"], f"{prefix}.position", 2, "m", ("x", "y"))
-            angle = reader.number(data["angle"], f"{prefix}.angle", "rad")
-            kappa_o = reader.number(data.get("object_curvature", 0.0), f"{prefix}.object_curvature", "1/m")
+            position = reader.vector(data["position"], format_path(prefix, "position"), 2, "m", ("x", "y"))
+            angle = reader.number(data["angle"], format_path(prefix, "angle"), "rad")
+            kappa_o = reader.number(data.get("object_curvature", 0.0), format_path(prefix, "object_curvature"), "1/m")
             if _BAD in (position, angle, kappa_o):
                 ok = False
             else:
                 frame = (position, angle, kappa_o)
     else:
-        reader.error(f"{prefix}.location", "missing: give location (a parameter on the object's shape) or the "
+        reader.error(format_path(prefix, "location"),
+                     "missing: give location (a parameter on the object's shape) or the "
                                            "contact frame (position, angle, object_curvature)")
         ok = False
     if not ok:
@@ -569,7 +573,7 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     # A sliding (frictionless) contact carries no tangential force (eq. (19)).
     force: Variable = values["force"]
     if values["mode"] == "sliding":
-        where = paths["force"] if paths["force"].startswith(prefix) else f"{prefix}.force"
+        where = paths["force"] if paths["force"].startswith(prefix) else format_path(prefix, "force")
         inherited = "" if paths["force"].startswith(prefix) else f" (inherited from {paths['force']})"
         mode_from = "" if paths["mode"].startswith(prefix) else f" (mode from {paths['mode']})"
         if not force.is_free and force.value[1] != 0.0:
@@ -607,7 +611,7 @@ def _check_consistency(reader: _Reader, problem: Problem, paths: list[dict[str, 
     cons = problem.constraints
     contacts: list[Any] = []
     for i, finger in enumerate(problem.fingers):
-        prefix = f"fingers[{i}]"
+        prefix = format_path("fingers", i)
         try:
             contact = finger_contact(problem, i)
         except (GraspInputError, ValueError, ArithmeticError) as exc:
@@ -623,7 +627,7 @@ def _check_consistency(reader: _Reader, problem: Problem, paths: list[dict[str, 
                         message += f" (a tip radius below {_fmt(1 / -kappa_o, 'm')})"
                 reader.error(_finger_key(prefix, paths[i], "tip_curvature"), message)
             else:
-                key = f"{prefix}.location" if finger.location is not None else prefix
+                key = format_path(prefix, "location") if finger.location is not None else prefix
                 reader.from_exception(prefix, exc, default_key=key)
             contacts.append(None)
             continue
@@ -658,7 +662,7 @@ def _check_budgets(reader: _Reader, cons: Constraints, n_fingers: int) -> None:
         fmin = cons.min_normal_force
         strongest = -(f.lower or f.value)[0]
         if fmin > 0 and strongest < fmin:
-            where = _finger_key(f"fingers[{i}]", paths, "force") + (".min" if f.is_free else "")
+            where = _finger_key(format_path("fingers", i), paths, "force") + (".min" if f.is_free else "")
             reader.error(where, f"the normal force -f_x can be at most {_fmt(strongest, 'N')}, below "
                                 f"constraints.min_normal_force = {_fmt(fmin, 'N')}")
     if len(values) != n_fingers:
@@ -704,7 +708,7 @@ def _check_location_range(reader: _Reader, problem: Problem, i: int, paths: dict
         start = shape.wrap(lo)
         if start + (hi - lo) > t1 + 1e-12 * shape.period:
             pieces = ", ".join(f"[{_fmt(a)}, {_fmt(b)}] {kind}" for a, b, kind in shape.pieces)
-            reader.error(f"fingers[{i}].location.max",
+            reader.error(format_path("fingers", i, "location.max"),
                          f"the free location range [{_fmt(lo)}, {_fmt(hi)}] crosses a joint of the shape's pieces "
                          f"(min lies in [{_fmt(t0)}, {_fmt(t1)}]); the curvature jumps at a joint, so keep [min, max] "
                          f"inside one piece: {pieces}")
@@ -719,7 +723,7 @@ def _check_location_range(reader: _Reader, problem: Problem, i: int, paths: dict
     K = kappa + finger.tip_curvature
     if np.any(K <= 0):
         j = int(np.argmin(K))
-        reader.error(f"fingers[{i}].location",
+        reader.error(format_path("fingers", i, "location"),
                      f"over [min, max] = [{_fmt(lo)}, {_fmt(hi)}] the object curvature reaches "
                      f"{_fmt(kappa[j], '1/m')} (at t = {_fmt(t[j])}), where kappa_o + kappa_f = {_fmt(K[j], '1/m')} "
                      f"<= 0: the fingertip (curvature {_fmt(finger.tip_curvature, '1/m')}) would not touch at one "
@@ -727,7 +731,7 @@ def _check_location_range(reader: _Reader, problem: Problem, i: int, paths: dict
 
 
 def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None,
-                           default_name: str = "problem") -> ProblemFile:
+                           default_name: str = "problem", consistency: bool = True) -> ProblemFile:
     """Validate a problem given as a dict (the TOML schema) and build a :class:`ProblemFile`.
 
     Raises :class:`ProblemFileError` listing every problem found.
@@ -785,7 +789,7 @@ def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None
     if study is not None and not isinstance(study, Mapping):
         reader.error("study", f"expected a table ([study]), got {_describe(study)}")
 
-    if isinstance(constraints, Constraints) and isinstance(fingers_raw, (list, tuple)):
+    if consistency and isinstance(constraints, Constraints) and isinstance(fingers_raw, (list, tuple)):
         _check_budgets(reader, constraints, len(fingers_raw))
 
     parts = [name, description, shape, lc, load, constraints, solver, *fingers]
@@ -798,19 +802,25 @@ def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None
     except GraspInputError as exc:
         reader.from_exception("", exc)
         raise ProblemFileError(source, reader.issues) from None
-    _check_consistency(reader, problem, paths)
+    if consistency:
+        _check_consistency(reader, problem, paths)
     if reader.issues:
         raise ProblemFileError(source, reader.issues)
     return ProblemFile(problem=problem, study=None if study is None else copy.deepcopy(dict(study)), raw=raw,
                        source=source)
 
 
-def problem_from_dict(data: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem") -> Problem:
-    """A :class:`Problem` from a dict in the problem-file schema (e.g. ``tomllib.loads(text)``).
+def problem_from_dict(data: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem",
+                      consistency: bool = True) -> Problem:
+    """A :class:`Problem` from a dict in the problem-file schema (e.g. ``tomllib.loads(text)``); the inverse of
+    :func:`problem_to_dict`.
 
+    ``consistency=False`` skips the checks that relate values to each other (budgets, minimum normal force and
+    contact distance against the fixed values and bounds, a fixed sliding finger's s'22, the tip curvature along
+    the shape): a stored result may be of a problem that is infeasible by them. Every value is still validated.
     Raises :class:`ProblemFileError` (a ``ValueError``) listing every problem found.
     """
-    return problem_file_from_dict(data, source=source, default_name=default_name).problem
+    return problem_file_from_dict(data, source=source, default_name=default_name, consistency=consistency).problem
 
 
 _TOML_POSITION = re.compile(r"\(at line (\d+), column (\d+)\)")
@@ -870,10 +880,9 @@ def load_problem_file(path: str | Path, *, overrides: Mapping[str, Any] | None =
     if overrides:
         try:
             data = with_overrides(data, overrides)
-        except KeyError as exc:
-            message = str(exc.args[0])
-            raise ProblemFileError(source, [FileIssue(message.split(":")[0].strip("'"), f"override: {message}")]) \
-                from None
+        except KeyPathError as exc:
+            key = exc.path if isinstance(exc.path, str) else ""
+            raise ProblemFileError(source, [FileIssue(key, f"override: {exc.reason}")]) from None
     stem = re.sub(r"[^A-Za-z0-9._-]", "_", Path(path).stem).lstrip("._-") or "problem"
     return problem_file_from_dict(data, source=source, default_name=stem)
 
@@ -885,44 +894,16 @@ def load_problem(path: str | Path) -> Problem:
 
 # ----------------------------------------------------------------------------------------------------- overrides
 
-_PATH_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
-
-
 def with_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """A deep copy of a raw problem dict with values set at key paths, e.g.
+    """A deep copy of a raw problem dict with values set at key paths (:mod:`graspopt.keypaths`), e.g.
     ``{"constraints.stiffness_budget": 3000.0, "fingers[1].friction": 0.3}``.
 
-    Missing tables on the way are created (a finger index must exist). Raises ``KeyError`` naming a bad path.
+    Missing tables on the way are created (a finger index must exist). Raises
+    :class:`graspopt.keypaths.KeyPathError` (a ``KeyError`` and a ``ValueError``) naming a bad path.
     """
     out = copy.deepcopy(dict(data))
     for path, value in overrides.items():
-        parts = path.split(".")
-        node: Any = out
-        for n, part in enumerate(parts):
-            match = _PATH_PART.fullmatch(part)
-            if not match:
-                raise KeyError(f"{path!r}: {part!r} is not a key (expected name or name[index])")
-            name, index_text = match.group(1), match.group(2)
-            indices = [int(k) for k in re.findall(r"\d+", index_text)]
-            last = n == len(parts) - 1
-            if not isinstance(node, dict):
-                raise KeyError(f"{path!r}: {'.'.join(parts[:n])!r} is not a table")
-            if not indices:
-                if last:
-                    node[name] = copy.deepcopy(value)
-                else:
-                    node = node.setdefault(name, {})
-                continue
-            if name not in node or not isinstance(node[name], list):
-                raise KeyError(f"{path!r}: {name!r} is not an array")
-            node = node[name]
-            for m, k in enumerate(indices):
-                if k >= len(node):
-                    raise KeyError(f"{path!r}: {name}[{k}] does not exist ({len(node)} entries)")
-                if last and m == len(indices) - 1:
-                    node[k] = copy.deepcopy(value)
-                else:
-                    node = node[k]
+        set_path(out, path, value)
     return out
 
 
@@ -937,9 +918,12 @@ def _variable_to_toml(var: Variable, scalar: bool) -> Any:
     return {"init": simplify(var.value), "min": simplify(var.lower), "max": simplify(var.upper)}
 
 
-def problem_to_file_dict(problem: Problem) -> dict[str, Any]:
-    """The problem in the problem-file schema (plain dicts, lists and numbers): the inverse of
-    :func:`problem_from_dict`. Needs ``shape.to_dict()`` for a problem with a shape."""
+def problem_to_dict(problem: Problem) -> dict[str, Any]:
+    """The problem in the problem-file schema (plain dicts, lists and numbers, as ``tomllib`` reads the file):
+    the inverse of :func:`problem_from_dict` (``problem_from_dict(problem_to_dict(p)) == p``; ``source`` is not
+    part of the schema). Needs ``shape.to_dict()`` for a problem with a shape."""
+    if not isinstance(problem, Problem):
+        raise TypeError(f"problem_to_dict: expected a graspopt Problem, got {type(problem).__name__}")
     data: dict[str, Any] = {"name": problem.name}
     if problem.description:
         data["description"] = problem.description
@@ -973,6 +957,10 @@ def problem_to_file_dict(problem: Problem) -> dict[str, Any]:
     data["constraints"] = {k: v for k, v in problem.constraints.to_dict().items() if v is not None}
     data["solver"] = problem.solver.to_dict()
     return data
+
+
+#: The former name of :func:`problem_to_dict`.
+problem_to_file_dict = problem_to_dict
 
 
 def _plain(value: Any) -> Any:
@@ -1033,7 +1021,7 @@ def _dump_table(lines: list[str], data: Mapping[str, Any]) -> None:
 
 def problem_to_toml(problem: Problem, *, study: Mapping[str, Any] | None = None) -> str:
     """The problem as TOML text in the problem-file schema (read back by :func:`problem_from_toml`)."""
-    data = problem_to_file_dict(problem)
+    data = problem_to_dict(problem)
     lines = ["# graspopt problem file, written by graspopt.problem_file.problem_to_toml"]
     scalars = {k: v for k, v in data.items() if not isinstance(v, (Mapping, list))}
     _dump_table(lines, scalars)

@@ -18,9 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from . import problem_file as _problem_file
 from .conventions import EQUILIBRIUM_RTOL, force_scale, is_positive_definite
-from .model import Contact, Load
-from .problem import Constraints, FingerSpec, Problem, SolverOptions
+from .model import Contact
+from .problem import Problem
 
 __all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "STATUSES"]
 
@@ -29,38 +30,15 @@ STATUSES = ("optimal", "acceptable", "infeasible", "iteration_limit", "error")
 
 
 def problem_to_dict(problem: Problem) -> dict[str, Any]:
-    """A JSON-compatible dict of a :class:`Problem` (inverse: :func:`problem_from_dict`)."""
-    return {
-        "name": problem.name,
-        "description": problem.description,
-        "source": problem.source,
-        "fingers": [finger.to_dict() for finger in problem.fingers],
-        "shape": None if problem.shape is None else problem.shape.to_dict(),
-        "load": problem.load.to_dict(),
-        "characteristic_length": problem.characteristic_length,
-        "constraints": problem.constraints.to_dict(),
-        "solver": problem.solver.to_dict(),
-    }
+    """The problem in the problem-file schema (:func:`graspopt.problem_file.problem_to_dict`)."""
+    return _problem_file.problem_to_dict(problem)
 
 
 def problem_from_dict(data: dict[str, Any]) -> Problem:
-    """Rebuild a :class:`Problem` from :func:`problem_to_dict` output (validated again)."""
-    shape = data.get("shape")
-    if shape is not None:
-        from .shapes import shape_from_dict
-
-        shape = shape_from_dict(shape)
-    return Problem(
-        fingers=tuple(FingerSpec.from_dict(f) for f in data["fingers"]),
-        shape=shape,
-        load=Load.from_dict(data["load"]) if data.get("load") is not None else Load(),
-        characteristic_length=data.get("characteristic_length"),
-        constraints=Constraints(**data.get("constraints", {})),
-        solver=SolverOptions(**data.get("solver", {})),
-        name=data.get("name", "problem"),
-        description=data.get("description", ""),
-        source=data.get("source"),
-    )
+    """Rebuild a :class:`Problem` from :func:`problem_to_dict` output, validated again
+    (:func:`graspopt.problem_file.problem_from_dict`; a result may be of an infeasible problem, so the checks
+    between values are not repeated)."""
+    return _problem_file.problem_from_dict(data, consistency=False)
 
 
 def _float_or_none(value: float) -> float | None:

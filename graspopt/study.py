@@ -31,7 +31,6 @@ import itertools
 import json
 import math
 import numbers
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from .keypaths import KeyPathError, format_path, get_path, parse_path, set_path, walk
 from .problem import Problem
 from .problem_file import (
     NAME_PATTERN,
@@ -74,7 +74,6 @@ _COMBINE = ("grid", "zip")
 _STUDY_KEYS = ("name", "description", "combine", "modes", "multistart", "seed", "parameters")
 _PARAMETER_KEYS = ("path", "label", "values", "linspace", "uniform", "samples")
 _GENERATORS = ("values", "linspace", "uniform")
-_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 
 
 class StudyError(ProblemFileError):
@@ -85,30 +84,14 @@ class StudyError(ProblemFileError):
 # ----------------------------------------------------------------------------------------------------- key paths
 
 def parse_key_path(path: str) -> tuple[str | int, ...]:
-    """``"fingers[1].stiffness.max[0]"`` -> ``("fingers", 1, "stiffness", "max", 0)``.
-
-    Keys are TOML bare keys (letters, digits, ``_``; not starting with a digit), indices 0-based. Raises
-    ``ValueError`` describing the first malformed part.
-    """
-    if not isinstance(path, str) or not path:
-        raise ValueError(f"expected a key path such as 'fingers[0].location.init', got {path!r}")
-    tokens: list[str | int] = []
-    for part in path.split("."):
-        match = _PART.fullmatch(part)
-        if not match:
-            raise ValueError(f"{part!r} in {path!r} is not a key: expected name or name[index] (0-based), "
-                             "parts separated by '.'")
-        tokens.append(match.group(1))
-        tokens.extend(int(k) for k in re.findall(r"\d+", match.group(2)))
-    return tuple(tokens)
+    """``"fingers[1].stiffness.max[0]"`` -> ``("fingers", 1, "stiffness", "max", 0)``
+    (:func:`graspopt.keypaths.parse_path`)."""
+    return parse_path(path)
 
 
 def format_key_path(tokens: Sequence[str | int]) -> str:
-    """Inverse of :func:`parse_key_path`."""
-    out = ""
-    for token in tokens:
-        out += f"[{token}]" if isinstance(token, int) else (f".{token}" if out else token)
-    return out
+    """Inverse of :func:`parse_key_path` (:func:`graspopt.keypaths.format_path`)."""
+    return format_path(*tokens)
 
 
 def _kind(value: Any) -> str:
@@ -125,49 +108,8 @@ def _kind(value: Any) -> str:
     return f"a {type(value).__name__}"
 
 
-def _walk(data: Any, tokens: Sequence[str | int], *, create: bool) -> tuple[Any, str | int]:
-    """The container holding the last token and that token. With ``create``, missing tables on the way are
-    created (a missing last key is always allowed: :func:`problem_from_dict` then says whether it is known)."""
-    node = data
-    for n, token in enumerate(tokens):
-        here = format_key_path(tokens[:n]) or "the top level"
-        last = n == len(tokens) - 1
-        if isinstance(token, int):
-            if not isinstance(node, list):
-                raise ValueError(f"{here} is {_kind(node)}, not an array: [{token}] cannot index it")
-            if token >= len(node):
-                raise ValueError(f"{here} has {len(node)} entr{'y' if len(node) == 1 else 'ies'}, so index "
-                                 f"[{token}] does not exist (indices are 0-based)")
-        else:
-            if not isinstance(node, Mapping):
-                raise ValueError(f"{here} is {_kind(node)}, not a table: it has no key {token!r}")
-            if token not in node and not last:
-                following = tokens[n + 1]
-                if isinstance(following, int) or not create:
-                    raise ValueError(f"{format_key_path(tokens[:n + 1])} is not in the problem file, so "
-                                     f"{format_key_path(tokens[:n + 2])} cannot be set")
-                node[token] = {}
-        if last:
-            return node, token
-        node = node[token]
-    raise ValueError("empty key path")  # pragma: no cover - parse_key_path never returns ()
-
-
-def get_at_path(data: Any, path: str | Sequence[str | int]) -> Any:
-    """The value at a key path of a raw dict. Raises ``KeyError``/``ValueError`` naming the path."""
-    tokens = parse_key_path(path) if isinstance(path, str) else tuple(path)
-    node, token = _walk(data, tokens, create=False)
-    if isinstance(token, str) and token not in node:
-        raise KeyError(f"{format_key_path(tokens)} is not in the problem file")
-    return node[token]
-
-
-def set_at_path(data: dict[str, Any], path: str | Sequence[str | int], value: Any) -> None:
-    """Set ``value`` (deep-copied) at a key path of a raw dict, in place; missing tables on the way are created.
-    Raises ``ValueError`` naming the path when an array index is out of range or a non-table is in the way."""
-    tokens = parse_key_path(path) if isinstance(path, str) else tuple(path)
-    node, token = _walk(data, tokens, create=True)
-    node[token] = copy.deepcopy(value)
+get_at_path = get_path
+set_at_path = set_path
 
 
 # ----------------------------------------------------------------------------------------------------- the spec
@@ -247,7 +189,7 @@ def _unknown_keys(issues: list[FileIssue], data: Mapping[str, Any], allowed: Seq
         message = f"unknown key in {what}"
         close = difflib.get_close_matches(str(name), list(allowed), n=1, cutoff=0.6)
         message += f"; did you mean {close[0]!r}?" if close else f"; allowed keys: {', '.join(allowed)}"
-        issues.append(FileIssue(f"{prefix}.{name}", message))
+        issues.append(FileIssue(format_path(prefix, name), message))
 
 
 def _uniform_sample(seed: int, path: str, i: int) -> float:
@@ -266,23 +208,24 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
     _unknown_keys(issues, data, _PARAMETER_KEYS, key, "[[study.parameters]]")
     path = data.get("path")
     if path is None:
-        issues.append(FileIssue(f"{key}.path", "missing: the key path to vary, e.g. 'finger_defaults.friction'"))
+        issues.append(FileIssue(format_path(key, "path"),
+                                "missing: the key path to vary, e.g. 'finger_defaults.friction'"))
     elif not isinstance(path, str):
-        issues.append(FileIssue(f"{key}.path", f"expected a key path string, got {_kind(path)}"))
+        issues.append(FileIssue(format_path(key, "path"), f"expected a key path string, got {_kind(path)}"))
         path = None
     else:
         try:
             tokens = parse_key_path(path)
-        except ValueError as exc:
-            issues.append(FileIssue(f"{key}.path", str(exc)))
+        except KeyPathError as exc:
+            issues.append(FileIssue(format_path(key, "path"), exc.reason))
             path = None
         else:
             if tokens[0] in ("study", "name"):
-                issues.append(FileIssue(f"{key}.path", f"{path!r}: a study cannot vary {tokens[0]!r}"))
+                issues.append(FileIssue(format_path(key, "path"), f"{path!r}: a study cannot vary {tokens[0]!r}"))
                 path = None
     label = data.get("label", path)
     if "label" in data and (not isinstance(label, str) or not label):
-        issues.append(FileIssue(f"{key}.label", f"expected a non-empty string, got {_kind(label)}"))
+        issues.append(FileIssue(format_path(key, "label"), f"expected a non-empty string, got {_kind(label)}"))
     given = [g for g in _GENERATORS if g in data]
     if len(given) != 1:
         issues.append(FileIssue(key, "give exactly one of values = [...], linspace = [start, stop, num] or "
@@ -291,31 +234,35 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
     kind = given[0]
     spec = data[kind]
     if "samples" in data and kind != "uniform":
-        issues.append(FileIssue(f"{key}.samples", "samples goes with uniform = [lo, hi] only"))
+        issues.append(FileIssue(format_path(key, "samples"), "samples goes with uniform = [lo, hi] only"))
     values: list[Any] = []
     if kind == "values":
         if not isinstance(spec, list) or not spec:
-            issues.append(FileIssue(f"{key}.values", f"expected a non-empty array of values, got {_kind(spec)}"))
+            issues.append(FileIssue(format_path(key, "values"),
+                                    f"expected a non-empty array of values, got {_kind(spec)}"))
         else:
             values = list(spec)
             seen: list[str] = []
             for i, v in enumerate(values):
                 canon = _canonical(v)
                 if canon in seen:
-                    issues.append(FileIssue(f"{key}.values[{i}]", f"{v!r} appears twice: every case must differ"))
+                    issues.append(FileIssue(format_path(key, "values", i),
+                                            f"{v!r} appears twice: every case must differ"))
                 seen.append(canon)
                 if _is_number(v) and not math.isfinite(float(v)):
-                    issues.append(FileIssue(f"{key}.values[{i}]", f"must be finite, got {v!r}"))
+                    issues.append(FileIssue(format_path(key, "values", i), f"must be finite, got {v!r}"))
     elif kind == "linspace":
         ok = (isinstance(spec, list) and len(spec) == 3 and _is_number(spec[0]) and _is_number(spec[1])
               and _is_integer(spec[2]))
         if not ok:
-            issues.append(FileIssue(f"{key}.linspace", f"expected [start, stop, num] (two numbers and an integer "
+            issues.append(FileIssue(format_path(key, "linspace"),
+                                    f"expected [start, stop, num] (two numbers and an integer "
                                                        f"num >= 1), got {spec!r}"))
         elif not (math.isfinite(spec[0]) and math.isfinite(spec[1])) or spec[2] < 1:
-            issues.append(FileIssue(f"{key}.linspace", f"start and stop must be finite and num >= 1, got {spec!r}"))
+            issues.append(FileIssue(format_path(key, "linspace"),
+                                    f"start and stop must be finite and num >= 1, got {spec!r}"))
         elif spec[2] > 1 and spec[0] == spec[1]:
-            issues.append(FileIssue(f"{key}.linspace", f"start = stop = {spec[0]!r} with num = {spec[2]}: "
+            issues.append(FileIssue(format_path(key, "linspace"), f"start = stop = {spec[0]!r} with num = {spec[2]}: "
                                                        "every case must differ"))
         else:
             values = [float(v) for v in np.linspace(float(spec[0]), float(spec[1]), int(spec[2]))]
@@ -323,13 +270,15 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
         samples = data.get("samples")
         ok = isinstance(spec, list) and len(spec) == 2 and all(_is_number(v) and math.isfinite(v) for v in spec)
         if not ok:
-            issues.append(FileIssue(f"{key}.uniform", f"expected [lo, hi] (two finite numbers), got {spec!r}"))
+            issues.append(FileIssue(format_path(key, "uniform"),
+                                    f"expected [lo, hi] (two finite numbers), got {spec!r}"))
         elif spec[0] >= spec[1]:
-            issues.append(FileIssue(f"{key}.uniform", f"lo must be below hi, got {spec!r}"))
+            issues.append(FileIssue(format_path(key, "uniform"), f"lo must be below hi, got {spec!r}"))
         if samples is None:
-            issues.append(FileIssue(f"{key}.samples", "missing: uniform = [lo, hi] needs samples = N (N >= 1)"))
+            issues.append(FileIssue(format_path(key, "samples"),
+                                    "missing: uniform = [lo, hi] needs samples = N (N >= 1)"))
         elif not _is_integer(samples) or samples < 1:
-            issues.append(FileIssue(f"{key}.samples", f"expected an integer >= 1, got {samples!r}"))
+            issues.append(FileIssue(format_path(key, "samples"), f"expected an integer >= 1, got {samples!r}"))
         elif ok and spec[0] < spec[1] and path is not None:
             lo, hi = float(spec[0]), float(spec[1])
             values = [lo + (hi - lo) * _uniform_sample(seed, path, i) for i in range(int(samples))]
@@ -610,10 +559,10 @@ def plan_study(raw: Mapping[str, Any], *, source: str | None = None, default_nam
     issues: list[FileIssue] = []
     for i, p in enumerate(spec.parameters):
         try:
-            _walk(copy.deepcopy(raw), p.tokens, create=True)
-        except ValueError as exc:
-            issues.append(FileIssue(f"study.parameters[{i}].path",
-                                    f"{p.path!r}: {exc}{_inherited_hint(raw, p.tokens)}"))
+            walk(copy.deepcopy(raw), p.tokens, create=True)
+        except KeyPathError as exc:
+            issues.append(FileIssue(format_path("study.parameters", i, "path"),
+                                    f"{p.path!r}: {exc.reason}{_inherited_hint(raw, p.tokens)}"))
     if issues:
         raise StudyError(source, issues)
 
