@@ -74,14 +74,14 @@ def parse_path(path: Any) -> tuple[str | int, ...]:
     if not isinstance(path, str) or not path:
         raise KeyPathError(path, f"expected a key path such as 'fingers[0].location.init', got {path!r}")
     if len(path) > MAX_PATH_LENGTH:
-        raise KeyPathError(path[:40] + "...", f"a key path of {len(path)} characters is too long "
-                                              f"(at most {MAX_PATH_LENGTH})")
+        raise KeyPathError(path[:40] + "...",
+                           f"a key path of {len(path)} characters is too long (at most {MAX_PATH_LENGTH})")
     tokens: list[str | int] = []
     for part in path.split("."):
         match = _PART.fullmatch(part)
         if not match:
-            raise KeyPathError(path, f"{part!r} in {path!r} is not a key: expected name or name[index] (0-based), parts "
-                                     "separated by '.'")
+            raise KeyPathError(path, f"{part!r} in {path!r} is not a key: expected name or name[index] "
+                                     "(0-based), parts separated by '.'")
         tokens.append(match.group(1))
         tokens.extend(int(k) for k in _INDEX.findall(match.group(2)))
     return tuple(tokens)

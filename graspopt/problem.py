@@ -13,6 +13,9 @@ or free (``lower``/``upper`` given, ``value`` is the initial guess).
 from __future__ import annotations
 
 import math
+import numbers
+import os
+import re
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -20,16 +23,26 @@ from .conventions import default_characteristic_length
 from .model import MODES, GraspInputError, Load, _finite_scalar
 
 __all__ = ["Variable", "FingerSpec", "Constraints", "SolverOptions", "Problem", "finger_contact", "initial_contacts",
-           "characteristic_length"]
+           "characteristic_length", "NAME_PATTERN", "MAX_ITER_LIMIT"]
+
+#: Allowed problem names (they name a folder): letters, digits, ``.``, ``_``, ``-``; starting with a letter/digit;
+#: at most 100 characters (``\Z``: a trailing newline does not match).
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}\Z")
+#: Largest ``SolverOptions.max_iter`` (IPOPT takes a C int).
+MAX_ITER_LIMIT = 2**31 - 1
 
 
 def _vector(name: str, value: Any) -> tuple[float, ...]:
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
         value = (value,)
+    if value is None or isinstance(value, (str, bytes)):
+        raise GraspInputError(name, value, "expected a number or a sequence of numbers")
     try:
         values = tuple(value)
     except TypeError:
         raise GraspInputError(name, value, "expected a number or a sequence of numbers") from None
+    if not values:
+        raise GraspInputError(name, value, "expected at least one number")
     return tuple(_finite_scalar(f"{name}[{i}]", v) for i, v in enumerate(values))
 
 
@@ -58,6 +71,9 @@ class Variable:
             for i, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
                 if lo > hi:
                     raise GraspInputError(f"min[{i}]", lo, f"min > max ({hi})")
+                if not lo <= value[i] <= hi:
+                    raise GraspInputError(f"value[{i}]", value[i], f"the initial value is outside [min, max] = "
+                                                                   f"[{lo!r}, {hi!r}]")
             object.__setattr__(self, "lower", lower)
             object.__setattr__(self, "upper", upper)
 
@@ -88,9 +104,23 @@ class Variable:
                    None if data.get("upper") is None else tuple(data["upper"]))
 
 
+def _without_tangential_force(force: Variable) -> Variable:
+    """A sliding finger's force: f_y = 0 (eq. (19)), free bounds widened to contain 0; f_x unchanged. This is what
+    the optimizer and the analysis use for a sliding finger whatever f_y says."""
+    if force.value[1] == 0.0 and (not force.is_free or force.lower[1] <= 0.0 <= force.upper[1]):
+        return force
+    value = (force.value[0], 0.0)
+    if not force.is_free:
+        return Variable(value)
+    return Variable(value, (force.lower[0], min(force.lower[1], 0.0)), (force.upper[0], max(force.upper[1], 0.0)))
+
+
 def _as_variable(name: str, value: Any, size: int) -> Variable:
     if not isinstance(value, Variable):
-        value = Variable.fixed(value)
+        try:
+            value = Variable.fixed(value)
+        except GraspInputError:
+            raise GraspInputError(name, value, f"expected a Variable or {size} real number(s)") from None
     if value.size != size:
         raise GraspInputError(name, value.value, f"expected {size} component(s)")
     return value
@@ -144,8 +174,10 @@ class FingerSpec:
                 raise GraspInputError("position", position, "expected 2 components (m)")
             set_(self, "frame", ((position[0], position[1]), _finite_scalar("angle", angle),
                                  _finite_scalar("object_curvature", kappa_o)))
-        if self.mode not in MODES:
+        if not isinstance(self.mode, str) or self.mode not in MODES:
             raise GraspInputError("mode", self.mode, f"must be one of {MODES}")
+        if self.mode == "sliding":
+            set_(self, "force", _without_tangential_force(self.force))
         mu = _finite_scalar("friction", self.friction)
         if mu < 0:
             raise GraspInputError("friction", mu, "must be >= 0")
@@ -161,6 +193,7 @@ class FingerSpec:
                 raise GraspInputError("force", bound, "f_x must be < 0 (N): a finger can only push (eq. (16))")
 
     def with_mode(self, mode: str) -> FingerSpec:
+        """The same finger in ``mode``; a sliding finger's f_y is held at 0 (its bounds widened to contain 0)."""
         return replace(self, mode=mode)
 
     def to_dict(self) -> dict[str, Any]:
@@ -246,10 +279,14 @@ class SolverOptions:
     def __post_init__(self) -> None:
         for name in ("multistart", "max_iter"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
                 raise GraspInputError(name, value, "must be an integer >= 1")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise GraspInputError("seed", self.seed, "must be an integer")
+            object.__setattr__(self, name, int(value))
+        if self.max_iter > MAX_ITER_LIMIT:
+            raise GraspInputError("max_iter", self.max_iter, f"must be <= {MAX_ITER_LIMIT} (IPOPT's limit)")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral) or self.seed < 0:
+            raise GraspInputError("seed", self.seed, "must be an integer >= 0")
+        object.__setattr__(self, "seed", int(self.seed))
         tol = _finite_scalar("tol", self.tol)
         if tol <= 0:
             raise GraspInputError("tol", tol, "must be > 0")
@@ -288,16 +325,37 @@ class Problem:
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
+        if self.fingers is None or isinstance(self.fingers, (str, bytes, FingerSpec)) \
+                or not hasattr(self.fingers, "__iter__"):
+            raise GraspInputError("fingers", self.fingers, "expected a sequence of FingerSpec")
         fingers = tuple(self.fingers)
         if not fingers:
             raise GraspInputError("fingers", fingers, "a problem needs at least one finger")
         object.__setattr__(self, "fingers", fingers)
         for i, finger in enumerate(fingers):
+            if not isinstance(finger, FingerSpec):
+                raise TypeError(f"fingers[{i}]: expected a graspopt FingerSpec, got {type(finger).__name__}")
             if finger.location is not None and self.shape is None:
                 raise GraspInputError(f"fingers[{i}].location", finger.location.value,
                                       "a location needs an object shape")
-        if self.load is None:
-            object.__setattr__(self, "load", Load())
+        if self.shape is not None and not callable(getattr(self.shape, "contact_frame", None)):
+            raise TypeError(f"shape: expected a graspopt shape (with contact_frame), got {type(self.shape).__name__}")
+        for name, kind in (("load", Load), ("constraints", Constraints), ("solver", SolverOptions)):
+            value = getattr(self, name)
+            if value is None:
+                object.__setattr__(self, name, kind())
+            elif not isinstance(value, kind):
+                raise TypeError(f"{name}: expected a graspopt {kind.__name__} (or None), got {type(value).__name__}")
+        if not isinstance(self.name, str) or not NAME_PATTERN.match(self.name):
+            raise GraspInputError("name", self.name, "cannot name a results folder: use letters, digits, '.', '_' "
+                                                     "and '-' only, starting with a letter or digit (at most 100 "
+                                                     "characters)")
+        if not isinstance(self.description, str):
+            raise GraspInputError("description", self.description, "expected a string")
+        if isinstance(self.source, os.PathLike):
+            object.__setattr__(self, "source", os.fspath(self.source))
+        if self.source is not None and not isinstance(self.source, str):
+            raise GraspInputError("source", self.source, "expected a file path (str) or None")
         if self.characteristic_length is not None:
             value = _finite_scalar("characteristic_length", self.characteristic_length)
             if value <= 0:
@@ -306,7 +364,18 @@ class Problem:
 
     def with_modes(self, mode: str | tuple[str, ...]) -> Problem:
         """The same problem with every finger in ``mode`` (or one mode per finger)."""
-        modes = (mode,) * len(self.fingers) if isinstance(mode, str) else tuple(mode)
+        if isinstance(mode, str):
+            modes = (mode,) * len(self.fingers)
+        elif mode is None or not hasattr(mode, "__iter__"):
+            raise GraspInputError("mode", mode, f"expected one of {MODES} or one per finger")
+        else:
+            modes = tuple(mode)
+        if len(modes) != len(self.fingers):
+            raise GraspInputError("mode", modes, f"expected {len(self.fingers)} modes (one per finger), got "
+                                                 f"{len(modes)}")
+        for i, m in enumerate(modes):
+            if not isinstance(m, str) or m not in MODES:
+                raise GraspInputError(f"mode[{i}]", m, f"must be one of {MODES}")
         return replace(self, fingers=tuple(f.with_mode(m) for f, m in zip(self.fingers, modes, strict=True)))
 
     def replace(self, **changes: Any) -> Problem:

@@ -23,6 +23,7 @@ key path (``fingers[2].stiffness``, 0-based like Python) and what was expected.
 from __future__ import annotations
 
 import copy
+import datetime
 import difflib
 import json
 import math
@@ -38,7 +39,16 @@ import numpy as np
 
 from .keypaths import KeyPathError, format_path, set_path
 from .model import MODES, GraspInputError, Load
-from .problem import Constraints, FingerSpec, Problem, SolverOptions, Variable, finger_contact
+from .problem import (
+    MAX_ITER_LIMIT,
+    NAME_PATTERN,
+    Constraints,
+    FingerSpec,
+    Problem,
+    SolverOptions,
+    Variable,
+    finger_contact,
+)
 
 __all__ = [
     "FileIssue",
@@ -56,8 +66,7 @@ __all__ = [
     "NAME_PATTERN",
 ]
 
-#: Allowed problem names (they name a folder): letters, digits, ``.``, ``_``, ``-``; starting with a letter/digit.
-NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+
 
 _TOP_KEYS = ("name", "description", "object", "load", "finger_defaults", "fingers", "constraints", "solver", "study")
 _LOAD_KEYS = ("force", "point", "moment")
@@ -191,6 +200,53 @@ def _fmt(value: float, unit: str = "") -> str:
     return f"{text} {unit}" if unit and not unit.startswith("(") else text
 
 
+#: Deepest nesting of tables and arrays accepted (a real problem file nests at most about 6 levels).
+MAX_DEPTH = 24
+#: Largest magnitude of any number (integers included): products and squares of such values stay finite.
+MAX_MAGNITUDE = 1e50
+#: Smallest non-zero magnitude of a number in [object] (lengths whose reciprocals are curvatures).
+MIN_OBJECT_MAGNITUDE = 1e-50
+_MAX_SCAN_ISSUES = 20
+
+
+def _scan(data: Any, root: tuple[str | int, ...] = ()) -> list[FileIssue]:
+    """Structural checks of raw file data before it is read, without recursion: nesting depth, TOML dates and
+    times (never valid in a problem file), numbers beyond :data:`MAX_MAGNITUDE` (integers beyond the float range
+    included), and tiny non-zero numbers in [object]. Each issue names the key path."""
+    issues: list[FileIssue] = []
+    stack: list[tuple[tuple[str | int, ...], Any]] = [(root, data)]
+    while stack and len(issues) < _MAX_SCAN_ISSUES:
+        path, value = stack.pop()
+        if len(path) > MAX_DEPTH:
+            issues.append(FileIssue(format_path(*path[:4]), f"nested too deeply (more than {MAX_DEPTH} levels of "
+                                                            "tables and arrays)"))
+            break
+        if isinstance(value, Mapping):
+            stack.extend((path + (str(k),), v) for k, v in reversed(list(value.items())))
+        elif isinstance(value, (list, tuple)):
+            stack.extend((path + (i,), v) for i, v in reversed(list(enumerate(value))))
+        elif isinstance(value, (datetime.date, datetime.time)):
+            issues.append(FileIssue(format_path(*path), f"expected a number (or a string or table where the "
+                                                        f"schema says so), got the TOML date/time {value}"))
+        elif isinstance(value, bool) or not isinstance(value, numbers.Real):
+            continue
+        elif isinstance(value, numbers.Integral):
+            if abs(int(value)) > MAX_MAGNITUDE:
+                digits = len(str(abs(int(value))))
+                issues.append(FileIssue(format_path(*path), f"out of range: an integer of {digits} digits; numbers "
+                                                            f"must be at most {MAX_MAGNITUDE:g} in magnitude"))
+        else:
+            number = float(value)
+            if math.isfinite(number) and abs(number) > MAX_MAGNITUDE:
+                issues.append(FileIssue(format_path(*path), f"out of range: {number!r}; numbers must be at most "
+                                                            f"{MAX_MAGNITUDE:g} in magnitude"))
+            elif path[:1] == ("object",) and number != 0.0 and abs(number) < MIN_OBJECT_MAGNITUDE:
+                issues.append(FileIssue(format_path(*path), f"out of range: {number!r} is too small to describe "
+                                                            f"the object (non-zero magnitudes in [object] must be at "
+                                                            f"least {MIN_OBJECT_MAGNITUDE:g})"))
+    return issues
+
+
 class _Reader:
     """Collects issues while converting a raw dict into a Problem."""
 
@@ -262,12 +318,15 @@ class _Reader:
             return self.error(key, f"must be {op} {_fmt(minimum, unit) if unit else minimum}, got {_fmt(value, unit)}")
         return value
 
-    def integer(self, value: Any, key: str, *, minimum: int | None = None) -> int | _Bad:
+    def integer(self, value: Any, key: str, *, minimum: int | None = None,
+                maximum: int | None = None) -> int | _Bad:
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             return self.error(key, f"expected an integer, got {_describe(value)}")
         value = int(value)
         if minimum is not None and value < minimum:
             return self.error(key, f"must be an integer >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            return self.error(key, f"must be an integer <= {maximum}, got {value}")
         return value
 
     def string(self, value: Any, key: str, *, choices: Sequence[str] | None = None) -> str | _Bad:
@@ -365,6 +424,9 @@ def _read_shared(reader: _Reader, data: Mapping[str, Any], prefix: str) -> dict[
                                 key("tip_curvature"))
     elif "tip_radius" in data:
         r = reader.number(data["tip_radius"], key("tip_radius"), "m", minimum=0.0, strict_minimum=True)
+        if r is not _BAD and not 1.0 / r <= MAX_MAGNITUDE:
+            r = reader.error(key("tip_radius"), f"out of range: {r!r} m is too small (its curvature 1/r must be at "
+                                                f"most {MAX_MAGNITUDE:g} 1/m)")
         out["tip_curvature"] = (_BAD if r is _BAD else 1.0 / r, key("tip_radius"))
     if "stiffness_angle" in data:
         out["stiffness_angle"] = (reader.variable(data["stiffness_angle"], key("stiffness_angle"),
@@ -486,9 +548,10 @@ def _read_solver(reader: _Reader, data: Mapping[str, Any] | None) -> SolverOptio
     if "multistart" in data:
         values["multistart"] = reader.integer(data["multistart"], "solver.multistart", minimum=1)
     if "seed" in data:
-        values["seed"] = reader.integer(data["seed"], "solver.seed")
+        values["seed"] = reader.integer(data["seed"], "solver.seed", minimum=0)
     if "max_iter" in data:
-        values["max_iter"] = reader.integer(data["max_iter"], "solver.max_iter", minimum=1)
+        values["max_iter"] = reader.integer(data["max_iter"], "solver.max_iter", minimum=1,
+                                            maximum=MAX_ITER_LIMIT)
     if "tol" in data:
         values["tol"] = reader.number(data["tol"], "solver.tol", minimum=0.0, strict_minimum=True)
     if _BAD in values.values():
@@ -739,10 +802,19 @@ def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None
     reader = _Reader(source)
     if not isinstance(data, Mapping):
         raise ProblemFileError(source, [FileIssue("", f"expected a table of keys, got {_describe(data)}")])
+    issues = _scan(data)
+    if issues:
+        raise ProblemFileError(source, issues)
     raw = copy.deepcopy(dict(data))
     reader.check_keys(data, _TOP_KEYS, "", "the top level")
 
     name = default_name
+    if "name" not in data and not (isinstance(default_name, str) and NAME_PATTERN.match(default_name)):
+        reader.error("name", f"missing, and the default {str(default_name)[:40]!r}"
+                             f"{'...' if len(str(default_name)) > 40 else ''} (from the file name) cannot name a "
+                             "results folder: give name = \"...\" (letters, digits, '.', '_' and '-', starting "
+                             "with a letter or digit, at most 100 characters)")
+        name = _BAD
     if "name" in data:
         name = reader.string(data["name"], "name")
         if name is not _BAD and not NAME_PATTERN.match(name):
@@ -829,6 +901,10 @@ _TOML_POSITION = re.compile(r"\(at line (\d+), column (\d+)\)")
 def _read_toml_text(text: str, source: str | None) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
+    except RecursionError:
+        raise ProblemFileError(source, [FileIssue("", "not valid TOML here: arrays or inline tables nested too "
+                                                      f"deeply (more than {MAX_DEPTH} levels are never needed)")]) \
+            from None
     except tomllib.TOMLDecodeError as exc:
         message = str(exc)
         match = _TOML_POSITION.search(message)

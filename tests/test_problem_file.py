@@ -469,7 +469,7 @@ def problems(draw):
         # every |f_x| >= 0.5 N > min_normal_force; sliding_margin 0 (the file check of a fully fixed sliding
         # finger's s'22 is tested above), so every drawn problem is a valid file
         constraints=Constraints(min_normal_force=draw(st.floats(0.0, 0.4)), sliding_margin=0.0),
-        solver=SolverOptions(multistart=draw(st.integers(1, 50)), seed=draw(st.integers(-5, 10 ** 6)),
+        solver=SolverOptions(multistart=draw(st.integers(1, 50)), seed=draw(st.integers(0, 10 ** 6)),
                              tol=draw(st.floats(1e-12, 1e-3)), max_iter=draw(st.integers(1, 5000))),
         name=draw(st.from_regex(r"[A-Za-z0-9][A-Za-z0-9._-]{0,20}", fullmatch=True)),
         description=draw(st.text(max_size=30)),
