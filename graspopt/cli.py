@@ -28,19 +28,23 @@ feature is not available; 2 invalid input (a rejected problem file, bad argument
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import importlib.util
 import json
 import math
 import os
+import signal
 import sys
+import tempfile
 import tomllib
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .keypaths import KeyPathError, parse_path
 from .model import GraspInputError
 from .problem_file import ProblemFile, ProblemFileError, load_problem_file, problem_to_toml
 from .results_io import (
@@ -51,6 +55,7 @@ from .results_io import (
     write_json_atomic,
     write_text_atomic,
 )
+from .study import MAX_CASES, load_study
 
 __all__ = [
     "main",
@@ -178,16 +183,88 @@ def _assignment(text: str) -> tuple[str, Any]:
     if not sep or not key:
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. constraints.stiffness_budget=3000), got {text!r}")
     try:
+        parse_path(key)
+    except KeyPathError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    try:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+    except RecursionError:
+        raise argparse.ArgumentTypeError(f"{key}: the value is nested too deeply") from None
     except tomllib.TOMLDecodeError:
         parsed = value.strip()  # a bare word: a string (e.g. fingers[0].mode=sliding)
     return key, parsed
 
 
+def _out_path(text: str) -> Path:
+    if not text:
+        raise argparse.ArgumentTypeError("expected a folder path, got ''")
+    return Path(text)
+
+
+def check_out_dir(directory: Path) -> None:
+    """Refuse (exit 2, naming the path) an output folder that cannot be written, before anything is solved: an
+    existing non-folder, a path below a file, a dangling symlink, a name component too long, a folder (or the
+    nearest existing parent) that is not writable or on a read-only file system."""
+    directory = Path(directory)
+    text = str(directory)
+
+    def fail(reason: str) -> None:
+        raise CommandError(f"--out {text}: {reason}", EXIT_INPUT)
+
+    for part in directory.parts:
+        if len(os.fsencode(part)) > 255:
+            fail(f"the name {part[:20]!r}... is {len(os.fsencode(part))} bytes long, more than a file system "
+                 "allows (255)")
+    node = directory
+    while not os.path.exists(node):
+        if os.path.islink(node):
+            fail(f"{node} is a symbolic link to {os.readlink(node)!r}, which does not exist")
+        if node.parent == node:
+            break
+        node = node.parent
+    if not node.is_dir():
+        fail("exists and is not a folder" if node == directory else f"{node} is a file, not a folder")
+    where = "the folder" if node == directory else str(node)
+    if not os.access(node, os.W_OK | os.X_OK):
+        fail(f"{where} is not writable (permissions or a read-only file system)")
+    try:  # access() says yes to root even where nothing can be created: try it
+        os.rmdir(tempfile.mkdtemp(dir=node, prefix=".graspopt-probe-"))
+    except OSError as exc:
+        fail(f"cannot create anything in {where}: {exc.strerror or exc}")
+
+
+class _Terminated(BaseException):
+    """Raised by the SIGTERM handler so that temporary files are removed on the way out (exit 143)."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise _Terminated()
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr() -> Iterator[None]:
+    """Send whatever native code (IPOPT) prints on file descriptor 1 to stderr, so stdout stays clean (JSON)."""
+    try:
+        out_fd = sys.stdout.fileno()
+        err_fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # captured streams (tests): nothing native to redirect
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(out_fd)
+    try:
+        os.dup2(err_fd, out_fd)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, out_fd)
+        os.close(saved)
+
+
 def _common_parent(problem_options: bool) -> argparse.ArgumentParser:
     parent = argparse.ArgumentParser(add_help=False)
     group = parent.add_argument_group("output options")
-    group.add_argument("--out", metavar="DIR", type=Path,
+    group.add_argument("--out", metavar="DIR", type=_out_path,
                        help="folder for the files written (default: results/<name>)")
     group.add_argument("--json", action="store_true",
                        help="print a machine-readable JSON summary on stdout (and nothing else)")
@@ -203,6 +280,8 @@ def _common_parent(problem_options: bool) -> argparse.ArgumentParser:
                            help="override a value of the file by its key path (TOML value), e.g. "
                                 "--set constraints.stiffness_budget=3000 --set 'fingers[1].friction=0.3'; "
                                 "repeatable")
+        group.add_argument("--max-cases", type=_positive_int, metavar="N", default=MAX_CASES,
+                           help=f"largest study plan accepted ([study]; default {MAX_CASES})")
     return parent
 
 
@@ -257,8 +336,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if command is None:
         parser.print_help(sys.stderr)
         return EXIT_INPUT
+    previous = None
+    with contextlib.suppress(ValueError):  # not the main thread: no handler
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return int(command.run(args))
+    except _Terminated:
+        _error("terminated (SIGTERM); temporary files were removed")
+        return 143
     except ProblemFileError as exc:
         if getattr(args, "json", False):
             print(json.dumps({"ok": False, "command": command.name, **exc.to_dict()}, indent=2))
@@ -284,6 +369,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         _error(f"internal error in '{PROG} {command.name}': {type(exc).__name__}: {exc}"
                + ("" if getattr(args, "debug", False) else "\n(run again with --debug for the traceback)"))
         return EXIT_FAILURE
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 # ---------------------------------------------------------------------------------------------------- output
@@ -493,6 +581,12 @@ def _configure_file(parser: argparse.ArgumentParser) -> None:
 
 def _run_check(args) -> int:
     pf = load_problem_args(args)
+    if pf.study is not None:  # exactly what `batch` validates
+        overrides = dict(getattr(args, "overrides", None) or [])
+        if getattr(args, "seed", None) is not None:
+            overrides["solver.seed"] = args.seed
+        load_study(Path(args.file), overrides=overrides or None, multistart=getattr(args, "multistart", None),
+                   max_cases=getattr(args, "max_cases", MAX_CASES))
     info(args, f"{pf.source}: OK\n")
     info(args, _problem_text(pf))
     emit(args, {"ok": True, "command": "check", **_problem_summary(pf)})
@@ -566,10 +660,12 @@ def _run_solve(args) -> int:
     optimize = require("graspopt.optimize", "the optimizer (graspopt solve)")
     problem = pf.problem
     directory = results_dir(problem, args.out)
+    check_out_dir(directory)
     info(args, f"solving {problem.name} ({len(problem.fingers)} fingers, {_count_free(problem)} free variables, "
                f"{problem.solver.multistart} starts, seed {problem.solver.seed}) ...")
     try:
-        result = optimize.solve(problem, multistart=problem.solver.multistart, seed=problem.solver.seed)
+        with _stdout_to_stderr():
+            result = optimize.solve(problem, multistart=problem.solver.multistart, seed=problem.solver.seed)
     except GraspInputError as exc:  # the problem file was valid, but the optimizer cannot take it
         raise CommandError(f"{pf.source}: cannot solve: {exc}", EXIT_INPUT) from None
     metadata = run_metadata(command="solve", source=pf.source, seed=problem.solver.seed,
@@ -624,8 +720,10 @@ def _run_report_command(args, *, command: str, module: str, what: str, stem: str
     mod = require(module, what)
     problem = pf.problem
     directory = results_dir(problem, args.out)
+    check_out_dir(directory)
     try:
-        report = call(mod, problem)
+        with _stdout_to_stderr():
+            report = call(mod, problem)
     except GraspInputError as exc:
         raise CommandError(f"{pf.source}: cannot {command}: {exc}", EXIT_INPUT) from None
     metadata = run_metadata(command=command, source=pf.source, seed=problem.solver.seed,

@@ -44,12 +44,14 @@ from .problem_file import (
     NAME_PATTERN,
     FileIssue,
     ProblemFileError,
+    _scan,
     load_problem_file,
     problem_file_from_dict,
 )
 
 __all__ = [
     "STUDY_MODES",
+    "MAX_CASES",
     "StudyError",
     "StudyParameter",
     "Study",
@@ -67,6 +69,9 @@ __all__ = [
     "plan_study",
     "load_study",
 ]
+
+#: Largest number of cases a study may plan unless the caller allows more (``max_cases``, ``--max-cases``).
+MAX_CASES = 100_000
 
 #: The modes a study can run: every finger rolling, every finger sliding, or each finger as in the file.
 STUDY_MODES = ("rolling", "sliding", "as_given")
@@ -199,7 +204,8 @@ def _uniform_sample(seed: int, path: str, i: int) -> float:
     return int.from_bytes(digest[:8], "big") / 2.0**64
 
 
-def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) -> StudyParameter | None:
+def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int,
+                     max_cases: int = MAX_CASES) -> StudyParameter | None:
     if not isinstance(data, Mapping):
         issues.append(FileIssue(key, f"expected a table ([[study.parameters]]) with path and values, "
                                      f"got {_kind(data)}"))
@@ -261,6 +267,10 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
         elif not (math.isfinite(spec[0]) and math.isfinite(spec[1])) or spec[2] < 1:
             issues.append(FileIssue(format_path(key, "linspace"),
                                     f"start and stop must be finite and num >= 1, got {spec!r}"))
+        elif spec[2] > max_cases:
+            issues.append(FileIssue(format_path(key, "linspace"),
+                                    f"num = {spec[2]} values is more than the {max_cases} cases a study may have "
+                                    "(raise the limit with --max-cases)"))
         elif spec[2] > 1 and spec[0] == spec[1]:
             issues.append(FileIssue(format_path(key, "linspace"), f"start = stop = {spec[0]!r} with num = {spec[2]}: "
                                                        "every case must differ"))
@@ -279,6 +289,10 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
                                     "missing: uniform = [lo, hi] needs samples = N (N >= 1)"))
         elif not _is_integer(samples) or samples < 1:
             issues.append(FileIssue(format_path(key, "samples"), f"expected an integer >= 1, got {samples!r}"))
+        elif samples > max_cases:
+            issues.append(FileIssue(format_path(key, "samples"),
+                                    f"samples = {samples} is more than the {max_cases} cases a study may have "
+                                    "(raise the limit with --max-cases)"))
         elif ok and spec[0] < spec[1] and path is not None:
             lo, hi = float(spec[0]), float(spec[1])
             values = [lo + (hi - lo) * _uniform_sample(seed, path, i) for i in range(int(samples))]
@@ -287,7 +301,23 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
     return StudyParameter(path=path, values=tuple(values), label=label or path, kind=kind)
 
 
-def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: str | None = None) -> Study:
+def _non_finite(table: Any) -> list[FileIssue]:
+    """Every NaN or infinity anywhere in the [study] table (no study value may be non-finite)."""
+    issues = []
+    stack: list[tuple[tuple[str | int, ...], Any]] = [(("study",), table)]
+    while stack:
+        path, value = stack.pop()
+        if isinstance(value, Mapping):
+            stack.extend((path + (str(k),), v) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((path + (i,), v) for i, v in enumerate(value))
+        elif _is_number(value) and not _is_integer(value) and not math.isfinite(value):
+            issues.append(FileIssue(format_path(*path), f"must be finite, got {value!r}"))
+    return sorted(issues, key=lambda issue: issue.key)
+
+
+def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: str | None = None,
+                max_cases: int = MAX_CASES) -> Study:
     """Validate a raw ``[study]`` table (``None``: a study of the problem as given, one case per mode).
 
     Checks the table itself (keys, types, generators, duplicate or overlapping paths); whether each path exists in
@@ -297,7 +327,12 @@ def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: s
     table = {} if table is None else table
     if not isinstance(table, Mapping):
         raise StudyError(source, [FileIssue("study", f"expected a table ([study]), got {_kind(table)}")])
-    issues: list[FileIssue] = []
+    issues = _scan(table, ("study",))  # nesting, dates and times, numbers beyond range
+    if issues:
+        raise StudyError(source, issues)
+    issues = _non_finite(table)
+    if issues:
+        raise StudyError(source, issues)
     _unknown_keys(issues, table, _STUDY_KEYS, "study", "[study]")
 
     name = table.get("name", default_name)
@@ -343,7 +378,7 @@ def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: s
                                                     f"{_kind(raw_parameters)}"))
     else:
         for i, data in enumerate(raw_parameters):
-            parameter = _parse_parameter(issues, data, f"study.parameters[{i}]", int(seed))
+            parameter = _parse_parameter(issues, data, format_path("study.parameters", i), int(seed), max_cases)
             if parameter is not None:
                 parameters.append(parameter)
     for i, p in enumerate(parameters):
@@ -361,6 +396,12 @@ def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: s
         if len(set(lengths.values())) > 1:
             issues.append(FileIssue("study.combine", "zip needs the same number of values for every parameter, "
                                                      f"got {', '.join(f'{k}: {v}' for k, v in lengths.items())}"))
+    if parameters and not issues:
+        counts = [len(p.values) for p in parameters]
+        n_cases = (counts[0] if combine == "zip" else math.prod(counts)) * max(1, len(modes))
+        if n_cases > max_cases:
+            issues.append(FileIssue("study", f"the plan has {n_cases} cases, more than the {max_cases} a study may "
+                                             "have (raise the limit with --max-cases)"))
     if issues:
         raise StudyError(source, issues)
     return Study(name=name, parameters=tuple(parameters), combine=combine, modes=tuple(modes),
@@ -542,7 +583,7 @@ def _inherited_hint(raw: Mapping[str, Any], tokens: Sequence[str | int]) -> str:
 
 
 def plan_study(raw: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem",
-               study: Mapping[str, Any] | None = None) -> StudyPlan:
+               study: Mapping[str, Any] | None = None, max_cases: int = MAX_CASES) -> StudyPlan:
     """Validate a study against its problem and plan its cases.
 
     ``raw`` is the whole problem-file dict; its ``[study]`` table is used unless ``study`` is given. Every key path
@@ -554,7 +595,7 @@ def plan_study(raw: Mapping[str, Any], *, source: str | None = None, default_nam
     table = raw.pop("study", None) if study is None else study
     raw.pop("study", None)
     base = problem_file_from_dict(raw, source=source, default_name=default_name).problem
-    spec = parse_study(table, default_name=base.name, source=source)
+    spec = parse_study(table, default_name=base.name, source=source, max_cases=max_cases)
 
     issues: list[FileIssue] = []
     for i, p in enumerate(spec.parameters):
@@ -583,7 +624,7 @@ def plan_study(raw: Mapping[str, Any], *, source: str | None = None, default_nam
 
 
 def load_study(path: str | Path, *, overrides: Mapping[str, Any] | None = None,
-               multistart: int | None = None) -> StudyPlan:
+               multistart: int | None = None, max_cases: int = MAX_CASES) -> StudyPlan:
     """Read a problem file with a ``[study]`` table and plan the study (:func:`plan_study`).
 
     ``overrides`` (key path -> value) change the problem before the study is applied (the ``--set`` of the command
@@ -595,4 +636,5 @@ def load_study(path: str | Path, *, overrides: Mapping[str, Any] | None = None,
     study = parsed.raw.get("study")
     if multistart is not None:
         study = {**(study if isinstance(study, Mapping) else {}), "multistart": multistart}
-    return plan_study(parsed.raw, source=parsed.source, default_name=parsed.problem.name, study=study)
+    return plan_study(parsed.raw, source=parsed.source, default_name=parsed.problem.name, study=study,
+                      max_cases=max_cases)
