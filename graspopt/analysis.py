@@ -714,6 +714,9 @@ def analyze(problem_or_contacts, load: Load | None = None, *, characteristic_len
     from .problem import Problem, initial_contacts
     from .problem import characteristic_length as problem_length
 
+    if tolerances is not None and not isinstance(tolerances, Mapping):
+        raise TypeError(f"tolerances: expected a mapping of name -> tolerance, got {type(tolerances).__name__}")
+
     problem_name, evaluated_at, free = None, "given contacts", ()
     if isinstance(problem_or_contacts, Problem):
         problem = problem_or_contacts

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .mechanics import friction_direction, grasp_gradient_hessian, sliding_margin
-from .model import SLIDING_FY_TOLERANCE, Contact
+from .model import SLIDING_FY_TOLERANCE, Contact, GraspInputError
 from .problem import Problem, characteristic_length
 from .results_io import json_ready
 
@@ -273,6 +273,10 @@ def compare(problem: Problem, *, multistart: int | None = None, seed: int | None
     """
     from .optimize import solve
 
+    if not isinstance(problem, Problem):
+        raise TypeError(f"problem: expected a graspopt Problem, got {type(problem).__name__}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise GraspInputError("seed", seed, "must be an integer >= 0")
     given = tuple(f.mode for f in problem.fingers)
     runs = {"rolling": ("rolling",) * len(given), "sliding": ("sliding",) * len(given), "as_given": given}
     L_c = characteristic_length(problem)

@@ -138,6 +138,8 @@ def contact_gradient_hessian(contact: Contact) -> tuple[np.ndarray, np.ndarray]:
 
     G is in (N, N, N m); H in N/m (translation), N (coupling), N m/rad (rotation).
     """
+    if not isinstance(contact, Contact):
+        raise TypeError(f"contact: expected a graspopt Contact, got {type(contact).__name__}")
     G, H = contact_terms(*_contact_args(contact), sliding=contact.mode == "sliding")
     return np.array(G, dtype=float), np.array(H, dtype=float)
 

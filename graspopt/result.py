@@ -29,9 +29,8 @@ __all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_
 STATUSES = ("optimal", "acceptable", "infeasible", "iteration_limit", "error")
 
 
-def problem_to_dict(problem: Problem) -> dict[str, Any]:
-    """The problem in the problem-file schema (:func:`graspopt.problem_file.problem_to_dict`)."""
-    return _problem_file.problem_to_dict(problem)
+#: The problem in the problem-file schema (re-exported from :mod:`graspopt.problem_file`).
+problem_to_dict = _problem_file.problem_to_dict
 
 
 def problem_from_dict(data: dict[str, Any]) -> Problem:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 import math
 import tomllib
 from pathlib import Path
@@ -490,3 +491,138 @@ def test_problem_file_dict_is_plain_data():
     assert data["object"] == {"shape": "ellipse", "semi_axes": [0.05, 0.03], "characteristic_length": 0.04}
     assert data["fingers"][1]["location"] == {"init": 2.1, "min": 1.6, "max": 2.6}
     assert dataclasses.is_dataclass(problem) and not any(dataclasses.is_dataclass(v) for v in data.values())
+
+
+# --------------------------------------------------------------------- one schema: problem_to_dict is the inverse
+
+CATALOG = sorted((ROOT / "problems").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", CATALOG, ids=lambda p: p.stem)
+def test_problem_to_dict_round_trips_every_catalog_problem(path):
+    from graspopt import result
+    from graspopt.problem_file import problem_to_dict
+
+    problem = load_problem(path)
+    for variant in (problem, problem.with_modes("rolling"), problem.with_modes("sliding")):
+        data = problem_to_dict(variant)
+        # the file schema: what tomllib reads back from the TOML text of the same problem
+        assert data == tomllib.loads(problem_to_toml(variant))
+        assert problem_from_dict(data, consistency=False) == variant
+        assert result.problem_from_dict(json.loads(json.dumps(data, allow_nan=False))) == variant
+        assert result.problem_to_dict is problem_to_dict
+    # the file itself reads as the schema says: every key the writer emits is one the reader knows
+    assert problem_from_dict(problem_to_dict(problem)) == problem
+
+
+@settings(max_examples=60)
+@given(problems())
+def test_problem_to_dict_round_trips_random_problems(problem):
+    from graspopt.problem_file import problem_to_dict
+
+    assert problem_from_dict(problem_to_dict(problem)) == problem
+    assert problem_from_dict(json.loads(json.dumps(problem_to_dict(problem)))) == problem
+
+
+def test_a_sliding_finger_holds_f_y_at_zero_so_the_dict_is_a_valid_file():
+    """with_modes("sliding") of a rolling finger with f_y != 0: the optimizer holds f_y = 0 (eq. (19)); the
+    FingerSpec says so too, so its dict is a file the reader accepts."""
+    from graspopt.problem_file import problem_to_dict
+
+    rolling = parse(ELLIPSE_FILE).problem.replace(constraints=Constraints())
+    fixed = FingerSpec(stiffness=(900.0, 700.0), force=(-4.0, 1.5), location=0.3)
+    free = FingerSpec(stiffness=(900.0, 700.0), force=Variable.free((-4.0, 1.5), (-9.0, 0.5), (-1.0, 3.0)),
+                      location=0.5)
+    sliding = rolling.replace(fingers=(fixed, free)).with_modes("sliding")
+    assert sliding.fingers[0].force == Variable.fixed((-4.0, 0.0))
+    assert sliding.fingers[1].force == Variable.free((-4.0, 0.0), (-9.0, 0.0), (-1.0, 3.0))
+    assert problem_from_dict(problem_to_dict(sliding)) == sliding
+
+
+# ----------------------------------------------------------------------- hardening: ranges, nesting, dates, names
+
+BLOCK = (ROOT / "problems" / "block.toml").read_text()
+
+
+def file_errors(tmp_path, text: str, name: str = "bad.toml") -> ProblemFileError:
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(ProblemFileError) as info:
+        load_problem_file(path)
+    assert info.value.source == str(path)
+    return info.value
+
+
+@pytest.mark.parametrize(("old", "new", "key", "fragment"), [
+    # an integer literal beyond the float range
+    ("multistart = 1", "multistart = 1" + "0" * 400, "solver.multistart", "out of range"),
+    ("corner_radius = 0.005", "corner_radius = 1" + "0" * 400, "object.corner_radius", "out of range"),
+    # values that overflow or underflow in use
+    ("location = 0.015", "position = [1e300, 0.0]\nangle = 3.14", "fingers[0].position[0]", "out of range"),
+    ("corner_radius = 0.005", "corner_radius = 5e-324", "object.corner_radius", "too small"),
+    ("tip_radius = 0.01", "tip_radius = 5e-324", "finger_defaults.tip_radius", "out of range"),
+    # TOML dates and times where a number is expected
+    ("corner_radius = 0.005", "corner_radius = 1979-05-27", "object.corner_radius", "date/time"),
+    ("force = [-5.0, 0.0]", "force = [-5.0, 07:32:00]", "finger_defaults.force[1]", "date/time"),
+    ("multistart = 1", "multistart = 1\nseed = 1979-05-27T07:32:00Z", "solver.seed", "date/time"),
+    # [solver] values IPOPT or the start generator cannot take
+    ("multistart = 1", "multistart = 1\nseed = -1", "solver.seed", ">= 0"),
+    ("multistart = 1", "multistart = 1\nmax_iter = 2147483648", "solver.max_iter", "<= 2147483647"),
+])
+def test_range_date_and_solver_errors_name_the_key_the_user_wrote(tmp_path, old, new, key, fragment):
+    text = BLOCK.replace(old, new, 1)
+    assert text != BLOCK
+    error = file_errors(tmp_path, text)
+    assert [e.key for e in error.errors] == [key], error
+    assert fragment in str(error)
+
+
+def test_max_iter_at_ipopts_limit_is_accepted():
+    problem = parse(edit(FRAME_FILE, '[[fingers]]', '[solver]\nmax_iter = 2147483647\nseed = 0\n[[fingers]]')).problem
+    assert problem.solver.max_iter == 2**31 - 1
+
+
+@pytest.mark.parametrize("deep", [
+    "x = " + "[" * 1200 + "]" * 1200,                          # arrays (tomllib recursion)
+    "x = " + "{ a = " * 1200 + "1" + " }" * 1200,              # inline tables (tomllib recursion)
+    "[study]\nx" + ".a" * 1200 + " = 1",                       # dotted keys: parsed, then refused
+    "[load]\nx" + ".a" * 40 + " = 1",                          # just above the depth limit
+])
+def test_nesting_too_deep_is_refused(tmp_path, deep):
+    error = file_errors(tmp_path, BLOCK.replace("[object]", deep + "\n[object]", 1) if deep.startswith("x")
+                        else BLOCK + "\n" + deep + "\n")
+    assert "nested too deeply" in str(error)
+
+
+def test_names_with_a_trailing_newline_or_too_long_are_refused(tmp_path):
+    assert keys_of(top(FRAME_FILE, 'name = "frames\\n"').replace('name = "frames"\n', "", 1)) == ["name"]
+    assert keys_of(edit(FRAME_FILE, 'name = "frames"', 'name = "' + "a" * 101 + '"')) == ["name"]
+    # from the file stem: a name that cannot name a folder is refused like a written one
+    stem = "s" * 150
+    error = file_errors(tmp_path, FRAME_FILE.replace('name = "frames"\n', ""), name=f"{stem}.toml")
+    assert [e.key for e in error.errors] == ["name"] and "from the file name" in str(error)
+    ok = tmp_path / ("s" * 100 + ".toml")
+    ok.write_text(FRAME_FILE.replace('name = "frames"\n', ""))
+    assert load_problem_file(ok).problem.name == "s" * 100
+
+
+def test_the_range_limits_are_inclusive():
+    from graspopt.problem_file import MAX_MAGNITUDE, MIN_OBJECT_MAGNITUDE
+
+    text = edit(FRAME_FILE, "object_curvature = 10.0", f"object_curvature = {MAX_MAGNITUDE!r}")
+    assert parse(text).problem.fingers[0].frame[2] == MAX_MAGNITUDE
+    assert keys_of(edit(FRAME_FILE, "object_curvature = 10.0", f"object_curvature = {MAX_MAGNITUDE * 2!r}")) \
+        == ["fingers[0].object_curvature"]
+    circle = edit(FRAME_FILE, 'name = "frames"', f'name = "frames"\n[object]\nshape = "circle"\nradius = '
+                                                f'{MIN_OBJECT_MAGNITUDE * 0.5!r}')
+    assert keys_of(circle) == ["object.radius"]
+
+
+def test_override_key_paths_are_checked(tmp_path):
+    path = tmp_path / "block.toml"
+    path.write_text(BLOCK)
+    for bad, fragment in (("fingers[5].friction", "does not exist"), ("fingers.0", "is not a key"),
+                          ("solver[0]", "not an array")):
+        with pytest.raises(ProblemFileError, match="override") as info:
+            load_problem_file(path, overrides={bad: 1.0})
+        assert fragment in str(info.value)
