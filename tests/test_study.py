@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import datetime
 import hashlib
 import itertools
 import math
@@ -362,3 +364,112 @@ def test_example_study_files_plan(path):
 
 def test_study_example_files_exist():
     assert len(list((ROOT / "problems").glob("study-*.toml"))) >= 2
+
+
+# ----------------------------------------------------------------------------------------- the key-path module
+
+def test_format_path_examples_and_inverse():
+    from graspopt.keypaths import format_path, parse_path
+
+    assert format_path("fingers", 1, "stiffness", 0) == "fingers[1].stiffness[0]"
+    assert format_path("constraints", "stiffness_budget") == "constraints.stiffness_budget"
+    assert format_path("object", "semi_axes", 1) == "object.semi_axes[1]"
+    assert format_path("fingers[1]", "force", "max", 0) == "fingers[1].force.max[0]"
+    assert format_path("a", 0, 2) == "a[0][2]" and format_path("", "a") == "a"
+    assert parse_path("fingers[1].stiffness[0]") == ("fingers", 1, "stiffness", 0)
+    # the study module's names are the same functions' spelling
+    assert parse_key_path("fingers[1].stiffness[0]") == parse_path("fingers[1].stiffness[0]")
+    assert format_key_path(("fingers", 1, "stiffness", 0)) == format_path("fingers", 1, "stiffness", 0)
+
+
+@given(st.lists(st.tuples(_names, st.lists(st.integers(0, 10**6), max_size=3)), min_size=1, max_size=6))
+def test_format_path_and_parse_path_are_inverse(parts):
+    from graspopt.keypaths import format_path, parse_path
+
+    tokens = tuple(itertools.chain.from_iterable([name, *indices] for name, indices in parts))
+    text = format_path(*tokens)
+    assert parse_path(text) == tokens
+    assert format_path(*parse_path(text)) == text
+
+
+def test_key_path_errors_are_one_type():
+    from graspopt.keypaths import KeyPathError, format_path, get_path, parse_path, set_path
+    from graspopt.model import GraspInputError
+
+    assert issubclass(KeyPathError, GraspInputError) and issubclass(KeyPathError, KeyError)
+    for call in (lambda: parse_path("a..b"), lambda: parse_path(None), lambda: parse_path("x" * 2000),
+                 lambda: format_path("a", -1), lambda: format_path(0, "a"),
+                 lambda: get_path({"a": [1]}, "a[1]"), lambda: get_path({"a": 1}, "a.b"),
+                 lambda: set_path({"a": [1]}, "a.b", 2), lambda: get_path({}, "a")):
+        with pytest.raises(KeyPathError) as info:
+            call()
+        assert str(info.value) and "Traceback" not in str(info.value)
+    with pytest.raises(TypeError, match="str or an int"):
+        format_path("a", 1.5)
+    with pytest.raises(KeyPathError, match=r"a has 1 entry, so index \[1\] does not exist"):
+        get_path({"a": [1]}, "a[1]")
+
+
+def test_problem_file_messages_use_the_key_path_spelling(raw):
+    """Every key in an error is the same spelling the parser reads back: fingers[k] (0-based), dots."""
+    from graspopt.keypaths import parse_path
+
+    data = copy.deepcopy(raw)
+    data["fingers"][2]["stiffness"] = {"min": [100.0, -1.0], "max": [2000.0, 2000.0]}
+    data["fingers"][1]["friction"] = "high"
+    with pytest.raises(ProblemFileError) as info:
+        case_problem(data, plan(raw).cases[0])
+    keys = [e.key for e in info.value.errors]
+    assert "fingers[1].friction" in keys and "fingers[2].stiffness.min" in keys
+    for key in keys:
+        parse_path(key)
+
+
+# ------------------------------------------------------------------------------ hardening of the [study] table
+
+@pytest.mark.parametrize(("study", "key", "fragment"), [
+    ({"parameters": [{"path": "load.moment", "values": [0.0, math.nan]}]}, "study.parameters[0].values[1]",
+     "must be finite"),
+    ({"parameters": [{"path": "load.force", "values": [[0.0, math.inf]]}]}, "study.parameters[0].values[0][1]",
+     "must be finite"),
+    ({"parameters": [{"path": "load.moment", "linspace": [0.0, -math.inf, 3]}]}, "study.parameters[0].linspace[1]",
+     "must be finite"),
+    ({"parameters": [{"path": "load.moment", "values": [datetime.date(1979, 5, 27)]}]},
+     "study.parameters[0].values[0]", "date/time"),
+    ({"seed": datetime.time(7, 32)}, "study.seed", "date/time"),
+    ({"parameters": [{"path": "load.moment", "values": [10**400]}]}, "study.parameters[0].values[0]",
+     "out of range"),
+    ({"parameters": [{"path": "load.moment", "linspace": [0.0, 1.0, 10**9]}]}, "study.parameters[0].linspace",
+     "1000000000 values is more than the 100000"),
+    ({"parameters": [{"path": "load.moment", "uniform": [0.0, 1.0], "samples": 10**9}]},
+     "study.parameters[0].samples", "more than the 100000"),
+    ({"modes": ["rolling", "sliding"],
+      "parameters": [{"path": "load.moment", "linspace": [0.0, 1.0, 400]},
+                     {"path": "finger_defaults.friction", "linspace": [0.1, 1.0, 200]}]}, "study",
+     "the plan has 160000 cases"),
+    ({"combin": "grid"}, "study.combin", "did you mean 'combine'"),
+    ({"name": "sweep\n"}, "study.name", "cannot name a results folder"),
+])
+def test_bad_study_tables_are_refused_before_planning(raw, study, key, fragment):
+    with pytest.raises(StudyError) as info:
+        plan(raw, **study)
+    assert key in [e.key for e in info.value.errors], info.value
+    assert fragment in str(info.value)
+
+
+def test_the_case_limit_can_be_raised_and_counts_modes(raw):
+    study = {"modes": ["rolling", "sliding"], "parameters": [{"path": "load.moment", "linspace": [0.0, 1.0, 30]}]}
+    with pytest.raises(StudyError, match="the plan has 60 cases, more than the 59"):
+        plan_study(raw, study=study, max_cases=59)
+    assert len(plan_study(raw, study=study, max_cases=60).cases) == 60
+    zipped = {"combine": "zip", "parameters": [{"path": "load.moment", "linspace": [0.0, 1.0, 30]},
+                                              {"path": "finger_defaults.friction", "linspace": [0.1, 1.0, 30]}]}
+    assert len(plan_study(raw, study=zipped, max_cases=30).cases) == 30
+
+
+def test_deeply_nested_study_tables_are_refused(raw):
+    deep: object = 1.0
+    for _ in range(2000):
+        deep = [deep]
+    with pytest.raises(StudyError, match="nested too deeply"):
+        plan(raw, parameters=[{"path": "load.moment", "values": deep}])
