@@ -418,3 +418,120 @@ def test_analyze_and_compare_write_their_figures(tmp_path):
         assert (out / f"analysis_{name}.png").stat().st_size > 5_000, name
     assert cli.main(["compare", str(PROBLEMS / "block.toml"), "--out", str(out), "--quiet", "--multistart", "2"]) == 0
     assert (out / "compare.json").exists() and (out / "compare_designs.png").stat().st_size > 5_000
+
+
+# ------------------------------------------------------------------- hardening: check = solve/batch, --out, signals
+
+def in_process(capsys, *args) -> tuple[int, str, str]:
+    status = cli.main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err, err
+    return status, out, err
+
+
+def test_check_validates_the_study_as_batch_does(tmp_path, capsys):
+    study = GOOD + '\n[study]\ncombin = "grid"\n[[study.parameters]]\npath = "constraints.stiffness_budget"\n' \
+                   'values = [3000.0, 5000.0]\n'
+    status, _, err = in_process(capsys, "check", write(tmp_path, study))
+    assert status == 2 and "study.combin" in err and "did you mean 'combine'" in err
+    big = GOOD + '\n[study]\n[[study.parameters]]\npath = "constraints.stiffness_budget"\n' \
+                 'linspace = [3000.0, 5000.0, 1000000000]\n'
+    status, _, err = in_process(capsys, "check", write(tmp_path, big))
+    assert status == 2 and "study.parameters[0].linspace" in err and "1000000000 values" in err
+    ok = big.replace("1000000000", "300")
+    assert in_process(capsys, "check", write(tmp_path, ok), "--max-cases", "299")[0] == 2
+    assert in_process(capsys, "check", write(tmp_path, ok), "--max-cases", "300")[0] == 0
+    bad_value = GOOD + '\n[study]\n[[study.parameters]]\npath = "constraints.stiffness_budget"\n' \
+                       'values = [3000.0, -1.0]\n'
+    status, _, err = in_process(capsys, "check", write(tmp_path, bad_value))
+    assert status == 2 and "study.parameters[0]" in err
+
+
+def test_check_refuses_what_solve_cannot_take(tmp_path, capsys):
+    for old, new, key in (("multistart = 2", "multistart = 2\nseed = -1", "solver.seed"),
+                          ("multistart = 2", "multistart = 2\nmax_iter = 2147483648", "solver.max_iter")):
+        status, _, err = in_process(capsys, "check", write(tmp_path, GOOD.replace(old, new)))
+        assert status == 2 and key in err, err
+    status, _, err = in_process(capsys, "check", write(tmp_path, GOOD), "--set", "fingers[9].friction=0.3")
+    assert status == 2 and "fingers[9]" in err
+    status, _, err = in_process(capsys, "check", write(tmp_path, GOOD), "--set", "fingers.0=1")
+    assert status == 2 and "is not a key" in err
+    deep = "[" * 2000 + "]" * 2000
+    status, _, err = in_process(capsys, "check", write(tmp_path, GOOD), "--set", f"load.force={deep}")
+    assert status == 2 and "nested too deeply" in err
+
+
+@pytest.fixture
+def no_solving(monkeypatch):
+    """--out must be refused before anything is solved or analyzed."""
+    import graspopt.analysis
+    import graspopt.optimize
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("solved before --out was validated")
+
+    monkeypatch.setattr(graspopt.optimize, "solve", forbidden)
+    monkeypatch.setattr(graspopt.analysis, "analyze", forbidden)
+
+
+def test_out_is_validated_before_solving(tmp_path, capsys, no_solving):
+    good = write(tmp_path, GOOD, "good.toml")
+    a_file = tmp_path / "a_file"
+    a_file.write_text("keep me\n")
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "nowhere")
+    cases = {
+        str(a_file): "exists and is not a folder",
+        str(a_file / "below"): "is a file, not a folder",
+        str(dangling): "which does not exist",
+        str(dangling / "below"): "which does not exist",
+        str(tmp_path / ("x" * 300)): "more than a file system allows",
+    }
+    for command in ("solve", "analyze"):
+        for out, fragment in cases.items():
+            status, stdout, err = in_process(capsys, command, good, "--out", out)
+            assert status == 2, (command, out, err)
+            assert f"--out {out}" in err and fragment in err, err
+    status, _, err = in_process(capsys, "solve", good, "--out", "")
+    assert status == 2 and "--out" in err
+    assert a_file.read_text() == "keep me\n" and not (tmp_path / "nowhere").exists()
+
+
+def test_out_not_writable_is_refused(tmp_path, capsys, no_solving, monkeypatch):
+    """A read-only file system (or a folder without write permission) answers no to creating anything."""
+    good = write(tmp_path, GOOD, "good.toml")
+    folder = tmp_path / "ro"
+    folder.mkdir()
+
+    def read_only(*args, **kwargs):
+        raise OSError(30, "Read-only file system")
+
+    monkeypatch.setattr(cli.tempfile, "mkdtemp", read_only)
+    status, _, err = in_process(capsys, "solve", good, "--out", folder / "sub")
+    assert status == 2 and f"--out {folder / 'sub'}" in err and "Read-only file system" in err
+    monkeypatch.setattr(cli.os, "access", lambda *args, **kwargs: False)
+    status, _, err = in_process(capsys, "solve", good, "--out", folder)
+    assert status == 2 and "not writable" in err
+    assert list(folder.iterdir()) == []
+
+
+def test_sigterm_during_solve_exits_143_and_removes_temporary_files(tmp_path):
+    import signal
+    import time
+
+    good = write(tmp_path, GOOD.replace("multistart = 2", "multistart = 100000"), "good.toml")
+    out = tmp_path / "o"
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, "-m", "graspopt", "solve", str(good), "--out", str(out), "--no-plot"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+    try:
+        assert proc.stdout.readline().startswith("solving")  # the handler is installed, the solve is running
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, err
+    assert "terminated" in err and "Traceback" not in err
+    assert not out.exists() or not [p for p in out.iterdir() if p.name.endswith(".tmp")]
