@@ -228,8 +228,11 @@ def _scan(data: Any, root: tuple[str | int, ...] = ()) -> list[FileIssue]:
         elif isinstance(value, (datetime.date, datetime.time)):
             issues.append(FileIssue(format_path(*path), f"expected a number (or a string or table where the "
                                                         f"schema says so), got the TOML date/time {value}"))
-        elif isinstance(value, bool) or not isinstance(value, numbers.Real):
+        elif value is None or isinstance(value, (bool, str, np.ndarray)):
             continue
+        elif not isinstance(value, numbers.Real):
+            issues.append(FileIssue(format_path(*path), f"expected a TOML value (number, string, boolean, array or "
+                                                        f"table), got {_describe(value)}"))
         elif isinstance(value, numbers.Integral):
             if abs(int(value)) > MAX_MAGNITUDE:
                 digits = len(str(abs(int(value))))
