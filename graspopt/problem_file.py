@@ -758,7 +758,7 @@ def _initial_kappa_o(problem: Problem, i: int) -> float | None:
         return finger.frame[2]
     try:
         return float(problem.shape.curvature(finger.location.value[0]))
-    except Exception:  # noqa: BLE001 - only used to improve a message
+    except (GraspInputError, ValueError, ArithmeticError):  # only used to improve a message
         return None
 
 
@@ -782,10 +782,10 @@ def _check_location_range(reader: _Reader, problem: Problem, i: int, paths: dict
     t = np.linspace(lo, hi, 201)
     try:
         kappa = np.asarray(problem.shape.curvature(t), dtype=float).reshape(-1)
-    except Exception:  # noqa: BLE001 - shapes that cannot evaluate arrays are checked at the initial value only
-        return
+    except (TypeError, ValueError):  # a shape that evaluates one parameter at a time
+        kappa = np.array([float(problem.shape.curvature(float(v))) for v in t])
     if kappa.shape != t.shape:
-        return
+        kappa = np.array([float(problem.shape.curvature(float(v))) for v in t])
     K = kappa + finger.tip_curvature
     if np.any(K <= 0):
         j = int(np.argmin(K))
