@@ -244,20 +244,18 @@ def _on_sigterm(signum, frame) -> None:
 @contextlib.contextmanager
 def _stdout_to_stderr() -> Iterator[None]:
     """Send whatever native code (IPOPT) prints on file descriptor 1 to stderr, so stdout stays clean (JSON)."""
+    sys.stdout.flush()
     try:
-        out_fd = sys.stdout.fileno()
-        err_fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):  # captured streams (tests): nothing native to redirect
+        saved = os.dup(1)  # native code writes to the descriptors themselves, whatever sys.stdout is
+    except OSError:  # no stdout at all: nothing to protect
         yield
         return
-    sys.stdout.flush()
-    saved = os.dup(out_fd)
     try:
-        os.dup2(err_fd, out_fd)
+        os.dup2(2, 1)
         yield
     finally:
         sys.stdout.flush()
-        os.dup2(saved, out_fd)
+        os.dup2(saved, 1)
         os.close(saved)
 
 

@@ -535,3 +535,34 @@ def test_sigterm_during_solve_exits_143_and_removes_temporary_files(tmp_path):
     assert proc.returncode == 143, err
     assert "terminated" in err and "Traceback" not in err
     assert not out.exists() or not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_nothing_native_code_prints_reaches_stdout(tmp_path, capfd, monkeypatch):
+    """Whatever IPOPT writes on file descriptor 1 during the solve goes to stderr: stdout stays JSON."""
+    import graspopt.optimize
+
+    real = graspopt.optimize.solve
+
+    def noisy(*args, **kwargs):
+        os.write(1, b"This is Ipopt version 3.x, running with linear solver MUMPS\n")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(graspopt.optimize, "solve", noisy)
+    status = cli.main(["solve", str(write(tmp_path, GOOD, "good.toml")), "--out", str(tmp_path / "o"), "--json",
+                       "--no-plot"])
+    out, err = capfd.readouterr()
+    assert status == 0, err
+    assert json.loads(out)["command"] == "solve"
+    assert "This is Ipopt" in err and "This is Ipopt" not in out
+
+
+def test_values_that_are_not_toml_are_refused_in_the_dict_api():
+    from graspopt.problem_file import problem_file_from_dict
+
+    data = load_problem_file(PROBLEMS / "block.toml").raw
+    for value in (b"0.5", 1 + 2j, object()):
+        bad = {**data, "finger_defaults": {**data["finger_defaults"], "friction": value}}
+        with pytest.raises(cli.ProblemFileError) as info:
+            problem_file_from_dict(bad, source="d")
+        assert [e.key for e in info.value.errors] == ["finger_defaults.friction"]
+        assert "expected a TOML value" in str(info.value)
