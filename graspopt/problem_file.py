@@ -639,9 +639,9 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     # A sliding (frictionless) contact carries no tangential force (eq. (19)).
     force: Variable = values["force"]
     if values["mode"] == "sliding":
-        where = paths["force"] if paths["force"].startswith(prefix) else format_path(prefix, "force")
-        inherited = "" if paths["force"].startswith(prefix) else f" (inherited from {paths['force']})"
-        mode_from = "" if paths["mode"].startswith(prefix) else f" (mode from {paths['mode']})"
+        where = paths["force"] if _within(paths["force"], prefix) else format_path(prefix, "force")
+        inherited = "" if _within(paths["force"], prefix) else f" (inherited from {paths['force']})"
+        mode_from = "" if _within(paths["mode"], prefix) else f" (mode from {paths['mode']})"
         if not force.is_free and force.value[1] != 0.0:
             reader.error(where, f"a sliding (frictionless) finger{mode_from} cannot carry a tangential force: "
                                 f"f_y = {_fmt(force.value[1], 'N')}{inherited}; set f_y = 0 (eq. (19))")
@@ -667,9 +667,15 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
 def _finger_key(prefix: str, paths: dict[str, str], name: str) -> str:
     """Key path of a finger's value: where the finger sets it, else ``fingers[i].<key>`` even when inherited."""
     path = paths.get(name, "<default>")
-    if path.startswith(prefix):
+    if _within(path, prefix):
         return path
-    return f"{prefix}.{path.rsplit('.', 1)[-1] if path != '<default>' else name}"
+    return format_path(prefix, path.rsplit('.', 1)[-1] if path != '<default>' else name)
+
+
+def _within(path: str, prefix: str) -> bool:
+    """Whether key path ``path`` is ``prefix`` or below it (``fingers[1].x`` is below ``fingers[1]``,
+    ``fingers[10].x`` is not)."""
+    return path == prefix or path.startswith(prefix + ".") or path.startswith(prefix + "[")
 
 
 def _check_consistency(reader: _Reader, problem: Problem, paths: list[dict[str, str]]) -> None:
@@ -956,6 +962,9 @@ def load_problem_file(path: str | Path, *, overrides: Mapping[str, Any] | None =
     every problem.
     """
     data, source = _read_file(path)
+    issues = _scan(data)  # before anything copies the data (nesting)
+    if issues:
+        raise ProblemFileError(source, issues)
     if overrides:
         try:
             data = with_overrides(data, overrides)
