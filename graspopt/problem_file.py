@@ -704,6 +704,10 @@ def _check_consistency(reader: _Reader, problem: Problem, paths: list[dict[str, 
             contacts.append(None)
             continue
         contacts.append(contact)
+        if contact.total_curvature * MAX_MAGNITUDE < 1.0:
+            reader.error(_finger_key(prefix, paths[i], "tip_curvature"),
+                         f"out of range: kappa_o + kappa_f = {contact.total_curvature!r} 1/m is too small (the "
+                         f"relative radius 1/(kappa_o + kappa_f) must be at most {MAX_MAGNITUDE:g} m)")
         _check_location_range(reader, problem, i, paths[i])
 
         if finger.mode == "sliding" and cons.sliding_margin > 0 and _all_fixed(finger):

@@ -626,3 +626,12 @@ def test_override_key_paths_are_checked(tmp_path):
         with pytest.raises(ProblemFileError, match="override") as info:
             load_problem_file(path, overrides={bad: 1.0})
         assert fragment in str(info.value)
+
+
+def test_a_relative_curvature_too_small_to_invert_is_refused_at_the_tip():
+    text = edit(FRAME_FILE, "object_curvature = 10.0", "object_curvature = -1e-300\ntip_curvature = 2e-300")
+    errors = errors_of(text)
+    assert [e.key for e in errors] == ["fingers[0].tip_curvature"] and "out of range" in errors[0].message
+    # 1/K = 1e50 m is the limit itself: accepted
+    ok = edit(FRAME_FILE, "object_curvature = 10.0", "object_curvature = 0.0\ntip_curvature = 1e-50")
+    assert parse(ok).problem.fingers[0].tip_curvature == 1e-50
