@@ -42,7 +42,10 @@ class GraspInputError(ValueError):
         self.field = field_name
         self.value = value
         self.reason = reason
-        super().__init__(f"{field_name} = {value!r}: {reason}")
+        text = repr(value)
+        if len(text) > 120:  # e.g. a whole dataclass passed where a number belongs
+            text = f"{text[:100]}... ({type(value).__name__})"
+        super().__init__(f"{field_name} = {text}: {reason}")
 
 
 def _finite_scalar(name: str, value: Any, error: type[ValueError] = GraspInputError) -> float:

@@ -566,3 +566,25 @@ def test_values_that_are_not_toml_are_refused_in_the_dict_api():
             problem_file_from_dict(bad, source="d")
         assert [e.key for e in info.value.errors] == ["finger_defaults.friction"]
         assert "expected a TOML value" in str(info.value)
+
+
+def test_sigterm_while_a_file_is_written_removes_the_temporary_file(tmp_path, capsys, monkeypatch):
+    """SIGTERM arrives in the middle of writing result.json: exit 143, no temporary file, no result.json."""
+    import signal
+
+    from graspopt.results_io import atomic_open
+
+    def interrupted_write(path, data, **kwargs):
+        with atomic_open(path) as handle:
+            handle.write('{"partial": ')
+            os.kill(os.getpid(), signal.SIGTERM)
+            handle.write("true}\n")  # pragma: no cover - the handler raised before this line
+        return Path(path)  # pragma: no cover
+
+    monkeypatch.setattr(cli, "write_json_atomic", interrupted_write)
+    out = tmp_path / "o"
+    before = signal.getsignal(signal.SIGTERM)
+    status, _, err = in_process(capsys, "solve", write(tmp_path, GOOD, "good.toml"), "--out", out, "--no-plot")
+    assert status == 143 and "terminated" in err
+    assert sorted(p.name for p in out.iterdir()) == []  # neither result.json nor its temporary file
+    assert signal.getsignal(signal.SIGTERM) is before  # the handler is restored after the command
