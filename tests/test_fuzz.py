@@ -178,12 +178,18 @@ def fuzz(n_text: int, n_dict: int, seed: int, tmp_path: Path, n_cli: int, capsys
             counts["other"] += 1
             others.append(f"{source}: {type(exc).__name__}: {str(exc)[:200]}")
     for path in rng.sample(files, min(n_cli, len(files))):
-        status = cli.main(["check", str(path), "--quiet"])
+        extra = []
+        if rng.random() < 0.5:  # a --set override at a path of a catalog file, with a nasty value
+            stem = rng.choice(stems)
+            tokens = rng.choice(_paths(raws[stem]))
+            key = "".join(f"[{t}]" if isinstance(t, int) else f".{t}" for t in tokens).lstrip(".")
+            extra = ["--set", f"{key}={rng.choice(NASTY_TOML)}"]
+        status = cli.main(["check", str(path), "--quiet", *extra])
         out, err = capsys.readouterr()
         counts[f"check exit {status}"] += 1
         if status not in (0, 2) or "Traceback" in out + err or "internal error" in err:
             counts["check other"] += 1
-            others.append(f"check {path.name}: exit {status}: {err[:300]}")
+            others.append(f"check {path.name} {extra}: exit {status}: {err[:300]}")
     counts["tried"] = n_text + n_dict
     with capsys.disabled():
         print(f"\nfuzz seed {seed}: {dict(counts)}")
