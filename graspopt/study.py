@@ -357,10 +357,11 @@ def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: s
         if mode not in STUDY_MODES:
             close = difflib.get_close_matches(str(mode), list(STUDY_MODES), n=1, cutoff=0.6)
             hint = f"; did you mean {close[0]!r}?" if close else ""
-            issues.append(FileIssue(f"study.modes[{i}]", f"must be one of {', '.join(map(repr, STUDY_MODES))}, "
-                                                         f"got {mode!r}{hint}"))
+            issues.append(FileIssue(format_path("study.modes", i),
+                                    f"must be one of {', '.join(map(repr, STUDY_MODES))}, "
+                                    f"got {mode!r}{hint}"))
         elif mode in modes[:i]:
-            issues.append(FileIssue(f"study.modes[{i}]", f"{mode!r} is listed twice"))
+            issues.append(FileIssue(format_path("study.modes", i), f"{mode!r} is listed twice"))
     multistart = table.get("multistart")
     if multistart is not None and (not _is_integer(multistart) or multistart < 1):
         issues.append(FileIssue("study.multistart", f"expected an integer >= 1 (starts per case), got {multistart!r}"))
@@ -615,7 +616,7 @@ def plan_study(raw: Mapping[str, Any], *, source: str | None = None, default_nam
                 problem_file_from_dict(case_problem_dict(raw, {p.path: value}), source=source,
                                        default_name=base.name)
             except ProblemFileError as exc:
-                issues.extend(_reissue(f"study.parameters[{i}]", p.path, value, exc))
+                issues.extend(_reissue(format_path("study.parameters", i), p.path, value, exc))
                 break
     if issues:
         raise StudyError(source, issues)
