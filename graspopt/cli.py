@@ -278,8 +278,6 @@ def _common_parent(problem_options: bool) -> argparse.ArgumentParser:
                            help="override a value of the file by its key path (TOML value), e.g. "
                                 "--set constraints.stiffness_budget=3000 --set 'fingers[1].friction=0.3'; "
                                 "repeatable")
-        group.add_argument("--max-cases", type=_positive_int, metavar="N", default=MAX_CASES,
-                           help=f"largest study plan accepted ([study]; default {MAX_CASES})")
     return parent
 
 
@@ -577,6 +575,12 @@ def _configure_file(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE", help="problem file (TOML), see docs/problem_files.md")
 
 
+def _configure_check(parser: argparse.ArgumentParser) -> None:
+    _configure_file(parser)
+    parser.add_argument("--max-cases", type=_positive_int, metavar="N", default=MAX_CASES,
+                        help=f"largest [study] plan accepted (default {MAX_CASES})")
+
+
 def _run_check(args) -> int:
     pf = load_problem_args(args)
     if pf.study is not None:  # exactly what `batch` validates
@@ -826,7 +830,7 @@ def _run_plot(args) -> int:
 # ---------------------------------------------------------------------------------------------------- registry
 
 register_command(
-    "check", help="validate a problem file (writes nothing)", run=_run_check, configure=_configure_file,
+    "check", help="validate a problem file (writes nothing)", run=_run_check, configure=_configure_check,
     description="Read and validate a problem file; report every problem found (exit 2), or summarize it (exit 0).",
     examples="""
         graspopt check problems/flagship.toml
