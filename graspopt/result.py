@@ -36,8 +36,45 @@ problem_to_dict = _problem_file.problem_to_dict
 def problem_from_dict(data: dict[str, Any]) -> Problem:
     """Rebuild a :class:`Problem` from :func:`problem_to_dict` output, validated again
     (:func:`graspopt.problem_file.problem_from_dict`; a result may be of an infeasible problem, so the checks
-    between values are not repeated)."""
-    return _problem_file.problem_from_dict(data, consistency=False)
+    between values are not repeated). The dataclass-field layout of results written before the file schema (a
+    top-level ``shape``, fingers with ``frame`` and ``{value, lower, upper}`` variables) is read too."""
+    fingers = data.get("fingers") if isinstance(data, dict) else None
+    legacy = isinstance(data, dict) and ("shape" in data or (
+        isinstance(fingers, list) and any(isinstance(f, dict) and "frame" in f for f in fingers)))
+    if not legacy:
+        return _problem_file.problem_from_dict(data, consistency=False)
+
+    def variable(v: dict[str, Any], scalar: bool) -> Any:
+        def simplify(values):
+            return values[0] if scalar else list(values)
+
+        if v.get("lower") is None:
+            return simplify(v["value"])
+        return {"init": simplify(v["value"]), "min": simplify(v["lower"]), "max": simplify(v["upper"])}
+
+    out: dict[str, Any] = {"name": data.get("name", "problem"), "description": data.get("description", "")}
+    obj = dict(data["shape"]) if data.get("shape") else {}
+    if data.get("characteristic_length") is not None:
+        obj["characteristic_length"] = data["characteristic_length"]
+    if obj:
+        out["object"] = obj
+    if data.get("load") is not None:
+        out["load"] = data["load"]
+    out["fingers"] = []
+    for f in fingers or []:
+        entry: dict[str, Any] = {}
+        if f.get("location") is not None:
+            entry["location"] = variable(f["location"], True)
+        else:
+            (px, py), angle, kappa_o = f["frame"]
+            entry.update(position=[px, py], angle=angle, object_curvature=kappa_o)
+        entry.update(mode=f["mode"], friction=f["friction"], tip_curvature=f["tip_curvature"],
+                     stiffness_angle=variable(f["stiffness_angle"], True), stiffness=variable(f["stiffness"], False),
+                     force=variable(f["force"], False))
+        out["fingers"].append(entry)
+    out["constraints"] = {k: v for k, v in (data.get("constraints") or {}).items() if v is not None}
+    out["solver"] = dict(data.get("solver") or {})
+    return _problem_file.problem_from_dict(out, source=data.get("source"), consistency=False)
 
 
 def _float_or_none(value: float) -> float | None:

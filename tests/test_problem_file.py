@@ -635,3 +635,17 @@ def test_a_relative_curvature_too_small_to_invert_is_refused_at_the_tip():
     # 1/K = 1e50 m is the limit itself: accepted
     ok = edit(FRAME_FILE, "object_curvature = 10.0", "object_curvature = 0.0\ntip_curvature = 1e-50")
     assert parse(ok).problem.fingers[0].tip_curvature == 1e-50
+
+
+def test_results_written_in_the_old_dataclass_layout_are_still_read():
+    """result.json files written before the file schema: the layout of the dataclasses' own to_dict()."""
+    from graspopt import result
+
+    for problem in [load_problem(path) for path in CATALOG] + [parse(FRAME_FILE).problem]:
+        legacy = {"name": problem.name, "description": problem.description, "source": problem.source,
+                  "fingers": [finger.to_dict() for finger in problem.fingers],
+                  "shape": None if problem.shape is None else problem.shape.to_dict(),
+                  "load": problem.load.to_dict(), "characteristic_length": problem.characteristic_length,
+                  "constraints": problem.constraints.to_dict(), "solver": problem.solver.to_dict()}
+        back = result.problem_from_dict(json.loads(json.dumps(legacy)))
+        assert back == problem and back.source == problem.source
