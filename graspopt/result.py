@@ -18,9 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from . import problem_file as _problem_file
 from .conventions import EQUILIBRIUM_RTOL, Status, force_scale, is_positive_definite, is_success
-from .model import Contact, Load
-from .problem import Constraints, FingerSpec, Problem, SolverOptions
+from .model import Contact
+from .problem import Problem
 
 __all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "STATUSES"]
 
@@ -30,39 +31,52 @@ STATUSES = tuple(s.value for s in (Status.OPTIMAL, Status.ACCEPTABLE, Status.INF
                                    Status.ERROR))
 
 
-def problem_to_dict(problem: Problem) -> dict[str, Any]:
-    """A JSON-compatible dict of a :class:`Problem` (inverse: :func:`problem_from_dict`)."""
-    return {
-        "name": problem.name,
-        "description": problem.description,
-        "source": problem.source,
-        "fingers": [finger.to_dict() for finger in problem.fingers],
-        "shape": None if problem.shape is None else problem.shape.to_dict(),
-        "load": problem.load.to_dict(),
-        "characteristic_length": problem.characteristic_length,
-        "constraints": problem.constraints.to_dict(),
-        "solver": problem.solver.to_dict(),
-    }
+#: The problem in the problem-file schema (re-exported from :mod:`graspopt.problem_file`).
+problem_to_dict = _problem_file.problem_to_dict
 
 
 def problem_from_dict(data: dict[str, Any]) -> Problem:
-    """Rebuild a :class:`Problem` from :func:`problem_to_dict` output (validated again)."""
-    shape = data.get("shape")
-    if shape is not None:
-        from .shapes import shape_from_dict
+    """Rebuild a :class:`Problem` from :func:`problem_to_dict` output, validated again
+    (:func:`graspopt.problem_file.problem_from_dict`; a result may be of an infeasible problem, so the checks
+    between values are not repeated). The dataclass-field layout of results written before the file schema (a
+    top-level ``shape``, fingers with ``frame`` and ``{value, lower, upper}`` variables) is read too."""
+    fingers = data.get("fingers") if isinstance(data, dict) else None
+    legacy = isinstance(data, dict) and ("shape" in data or (
+        isinstance(fingers, list) and any(isinstance(f, dict) and "frame" in f for f in fingers)))
+    if not legacy:
+        return _problem_file.problem_from_dict(data, consistency=False)
 
-        shape = shape_from_dict(shape)
-    return Problem(
-        fingers=tuple(FingerSpec.from_dict(f) for f in data["fingers"]),
-        shape=shape,
-        load=Load.from_dict(data["load"]) if data.get("load") is not None else Load(),
-        characteristic_length=data.get("characteristic_length"),
-        constraints=Constraints(**data.get("constraints", {})),
-        solver=SolverOptions(**data.get("solver", {})),
-        name=data.get("name", "problem"),
-        description=data.get("description", ""),
-        source=data.get("source"),
-    )
+    def variable(v: dict[str, Any], scalar: bool) -> Any:
+        def simplify(values):
+            return values[0] if scalar else list(values)
+
+        if v.get("lower") is None:
+            return simplify(v["value"])
+        return {"init": simplify(v["value"]), "min": simplify(v["lower"]), "max": simplify(v["upper"])}
+
+    out: dict[str, Any] = {"name": data.get("name", "problem"), "description": data.get("description", "")}
+    obj = dict(data["shape"]) if data.get("shape") else {}
+    if data.get("characteristic_length") is not None:
+        obj["characteristic_length"] = data["characteristic_length"]
+    if obj:
+        out["object"] = obj
+    if data.get("load") is not None:
+        out["load"] = data["load"]
+    out["fingers"] = []
+    for f in fingers or []:
+        entry: dict[str, Any] = {}
+        if f.get("location") is not None:
+            entry["location"] = variable(f["location"], True)
+        else:
+            (px, py), angle, kappa_o = f["frame"]
+            entry.update(position=[px, py], angle=angle, object_curvature=kappa_o)
+        entry.update(mode=f["mode"], friction=f["friction"], tip_curvature=f["tip_curvature"],
+                     stiffness_angle=variable(f["stiffness_angle"], True), stiffness=variable(f["stiffness"], False),
+                     force=variable(f["force"], False))
+        out["fingers"].append(entry)
+    out["constraints"] = {k: v for k, v in (data.get("constraints") or {}).items() if v is not None}
+    out["solver"] = dict(data.get("solver") or {})
+    return _problem_file.problem_from_dict(out, source=data.get("source"), consistency=False)
 
 
 def _float_or_none(value: float) -> float | None:

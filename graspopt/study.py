@@ -31,7 +31,6 @@ import itertools
 import json
 import math
 import numbers
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,17 +38,20 @@ from typing import Any
 
 import numpy as np
 
+from .keypaths import KeyPathError, format_path, get_path, parse_path, set_path, walk
 from .problem import Problem
 from .problem_file import (
     NAME_PATTERN,
     FileIssue,
     ProblemFileError,
+    _scan,
     load_problem_file,
     problem_file_from_dict,
 )
 
 __all__ = [
     "STUDY_MODES",
+    "MAX_CASES",
     "StudyError",
     "StudyParameter",
     "Study",
@@ -68,13 +70,15 @@ __all__ = [
     "load_study",
 ]
 
+#: Largest number of cases a study may plan unless the caller allows more (``max_cases``, ``--max-cases``).
+MAX_CASES = 100_000
+
 #: The modes a study can run: every finger rolling, every finger sliding, or each finger as in the file.
 STUDY_MODES = ("rolling", "sliding", "as_given")
 _COMBINE = ("grid", "zip")
 _STUDY_KEYS = ("name", "description", "combine", "modes", "multistart", "seed", "parameters")
 _PARAMETER_KEYS = ("path", "label", "values", "linspace", "uniform", "samples")
 _GENERATORS = ("values", "linspace", "uniform")
-_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 
 
 class StudyError(ProblemFileError):
@@ -85,30 +89,14 @@ class StudyError(ProblemFileError):
 # ----------------------------------------------------------------------------------------------------- key paths
 
 def parse_key_path(path: str) -> tuple[str | int, ...]:
-    """``"fingers[1].stiffness.max[0]"`` -> ``("fingers", 1, "stiffness", "max", 0)``.
-
-    Keys are TOML bare keys (letters, digits, ``_``; not starting with a digit), indices 0-based. Raises
-    ``ValueError`` describing the first malformed part.
-    """
-    if not isinstance(path, str) or not path:
-        raise ValueError(f"expected a key path such as 'fingers[0].location.init', got {path!r}")
-    tokens: list[str | int] = []
-    for part in path.split("."):
-        match = _PART.fullmatch(part)
-        if not match:
-            raise ValueError(f"{part!r} in {path!r} is not a key: expected name or name[index] (0-based), "
-                             "parts separated by '.'")
-        tokens.append(match.group(1))
-        tokens.extend(int(k) for k in re.findall(r"\d+", match.group(2)))
-    return tuple(tokens)
+    """``"fingers[1].stiffness.max[0]"`` -> ``("fingers", 1, "stiffness", "max", 0)``
+    (:func:`graspopt.keypaths.parse_path`)."""
+    return parse_path(path)
 
 
 def format_key_path(tokens: Sequence[str | int]) -> str:
-    """Inverse of :func:`parse_key_path`."""
-    out = ""
-    for token in tokens:
-        out += f"[{token}]" if isinstance(token, int) else (f".{token}" if out else token)
-    return out
+    """Inverse of :func:`parse_key_path` (:func:`graspopt.keypaths.format_path`)."""
+    return format_path(*tokens)
 
 
 def _kind(value: Any) -> str:
@@ -125,49 +113,8 @@ def _kind(value: Any) -> str:
     return f"a {type(value).__name__}"
 
 
-def _walk(data: Any, tokens: Sequence[str | int], *, create: bool) -> tuple[Any, str | int]:
-    """The container holding the last token and that token. With ``create``, missing tables on the way are
-    created (a missing last key is always allowed: :func:`problem_from_dict` then says whether it is known)."""
-    node = data
-    for n, token in enumerate(tokens):
-        here = format_key_path(tokens[:n]) or "the top level"
-        last = n == len(tokens) - 1
-        if isinstance(token, int):
-            if not isinstance(node, list):
-                raise ValueError(f"{here} is {_kind(node)}, not an array: [{token}] cannot index it")
-            if token >= len(node):
-                raise ValueError(f"{here} has {len(node)} entr{'y' if len(node) == 1 else 'ies'}, so index "
-                                 f"[{token}] does not exist (indices are 0-based)")
-        else:
-            if not isinstance(node, Mapping):
-                raise ValueError(f"{here} is {_kind(node)}, not a table: it has no key {token!r}")
-            if token not in node and not last:
-                following = tokens[n + 1]
-                if isinstance(following, int) or not create:
-                    raise ValueError(f"{format_key_path(tokens[:n + 1])} is not in the problem file, so "
-                                     f"{format_key_path(tokens[:n + 2])} cannot be set")
-                node[token] = {}
-        if last:
-            return node, token
-        node = node[token]
-    raise ValueError("empty key path")  # pragma: no cover - parse_key_path never returns ()
-
-
-def get_at_path(data: Any, path: str | Sequence[str | int]) -> Any:
-    """The value at a key path of a raw dict. Raises ``KeyError``/``ValueError`` naming the path."""
-    tokens = parse_key_path(path) if isinstance(path, str) else tuple(path)
-    node, token = _walk(data, tokens, create=False)
-    if isinstance(token, str) and token not in node:
-        raise KeyError(f"{format_key_path(tokens)} is not in the problem file")
-    return node[token]
-
-
-def set_at_path(data: dict[str, Any], path: str | Sequence[str | int], value: Any) -> None:
-    """Set ``value`` (deep-copied) at a key path of a raw dict, in place; missing tables on the way are created.
-    Raises ``ValueError`` naming the path when an array index is out of range or a non-table is in the way."""
-    tokens = parse_key_path(path) if isinstance(path, str) else tuple(path)
-    node, token = _walk(data, tokens, create=True)
-    node[token] = copy.deepcopy(value)
+get_at_path = get_path
+set_at_path = set_path
 
 
 # ----------------------------------------------------------------------------------------------------- the spec
@@ -247,7 +194,7 @@ def _unknown_keys(issues: list[FileIssue], data: Mapping[str, Any], allowed: Seq
         message = f"unknown key in {what}"
         close = difflib.get_close_matches(str(name), list(allowed), n=1, cutoff=0.6)
         message += f"; did you mean {close[0]!r}?" if close else f"; allowed keys: {', '.join(allowed)}"
-        issues.append(FileIssue(f"{prefix}.{name}", message))
+        issues.append(FileIssue(format_path(prefix, name), message))
 
 
 def _uniform_sample(seed: int, path: str, i: int) -> float:
@@ -257,7 +204,8 @@ def _uniform_sample(seed: int, path: str, i: int) -> float:
     return int.from_bytes(digest[:8], "big") / 2.0**64
 
 
-def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) -> StudyParameter | None:
+def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int,
+                     max_cases: int = MAX_CASES) -> StudyParameter | None:
     if not isinstance(data, Mapping):
         issues.append(FileIssue(key, f"expected a table ([[study.parameters]]) with path and values, "
                                      f"got {_kind(data)}"))
@@ -266,23 +214,24 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
     _unknown_keys(issues, data, _PARAMETER_KEYS, key, "[[study.parameters]]")
     path = data.get("path")
     if path is None:
-        issues.append(FileIssue(f"{key}.path", "missing: the key path to vary, e.g. 'finger_defaults.friction'"))
+        issues.append(FileIssue(format_path(key, "path"),
+                                "missing: the key path to vary, e.g. 'finger_defaults.friction'"))
     elif not isinstance(path, str):
-        issues.append(FileIssue(f"{key}.path", f"expected a key path string, got {_kind(path)}"))
+        issues.append(FileIssue(format_path(key, "path"), f"expected a key path string, got {_kind(path)}"))
         path = None
     else:
         try:
             tokens = parse_key_path(path)
-        except ValueError as exc:
-            issues.append(FileIssue(f"{key}.path", str(exc)))
+        except KeyPathError as exc:
+            issues.append(FileIssue(format_path(key, "path"), exc.reason))
             path = None
         else:
             if tokens[0] in ("study", "name"):
-                issues.append(FileIssue(f"{key}.path", f"{path!r}: a study cannot vary {tokens[0]!r}"))
+                issues.append(FileIssue(format_path(key, "path"), f"{path!r}: a study cannot vary {tokens[0]!r}"))
                 path = None
     label = data.get("label", path)
     if "label" in data and (not isinstance(label, str) or not label):
-        issues.append(FileIssue(f"{key}.label", f"expected a non-empty string, got {_kind(label)}"))
+        issues.append(FileIssue(format_path(key, "label"), f"expected a non-empty string, got {_kind(label)}"))
     given = [g for g in _GENERATORS if g in data]
     if len(given) != 1:
         issues.append(FileIssue(key, "give exactly one of values = [...], linspace = [start, stop, num] or "
@@ -291,31 +240,39 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
     kind = given[0]
     spec = data[kind]
     if "samples" in data and kind != "uniform":
-        issues.append(FileIssue(f"{key}.samples", "samples goes with uniform = [lo, hi] only"))
+        issues.append(FileIssue(format_path(key, "samples"), "samples goes with uniform = [lo, hi] only"))
     values: list[Any] = []
     if kind == "values":
         if not isinstance(spec, list) or not spec:
-            issues.append(FileIssue(f"{key}.values", f"expected a non-empty array of values, got {_kind(spec)}"))
+            issues.append(FileIssue(format_path(key, "values"),
+                                    f"expected a non-empty array of values, got {_kind(spec)}"))
         else:
             values = list(spec)
             seen: list[str] = []
             for i, v in enumerate(values):
                 canon = _canonical(v)
                 if canon in seen:
-                    issues.append(FileIssue(f"{key}.values[{i}]", f"{v!r} appears twice: every case must differ"))
+                    issues.append(FileIssue(format_path(key, "values", i),
+                                            f"{v!r} appears twice: every case must differ"))
                 seen.append(canon)
                 if _is_number(v) and not math.isfinite(float(v)):
-                    issues.append(FileIssue(f"{key}.values[{i}]", f"must be finite, got {v!r}"))
+                    issues.append(FileIssue(format_path(key, "values", i), f"must be finite, got {v!r}"))
     elif kind == "linspace":
         ok = (isinstance(spec, list) and len(spec) == 3 and _is_number(spec[0]) and _is_number(spec[1])
               and _is_integer(spec[2]))
         if not ok:
-            issues.append(FileIssue(f"{key}.linspace", f"expected [start, stop, num] (two numbers and an integer "
+            issues.append(FileIssue(format_path(key, "linspace"),
+                                    f"expected [start, stop, num] (two numbers and an integer "
                                                        f"num >= 1), got {spec!r}"))
         elif not (math.isfinite(spec[0]) and math.isfinite(spec[1])) or spec[2] < 1:
-            issues.append(FileIssue(f"{key}.linspace", f"start and stop must be finite and num >= 1, got {spec!r}"))
+            issues.append(FileIssue(format_path(key, "linspace"),
+                                    f"start and stop must be finite and num >= 1, got {spec!r}"))
+        elif spec[2] > max_cases:
+            issues.append(FileIssue(format_path(key, "linspace"),
+                                    f"num = {spec[2]} values is more than the {max_cases} cases a study may have "
+                                    "(raise the limit with --max-cases)"))
         elif spec[2] > 1 and spec[0] == spec[1]:
-            issues.append(FileIssue(f"{key}.linspace", f"start = stop = {spec[0]!r} with num = {spec[2]}: "
+            issues.append(FileIssue(format_path(key, "linspace"), f"start = stop = {spec[0]!r} with num = {spec[2]}: "
                                                        "every case must differ"))
         else:
             values = [float(v) for v in np.linspace(float(spec[0]), float(spec[1]), int(spec[2]))]
@@ -323,13 +280,19 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
         samples = data.get("samples")
         ok = isinstance(spec, list) and len(spec) == 2 and all(_is_number(v) and math.isfinite(v) for v in spec)
         if not ok:
-            issues.append(FileIssue(f"{key}.uniform", f"expected [lo, hi] (two finite numbers), got {spec!r}"))
+            issues.append(FileIssue(format_path(key, "uniform"),
+                                    f"expected [lo, hi] (two finite numbers), got {spec!r}"))
         elif spec[0] >= spec[1]:
-            issues.append(FileIssue(f"{key}.uniform", f"lo must be below hi, got {spec!r}"))
+            issues.append(FileIssue(format_path(key, "uniform"), f"lo must be below hi, got {spec!r}"))
         if samples is None:
-            issues.append(FileIssue(f"{key}.samples", "missing: uniform = [lo, hi] needs samples = N (N >= 1)"))
+            issues.append(FileIssue(format_path(key, "samples"),
+                                    "missing: uniform = [lo, hi] needs samples = N (N >= 1)"))
         elif not _is_integer(samples) or samples < 1:
-            issues.append(FileIssue(f"{key}.samples", f"expected an integer >= 1, got {samples!r}"))
+            issues.append(FileIssue(format_path(key, "samples"), f"expected an integer >= 1, got {samples!r}"))
+        elif samples > max_cases:
+            issues.append(FileIssue(format_path(key, "samples"),
+                                    f"samples = {samples} is more than the {max_cases} cases a study may have "
+                                    "(raise the limit with --max-cases)"))
         elif ok and spec[0] < spec[1] and path is not None:
             lo, hi = float(spec[0]), float(spec[1])
             values = [lo + (hi - lo) * _uniform_sample(seed, path, i) for i in range(int(samples))]
@@ -338,7 +301,23 @@ def _parse_parameter(issues: list[FileIssue], data: Any, key: str, seed: int) ->
     return StudyParameter(path=path, values=tuple(values), label=label or path, kind=kind)
 
 
-def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: str | None = None) -> Study:
+def _non_finite(table: Any) -> list[FileIssue]:
+    """Every NaN or infinity anywhere in the [study] table (no study value may be non-finite)."""
+    issues = []
+    stack: list[tuple[tuple[str | int, ...], Any]] = [(("study",), table)]
+    while stack:
+        path, value = stack.pop()
+        if isinstance(value, Mapping):
+            stack.extend((path + (str(k),), v) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((path + (i,), v) for i, v in enumerate(value))
+        elif _is_number(value) and not _is_integer(value) and not math.isfinite(value):
+            issues.append(FileIssue(format_path(*path), f"must be finite, got {value!r}"))
+    return sorted(issues, key=lambda issue: issue.key)
+
+
+def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: str | None = None,
+                max_cases: int = MAX_CASES) -> Study:
     """Validate a raw ``[study]`` table (``None``: a study of the problem as given, one case per mode).
 
     Checks the table itself (keys, types, generators, duplicate or overlapping paths); whether each path exists in
@@ -348,7 +327,12 @@ def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: s
     table = {} if table is None else table
     if not isinstance(table, Mapping):
         raise StudyError(source, [FileIssue("study", f"expected a table ([study]), got {_kind(table)}")])
-    issues: list[FileIssue] = []
+    issues = _scan(table, ("study",))  # nesting, dates and times, numbers beyond range
+    if issues:
+        raise StudyError(source, issues)
+    issues = _non_finite(table)
+    if issues:
+        raise StudyError(source, issues)
     _unknown_keys(issues, table, _STUDY_KEYS, "study", "[study]")
 
     name = table.get("name", default_name)
@@ -373,10 +357,11 @@ def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: s
         if mode not in STUDY_MODES:
             close = difflib.get_close_matches(str(mode), list(STUDY_MODES), n=1, cutoff=0.6)
             hint = f"; did you mean {close[0]!r}?" if close else ""
-            issues.append(FileIssue(f"study.modes[{i}]", f"must be one of {', '.join(map(repr, STUDY_MODES))}, "
-                                                         f"got {mode!r}{hint}"))
+            issues.append(FileIssue(format_path("study.modes", i),
+                                    f"must be one of {', '.join(map(repr, STUDY_MODES))}, "
+                                    f"got {mode!r}{hint}"))
         elif mode in modes[:i]:
-            issues.append(FileIssue(f"study.modes[{i}]", f"{mode!r} is listed twice"))
+            issues.append(FileIssue(format_path("study.modes", i), f"{mode!r} is listed twice"))
     multistart = table.get("multistart")
     if multistart is not None and (not _is_integer(multistart) or multistart < 1):
         issues.append(FileIssue("study.multistart", f"expected an integer >= 1 (starts per case), got {multistart!r}"))
@@ -394,7 +379,7 @@ def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: s
                                                     f"{_kind(raw_parameters)}"))
     else:
         for i, data in enumerate(raw_parameters):
-            parameter = _parse_parameter(issues, data, f"study.parameters[{i}]", int(seed))
+            parameter = _parse_parameter(issues, data, format_path("study.parameters", i), int(seed), max_cases)
             if parameter is not None:
                 parameters.append(parameter)
     for i, p in enumerate(parameters):
@@ -412,6 +397,12 @@ def parse_study(table: Mapping[str, Any] | None, *, default_name: str, source: s
         if len(set(lengths.values())) > 1:
             issues.append(FileIssue("study.combine", "zip needs the same number of values for every parameter, "
                                                      f"got {', '.join(f'{k}: {v}' for k, v in lengths.items())}"))
+    if parameters and not issues:
+        counts = [len(p.values) for p in parameters]
+        n_cases = (counts[0] if combine == "zip" else math.prod(counts)) * max(1, len(modes))
+        if n_cases > max_cases:
+            issues.append(FileIssue("study", f"the plan has {n_cases} cases, more than the {max_cases} a study may "
+                                             "have (raise the limit with --max-cases)"))
     if issues:
         raise StudyError(source, issues)
     return Study(name=name, parameters=tuple(parameters), combine=combine, modes=tuple(modes),
@@ -593,7 +584,7 @@ def _inherited_hint(raw: Mapping[str, Any], tokens: Sequence[str | int]) -> str:
 
 
 def plan_study(raw: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem",
-               study: Mapping[str, Any] | None = None) -> StudyPlan:
+               study: Mapping[str, Any] | None = None, max_cases: int = MAX_CASES) -> StudyPlan:
     """Validate a study against its problem and plan its cases.
 
     ``raw`` is the whole problem-file dict; its ``[study]`` table is used unless ``study`` is given. Every key path
@@ -605,15 +596,15 @@ def plan_study(raw: Mapping[str, Any], *, source: str | None = None, default_nam
     table = raw.pop("study", None) if study is None else study
     raw.pop("study", None)
     base = problem_file_from_dict(raw, source=source, default_name=default_name).problem
-    spec = parse_study(table, default_name=base.name, source=source)
+    spec = parse_study(table, default_name=base.name, source=source, max_cases=max_cases)
 
     issues: list[FileIssue] = []
     for i, p in enumerate(spec.parameters):
         try:
-            _walk(copy.deepcopy(raw), p.tokens, create=True)
-        except ValueError as exc:
-            issues.append(FileIssue(f"study.parameters[{i}].path",
-                                    f"{p.path!r}: {exc}{_inherited_hint(raw, p.tokens)}"))
+            walk(copy.deepcopy(raw), p.tokens, create=True)
+        except KeyPathError as exc:
+            issues.append(FileIssue(format_path("study.parameters", i, "path"),
+                                    f"{p.path!r}: {exc.reason}{_inherited_hint(raw, p.tokens)}"))
     if issues:
         raise StudyError(source, issues)
 
@@ -625,7 +616,7 @@ def plan_study(raw: Mapping[str, Any], *, source: str | None = None, default_nam
                 problem_file_from_dict(case_problem_dict(raw, {p.path: value}), source=source,
                                        default_name=base.name)
             except ProblemFileError as exc:
-                issues.extend(_reissue(f"study.parameters[{i}]", p.path, value, exc))
+                issues.extend(_reissue(format_path("study.parameters", i), p.path, value, exc))
                 break
     if issues:
         raise StudyError(source, issues)
@@ -634,7 +625,7 @@ def plan_study(raw: Mapping[str, Any], *, source: str | None = None, default_nam
 
 
 def load_study(path: str | Path, *, overrides: Mapping[str, Any] | None = None,
-               multistart: int | None = None) -> StudyPlan:
+               multistart: int | None = None, max_cases: int = MAX_CASES) -> StudyPlan:
     """Read a problem file with a ``[study]`` table and plan the study (:func:`plan_study`).
 
     ``overrides`` (key path -> value) change the problem before the study is applied (the ``--set`` of the command
@@ -646,4 +637,5 @@ def load_study(path: str | Path, *, overrides: Mapping[str, Any] | None = None,
     study = parsed.raw.get("study")
     if multistart is not None:
         study = {**(study if isinstance(study, Mapping) else {}), "multistart": multistart}
-    return plan_study(parsed.raw, source=parsed.source, default_name=parsed.problem.name, study=study)
+    return plan_study(parsed.raw, source=parsed.source, default_name=parsed.problem.name, study=study,
+                      max_cases=max_cases)
