@@ -47,7 +47,6 @@ from .results_io import (
     read_json,
     results_dir,
     run_metadata,
-    save_figure_atomic,
     write_json_atomic,
     write_text_atomic,
 )
@@ -433,55 +432,77 @@ def _write_problem_toml(directory: Path, pf: ProblemFile, args) -> Path | None:
     return write_text_atomic(directory / "problem.toml", header + text)
 
 
-def _result_figures(plot, result) -> list[tuple[str, Callable[[], Any]]]:
-    """(file stem, drawing function) of the figures of a solve result (those graspopt.plot provides)."""
-    figures = []
-    if hasattr(plot, "plot_grasp"):
-        figures.append(("grasp", lambda: plot.plot_grasp(result)))
-    if hasattr(plot, "plot_modes"):
-        figures.append(("modes", lambda: plot.plot_modes(result)))
-    if hasattr(plot, "plot_energy_landscape"):
-        figures.append(("energy", lambda: plot.plot_energy_landscape(
-            result.contacts, result.problem.load, result.eigenvalues, result.eigenvectors,
-            characteristic_length=result.characteristic_length)))
-    return figures
+@dataclass(frozen=True)
+class _FigureKit:
+    """What a figure list needs: the plot module and the drawing options of the command line."""
+
+    plot: Any
+    units: str = "auto"
 
 
-def _problem_figures(plot, problem) -> list[tuple[str, Callable[[], Any]]]:
-    """Figures of a problem at its initial (or fixed) values."""
-    from .problem import initial_contacts
+def _result_figures(kit: _FigureKit, result) -> list[tuple[str, Callable[[], Any]]]:
+    """(file stem, drawing function) of the figures of a solve result: each drawn from the result itself."""
+    plot = kit.plot
+    return [("grasp", lambda: plot.plot_grasp(result, units=kit.units)),
+            ("modes", lambda: plot.plot_modes(result, units=kit.units)),
+            ("energy", lambda: plot.plot_energy_landscape(result, units=kit.units))]
+
+
+def _problem_figures(kit: _FigureKit, problem) -> list[tuple[str, Callable[[], Any]]]:
+    """Figures of a problem at its initial (or fixed) values, with its load and L_c."""
+    from .problem import characteristic_length, initial_contacts
 
     contacts = initial_contacts(problem)
-    figures = []
-    if hasattr(plot, "plot_grasp"):
-        figures.append(("grasp", lambda: plot.plot_grasp(contacts, shape=problem.shape, load=problem.load)))
-    if hasattr(plot, "plot_modes"):
-        from .problem import characteristic_length
+    plot = kit.plot
+    common = dict(shape=problem.shape, load=problem.load, units=kit.units)
+    return [("grasp", lambda: plot.plot_grasp(contacts, **common)),
+            ("modes", lambda: plot.plot_modes(contacts, characteristic_length=characteristic_length(problem),
+                                              **common))]
 
-        figures.append(("modes", lambda: plot.plot_modes(contacts, shape=problem.shape,
-                                                         characteristic_length=characteristic_length(problem))))
-    return figures
+
+def _report_figures(kit: _FigureKit, report, problem) -> list[tuple[str, Callable[[], Any]]]:
+    """The grasp and modes of an analysis report (it carries contacts, load, L_c and eigen-decomposition)."""
+    if getattr(report, "contacts", None):
+        plot = kit.plot
+        return [("grasp", lambda: plot.plot_grasp(report, shape=problem.shape, units=kit.units)),
+                ("modes", lambda: plot.plot_modes(report, shape=problem.shape, units=kit.units))]
+    return _problem_figures(kit, problem)
+
+
+def _figure_size(text: str) -> tuple[float, float]:
+    try:
+        width, height = (float(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in inches, e.g. 6.4x4, got {text!r}") from None
+    if not (0 < width <= 50 and 0 < height <= 50):
+        raise argparse.ArgumentTypeError(f"width and height must be in (0, 50] inches, got {text!r}")
+    return width, height
+
+
+def _add_figure_options(parser: argparse.ArgumentParser) -> None:
+    """--format, --dpi, --figsize and --units of every command that draws figures."""
+    parser.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="figure format (png)")
+    parser.add_argument("--dpi", type=_positive_int, default=150, help="resolution of PNG figures (150)")
+    parser.add_argument("--figsize", type=_figure_size, default=None, metavar="WxH",
+                        help="figure size in inches, e.g. 3.4x2.6 for one paper column (default: per figure)")
+    parser.add_argument("--units", default="auto", choices=("auto", "m", "mm"),
+                        help="length unit of the drawings (auto: mm for objects under 1 m)")
 
 
 def _figures(args, directory: Path, fmt: str, make: Callable[[Any], list[tuple[str, Callable[[], Any]]]],
              *, prefix: str = "") -> list[Path]:
-    """Draw the figures with graspopt.plot (if it exists) and save them atomically; a failed figure is a warning."""
-    plot = optional("graspopt.plot")
-    if plot is None:
-        warn(args, "figures not drawn: graspopt.plot is not available yet")
-        return []
+    """Draw the figures ``make(kit)`` lists and save them atomically; a failed figure is a warning."""
+    from . import plot
+
+    kit = _FigureKit(plot=plot, units=getattr(args, "units", "auto"))
     written = []
-    for stem, draw in make(plot):
+    for stem, draw in make(kit):
         name = f"{prefix}{stem}.{fmt}"
         try:
-            fig = draw()
-            fig = getattr(fig, "figure", fig)  # an Axes -> its figure
-            written.append(save_figure_atomic(fig, directory / name))
+            written.append(plot.save_figure(draw(), directory / name, dpi=getattr(args, "dpi", 150),
+                                            size=getattr(args, "figsize", None)))
         except Exception as exc:  # noqa: BLE001 - one failed figure must not lose the results already written
             warn(args, f"figure {name} not drawn: {type(exc).__name__}: {exc}")
-        finally:
-            if "matplotlib.pyplot" in sys.modules:
-                sys.modules["matplotlib.pyplot"].close("all")
     return written
 
 
@@ -504,7 +525,7 @@ def _run_check(args) -> int:
 def _configure_solve(parser: argparse.ArgumentParser) -> None:
     _configure_file(parser)
     parser.add_argument("--no-plot", action="store_true", help="do not draw figures")
-    parser.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="figure format (png)")
+    _add_figure_options(parser)
 
 
 def _contact_rows(result) -> list[list[str]]:
@@ -612,7 +633,7 @@ def _report_dict(report) -> Any:
 def _configure_analyze(parser: argparse.ArgumentParser) -> None:
     _configure_file(parser)
     parser.add_argument("--no-plot", action="store_true", help="do not draw figures")
-    parser.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="figure format (png)")
+    _add_figure_options(parser)
 
 
 def _run_report_command(args, *, command: str, module: str, what: str, stem: str, title: str,
@@ -658,24 +679,19 @@ def _run_analyze(args) -> int:
         figures=_analysis_figures)
 
 
-def _analysis_figures(plot, mod, report, problem) -> list[tuple[str, Callable[[], Any]]]:
-    """The grasp and its modes, d(lambda_min)/dp of every parameter, and the error budget."""
-    figures = _problem_figures(plot, problem)
-    sens = getattr(report, "sensitivities", None)
-    if sens is not None and hasattr(plot, "plot_sensitivities"):
-        groups = [f"finger {k + 1}" if k >= 0 else "load" for k in sens.fingers]
-        figures.append(("sensitivities", lambda: plot.plot_sensitivities(
-            sens.names, sens.d_min_eigenvalue_up, groups=groups, units=sens.units)))
+def _analysis_figures(kit: _FigureKit, mod, report, problem) -> list[tuple[str, Callable[[], Any]]]:
+    """The grasp and its modes, the change of lambda_min per typical parameter change, and the error budget."""
+    figures = _report_figures(kit, report, problem)
+    if getattr(report, "sensitivities", None) is not None:
+        figures.append(("sensitivities", lambda: kit.plot.plot_sensitivities(report)))
     budget = getattr(report, "error_budget", None)
-    if budget is not None and hasattr(plot, "plot_error_budget"):
-        figures.append(("error_budget", lambda: plot.plot_error_budget(budget)))
+    if budget is not None:
+        figures.append(("error_budget", lambda: kit.plot.plot_error_budget(budget)))
     return figures
 
 
-def _comparison_figures(plot, mod, report, problem) -> list[tuple[str, Callable[[], Any]]]:
-    if hasattr(mod, "plot_comparison"):
-        return [("designs", lambda: mod.plot_comparison(report))]
-    return []
+def _comparison_figures(kit: _FigureKit, mod, report, problem) -> list[tuple[str, Callable[[], Any]]]:
+    return [("designs", lambda: kit.plot.plot_comparison(report, units=kit.units))]
 
 
 def _run_compare(args) -> int:
@@ -691,7 +707,7 @@ def _run_compare(args) -> int:
 
 def _configure_plot(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("result", metavar="RESULT.json", type=Path, help="a result.json written by graspopt solve")
-    parser.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="figure format (png)")
+    _add_figure_options(parser)
 
 
 def _run_plot(args) -> int:
@@ -715,7 +731,6 @@ def _run_plot(args) -> int:
     except (KeyError, TypeError, ValueError) as exc:
         raise CommandError(f"{path}: not a readable graspopt result: {type(exc).__name__}: {exc}",
                            EXIT_INPUT) from None
-    require("graspopt.plot", "plotting (graspopt plot)")
     directory = args.out if args.out is not None else path.parent
     if not result.contacts:
         raise CommandError(f"{path}: the result has no contacts to draw (status {result.status})")

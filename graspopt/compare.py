@@ -299,31 +299,3 @@ def compare(problem: Problem, *, multistart: int | None = None, seed: int | None
             loss = None
         designs[name] = DesignComparison(name, modes, result, evaluations, loss, _active_margins(result, variant))
     return Comparison(problem=problem, designs=designs, characteristic_length=L_c, notes=tuple(notes))
-
-
-def plot_comparison(comparison: Comparison):
-    """Figure: eigenvalues of the designs side by side (both models) and each design's weakest mode shape."""
-    from matplotlib.figure import Figure
-
-    from .plot import plot_eigenvalues, plot_modes
-
-    bars = {}
-    for name, d in comparison.designs.items():
-        for model, e in d.evaluations.items():
-            if e.meaningful:
-                bars[f"{name} design\nas {model}"] = e.eigenvalues
-    shown = [d for d in comparison.designs.values() if d.result.contacts]
-    fig = Figure(figsize=(4.2 * max(len(shown), 1) + 0.5, 7.5), constrained_layout=True)
-    grid = fig.add_gridspec(2, max(len(shown), 1))
-    if bars:
-        plot_eigenvalues(bars, ax=fig.add_subplot(grid[0, :]))
-    for j, d in enumerate(shown):
-        ax = fig.add_subplot(grid[1, j])
-        e = d.evaluations["rolling"] if d.design == "rolling" else d.evaluations["sliding"]
-        if not e.meaningful:
-            e = d.evaluations["rolling"]
-        plot_modes(list(d.result.contacts), e.eigenvalues[:1], e.eigenvectors[:, :1],
-                   characteristic_length=comparison.characteristic_length, shape=comparison.problem.shape,
-                   axes=[ax])
-        ax.set_title(f"{d.design} design, weakest mode\n{ax.get_title()}", fontsize=9)
-    return fig

@@ -29,7 +29,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib import rc_context
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -38,7 +37,10 @@ from matplotlib.path import Path as MplPath
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
+from .conventions import DEFINITENESS_RTOL, default_characteristic_length, scaled_stiffness
 from .model import Contact, GraspInputError, Load
+from .sensitivity import REPEATED_TOLERANCE
+from .style import figure_style, format_length, length_unit, set_length_axes, styled
 
 __all__ = [
     "OKABE_ITO",
@@ -50,7 +52,10 @@ __all__ = [
     "plot_sensitivities",
     "plot_error_budget",
     "plot_sweep",
+    "plot_sweep_grid",
+    "plot_comparison",
     "save_figure",
+    "figure_style",
     "render_example_figures",
     "block_example",
     "force_on_object",
@@ -156,20 +161,20 @@ def _check_eigen(eigenvalues, eigenvectors) -> tuple[np.ndarray, np.ndarray]:
     return values, vectors
 
 
-def _rms_length(contacts: Sequence[Contact]) -> float:
-    rms = math.sqrt(sum(c.position[0] ** 2 + c.position[1] ** 2 for c in contacts) / len(contacts))
-    return rms if rms > 0 else 1.0
+#: Marks a ``load=`` argument the caller did not give (bare contacts need it: None means "no load").
+_REQUIRED: Any = object()
 
 
-def _grasp_data(obj, *, shape=None, load=None, characteristic_length=None, eigenvalues=None,
+def _grasp_data(obj, *, shape=None, load=_REQUIRED, characteristic_length=None, eigenvalues=None,
                 eigenvectors=None) -> GraspData:
     """Extract contacts, shape, load, L_c (and eigen-decomposition) from contacts or a result-like object.
 
     ``obj`` is a :class:`Contact`, a sequence of them, or any object with ``.contacts`` and optionally
     ``.problem`` (with ``.shape``, ``.load``, ``.characteristic_length``), ``.shape``, ``.load``,
     ``.characteristic_length``, ``.eigenvalues``, ``.eigenvectors``. Explicit keyword values win over the
-    object's. L_c falls back to the shape's ``characteristic_length``, then to the RMS distance of the
-    contact points from the object origin (as :func:`graspopt.problem.characteristic_length` does).
+    object's. L_c follows :func:`graspopt.conventions.default_characteristic_length`. Bare contacts carry no
+    load, so ``load`` must then be given (``load=None`` for a grasp without one): a figure must never drop
+    the load and print the eigenvalues of another grasp.
     """
     problem = None
     if hasattr(obj, "contacts") and not isinstance(obj, Contact):
@@ -186,12 +191,19 @@ def _grasp_data(obj, *, shape=None, load=None, characteristic_length=None, eigen
     shape = _first(shape, attr("shape"))
     if shape is not None and not callable(getattr(shape, "outline", None)):
         raise GraspInputError("shape", shape, "expected a shape with an outline(n) -> (2, n) method")
-    load = _first(load, attr("load"))
+    if load is _REQUIRED:
+        if own is None:
+            raise GraspInputError("load", "missing", "bare contacts need load= (a graspopt.model.Load, or None "
+                                  "for a grasp without external load); or pass the result or report")
+        load = attr("load")
     if load is not None and not isinstance(load, Load):
         raise GraspInputError("load", load, "expected a graspopt.model.Load")
-    length = _first(characteristic_length, attr("characteristic_length"),
-                    getattr(shape, "characteristic_length", None) if shape is not None else None)
-    length = _rms_length(contacts) if length is None else _check_length("characteristic_length", length)
+    length = _first(characteristic_length, attr("characteristic_length"))
+    if length is not None:
+        length = _check_length("characteristic_length", length)
+    else:
+        length = default_characteristic_length(None, shape if hasattr(shape, "characteristic_length") else None,
+                                               [c.position for c in contacts])
     values = _first(eigenvalues, getattr(own, "eigenvalues", None))
     vectors = _first(eigenvectors, getattr(own, "eigenvectors", None))
     if values is not None and vectors is not None:
@@ -208,8 +220,7 @@ def _scaled_eigen(data: GraspData) -> tuple[np.ndarray, np.ndarray]:
     from .mechanics import grasp_gradient_hessian
 
     _, H = grasp_gradient_hessian(data.contacts, data.load)
-    D = np.diag([1.0, 1.0, 1.0 / data.characteristic_length])
-    values, vectors = np.linalg.eigh(D @ H @ D)
+    values, vectors = np.linalg.eigh(scaled_stiffness(H, data.characteristic_length))
     return values, vectors
 
 
@@ -330,12 +341,12 @@ def _root_figure(ax: Axes) -> Figure:
         return ax.figure
 
 
-def _add_scale_bar(ax: Axes, extent: _Extent) -> AnchoredSizeBar:
+def _add_scale_bar(ax: Axes, extent: _Extent, unit: str = "m") -> AnchoredSizeBar:
     pts = np.hstack(extent.points)
     span = float(np.max(np.ptp(pts, axis=1)))
     length = _nice_length(span)
-    bar = AnchoredSizeBar(ax.transData, length, f"{length:g} m", loc="lower right", frameon=False,
-                          size_vertical=0.0, color=OKABE_ITO["black"], pad=0.4, sep=3, borderpad=0.6)
+    bar = AnchoredSizeBar(ax.transData, length, f"{format_length(length, unit)} {unit}", loc="lower right",
+                          frameon=False, size_vertical=0.0, color=OKABE_ITO["black"], pad=0.4, sep=3, borderpad=0.6)
     bar.set_gid("scale-bar")
     ax.add_artist(bar)
     return bar
@@ -368,13 +379,52 @@ def _arrow(ax: Axes, start, vector, colour: str, gid: str, *, lw: float = 2.0, z
 
 
 def _number(value: float) -> str:
-    """Four significant digits, without exponent between 1e3 and 1e6 (eigenvalues in N/m)."""
+    """Four significant digits, without exponent between 1e3 and 1e6 (eigenvalues in N/m); zero as "0"."""
+    if value == 0:
+        return "0"
     return f"{value:.0f}" if 1e3 <= abs(value) < 1e6 else f"{value:.4g}"
 
 
-def _label_axes_m(ax: Axes) -> None:
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+def _shown_eigenvalues(values: np.ndarray) -> np.ndarray:
+    """The eigenvalues as printed: those below ``DEFINITENESS_RTOL`` of the largest magnitude are exactly 0.
+
+    Round-off leaves a zero eigenvalue (a free direction) at about 1e-13 of the scale, e.g. -2.4e-29 N/m; the
+    figures print it as 0, the value the stability rule (:mod:`graspopt.conventions`) reads it as.
+    """
+    values = np.asarray(values, dtype=float)
+    scale = float(np.max(np.abs(values))) if values.size else 0.0
+    return np.where(np.abs(values) <= DEFINITENESS_RTOL * scale, 0.0, values)
+
+
+def _repeated_groups(values: np.ndarray) -> list[list[int]]:
+    """Groups (indices, >= 2 each) of eigenvalues equal within ``REPEATED_TOLERANCE`` of the largest magnitude."""
+    values = np.asarray(values, dtype=float)
+    scale = max(float(np.max(np.abs(values))), 1e-300) if values.size else 1.0
+    order = np.argsort(values, kind="stable")
+    groups, current = [], [int(order[0])] if values.size else []
+    for i, j in zip(order[:-1], order[1:], strict=True):
+        if values[j] - values[i] <= REPEATED_TOLERANCE * scale:
+            current.append(int(j))
+        else:
+            groups.append(current)
+            current = [int(j)]
+    groups.append(current)
+    return [sorted(g) for g in groups if len(g) >= 2]
+
+
+def _repeated_note(values: np.ndarray) -> str:
+    """A sentence for the figure when eigenvalues repeat, else ""."""
+    parts = []
+    shown = _shown_eigenvalues(values)
+    for group in _repeated_groups(values):
+        names = " = ".join(f"$\\lambda_{i + 1}$" for i in group)
+        parts.append(f"{names} = {_number(shown[group[0]])} N/m is repeated: the modes shown are one arbitrary "
+                     "basis of its eigenspace")
+    return "; ".join(parts)
+
+
+def _axes_unit(units: str, size: float) -> str:
+    return length_unit(units, size)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -382,9 +432,24 @@ def _label_axes_m(ax: Axes) -> None:
 # ----------------------------------------------------------------------------------------------------------
 
 
-def _draw_finger(ax: Axes, contact: Contact, index: int, size: float, spring_scale: float,
+def _ground(anchor_end: np.ndarray, direction: np.ndarray, width: float) -> np.ndarray:
+    """Polyline (2, n) of a hatched ground at a spring's far end: a base across the spring and short strokes."""
+    across = np.array([-direction[1], direction[0]])
+    base = [anchor_end - width * across, anchor_end + width * across]
+    pts = [base[0], base[1], np.full(2, np.nan)]
+    for s in np.linspace(-1.0, 1.0, 5):
+        start = anchor_end + s * width * across
+        pts += [start, start + 0.5 * width * (direction - across), np.full(2, np.nan)]
+    return np.array(pts).T
+
+
+def _draw_finger(ax: Axes, contact: Contact, index: int, size: float, s_max: float,
                  extent: _Extent) -> np.ndarray:
-    """Fingertip surface, finger body and spring axes of one finger. Returns the spring anchor (m)."""
+    """Fingertip surface, finger body, springs and their ground of one finger. Returns the spring anchor (m).
+
+    Both springs have one drawn length (0.35 of the scene size); the stiffness is the line width (from 0.6 to
+    2.6 points over 0..max s) and the label (gid ``stiffness-label-k``).
+    """
     p = np.asarray(contact.position)
     n = _normal(contact)
     R = _rot(contact.angle)
@@ -409,62 +474,99 @@ def _draw_finger(ax: Axes, contact: Contact, index: int, size: float, spring_sca
     extent.add(back)
     anchor = p - depth * n
     frame = _rot(contact.angle + contact.stiffness_angle)
+    length = SPRING_LENGTH * size
     for axis, (colour, label) in enumerate(((OKABE_ITO["orange"], "x"), (OKABE_ITO["green"], "y"))):
         direction = frame[:, axis]
-        length = spring_scale * contact.stiffness[axis]
-        coils = max(2, round(6 * length / (0.45 * size)))  # a short (soft) spring gets fewer coils
-        pts = _spring_points(anchor, direction, length, 0.035 * size, coils)
-        (spring,) = ax.plot(pts[0], pts[1], color=colour, lw=1.4, solid_joinstyle="miter", zorder=4,
-                            ls="-" if axis == 0 else (0, (4, 1)))
+        pts = _spring_points(anchor, direction, length, 0.035 * size, 4)
+        (spring,) = ax.plot(pts[0], pts[1], color=colour, lw=_spring_width(contact.stiffness[axis], s_max),
+                            solid_joinstyle="miter", zorder=4, ls="-" if axis == 0 else (0, (4, 1)))
         spring.set_gid(f"spring-{index}-{label}")
         extent.add(pts)
+        ground = _ground(anchor + length * direction, direction, 0.06 * size)
+        (g,) = ax.plot(ground[0], ground[1], color="0.3", lw=0.9, zorder=4)
+        g.set_gid(f"ground-{index}-{label}")
+        extent.add(ground[:, np.isfinite(ground[0])])
     side = R[:, 1]
     label_at = p - 0.5 * depth * n + 0.16 * size * side
-    ax.text(*label_at, str(index + 1), ha="center", va="center", fontsize=10, color=OKABE_ITO["blue"],
+    ax.text(*label_at, str(index), ha="center", va="center", fontsize=9, color=OKABE_ITO["blue"],
             fontweight="bold", zorder=7, gid=f"finger-label-{index}")
     extent.add(label_at)
+    text_at = anchor - 0.16 * size * side
+    ax.text(*text_at, f"{_number(contact.stiffness[0])}, {_number(contact.stiffness[1])} N/m", ha="center",
+            va="center", fontsize=6.5, color="0.2", zorder=7, gid=f"stiffness-label-{index}",
+            bbox=dict(boxstyle="round,pad=0.15", facecolor="white", edgecolor="none", alpha=0.8))
+    extent.add(text_at)
     return anchor
 
 
-def plot_grasp(grasp, *, shape=None, load=None, ax: Axes | None = None, legend: bool = True,
-               scale_bar: bool = True) -> Figure:
-    """Drawing of a grasp: object, fingertips, springs, contact forces, friction cones and load (m).
+#: Drawn length of every spring, as a fraction of the scene size.
+SPRING_LENGTH = 0.35
+
+
+def _spring_width(stiffness: float, s_max: float) -> float:
+    """Line width (points) of a spring of ``stiffness`` (N/m): 0.6 + 2.0 s / s_max."""
+    return 0.6 + 2.0 * stiffness / s_max if s_max > 0 else 0.6
+
+
+def _add_force_bar(ax: Axes, force_scale: float, f_max: float, unit_text: str) -> AnchoredSizeBar | None:
+    """A scale for the force arrows: a bar of a round force (N) at the drawing's m-per-N scale."""
+    if not (force_scale > 0 and f_max > 0):
+        return None
+    force = _nice_length(2.5 * f_max)  # 1, 2 or 5 x 10^k N, about half the largest force
+    bar = AnchoredSizeBar(ax.transData, force * force_scale, f"{force:g} N", loc="lower left", frameon=False,
+                          size_vertical=0.0, color=OKABE_ITO["vermillion"], pad=0.4, sep=3, borderpad=0.6)
+    bar.set_gid("force-scale-bar")
+    bar.force_newtons = force  # what the bar stands for, read by the tests
+    ax.add_artist(bar)
+    return bar
+
+
+@styled
+def plot_grasp(grasp, *, shape=None, load=_REQUIRED, ax: Axes | None = None, legend: bool = True,
+               scale_bar: bool = True, units: str = "auto") -> Figure:
+    """Drawing of a grasp: object, fingertips, springs, contact forces, friction cones and load.
 
     Args:
-        grasp: contacts (a :class:`Contact` or a sequence) or a result-like object (see :func:`_grasp_data`).
+        grasp: a result-like object (see :func:`_grasp_data`: a ``SolveResult``, an analysis report), or bare
+            contacts (a :class:`Contact` or a sequence), which then need ``load=``.
         shape: object shape with ``outline(n) -> (2, n)`` (m); default the result's. Without one, short arcs
             of the local object circles (curvature kappa_o, eq. (3)) are drawn at the contacts.
-        load: external :class:`Load`; default the result's.
+        load: external :class:`Load` (None: no load); default the result's; required for bare contacts.
         ax: axes to draw into; a new figure when None.
-        legend, scale_bar: draw a legend (right of the axes in a new figure, inside given axes) and a scale
-            bar (m).
+        legend, scale_bar: draw a legend (right of the axes in a new figure, inside given axes), a length
+            scale bar and a force scale bar.
+        units: "auto" (mm for objects under 1 m), "m" or "mm": the unit of the tick labels and scale bar. The
+            drawn data stay in metres.
 
-    What is drawn, all in the object frame (m), equal aspect:
+    What is drawn, all in the object frame, equal aspect:
 
     * the outline (gid ``outline-0`` for a shape; ``outline-k`` per contact without one), filled grey;
     * contact points (gid ``contacts``) and the object origin (``origin``);
     * each fingertip's surface (gid ``fingertip-k``): the local circle of curvature kappa_f in L_f, whose
       centre is ``p - (1/kappa_f) (cos theta, sin theta)`` (the finger lies on the -x side of L_f); convex
-      tips at most the hemisphere, flat tips a segment, concave tips an arc; the finger body behind it;
+      tips at most the hemisphere, flat tips a segment, concave tips an arc; the finger body behind it,
+      numbered as in the problem file (``fingers[0]`` is 0, gid ``finger-label-k``);
     * the spring axes of the finger frame b_f as zig-zags (gids ``spring-k-x``, ``spring-k-y``) from the back
-      of the fingertip along ``Rot(theta + phi) u1`` and ``Rot(theta + phi) u2``, lengths proportional to
-      s_x and s_y (one scale for all fingers);
+      of the fingertip along ``Rot(theta + phi) u1`` and ``Rot(theta + phi) u2`` to a hatched ground
+      (``ground-k-x``, ``ground-k-y``), all of one drawn length; the stiffness is the line width and the
+      label ``s_x, s_y N/m`` (``stiffness-label-k``);
     * the force each finger exerts ON THE OBJECT, ``-Rot(theta) f_L`` (N; ``f_L`` is the paper's reaction
       convention, eq. (16)), as an arrow starting at the contact point (gid ``force-k``); one length scale
-      (m/N) for all forces and the load;
+      (m/N) for all forces and the load, shown by the force scale bar (``force-scale-bar``);
     * friction cones of rolling contacts with a friction coefficient: wedges of half-angle ``atan(mu)``
       about the inward normal ``(cos theta, sin theta)`` at the contact point (gid ``friction-cone-k``);
     * the external load force F as an arrow starting at its point q (gid ``load``) and its moment M
       (gid ``load-moment``, counter-clockwise positive);
-    * a scale bar (gid ``scale-bar``) labelled in metres.
+    * a length scale bar (gid ``scale-bar``) in ``units``.
 
     Returns:
         The figure.
     """
     data = _grasp_data(grasp, shape=shape, load=load)
     own_figure = ax is None
-    fig, ax = _figure_and_axes(ax, (7.5, 5.2))
+    fig, ax = _figure_and_axes(ax, (6.0, 4.2))
     size = _scene_size(data)
+    unit = _axes_unit(units, size)
     extent = _Extent()
     handles = []
 
@@ -486,7 +588,6 @@ def plot_grasp(grasp, *, shape=None, load=None, ax: Axes | None = None, legend: 
                           label="object frame origin"))
 
     s_max = max(max(c.stiffness) for c in data.contacts)
-    spring_scale = 0.45 * size / s_max
     forces = [force_on_object(c) for c in data.contacts]
     load_force = np.asarray(data.load.force) if data.load is not None else np.zeros(2)
     f_max = max(max(float(np.linalg.norm(f)) for f in forces), float(np.linalg.norm(load_force)))
@@ -494,7 +595,7 @@ def plot_grasp(grasp, *, shape=None, load=None, ax: Axes | None = None, legend: 
 
     any_cone = False
     for k, contact in enumerate(data.contacts):
-        _draw_finger(ax, contact, k, size, spring_scale, extent)
+        _draw_finger(ax, contact, k, size, s_max, extent)
         p = np.asarray(contact.position)
         if contact.mode == "rolling" and contact.friction is not None:
             half_angle = math.degrees(math.atan(contact.friction))
@@ -519,16 +620,16 @@ def plot_grasp(grasp, *, shape=None, load=None, ax: Axes | None = None, legend: 
 
     handles += [
         Line2D([], [], ls="none", marker="o", ms=5, color=OKABE_ITO["black"], label="contact point"),
-        Patch(facecolor=OKABE_ITO["blue"], alpha=0.35, edgecolor=OKABE_ITO["blue"], label="fingertip"),
-        Line2D([], [], color=OKABE_ITO["orange"], lw=1.4, label=r"spring $x_b$ (length $\propto s_x$)"),
-        Line2D([], [], color=OKABE_ITO["green"], lw=1.4, ls=(0, (4, 1)),
-               label=r"spring $y_b$ (length $\propto s_y$)"),
-        Line2D([], [], ls="none", marker=r"$\longrightarrow$", ms=22, color=OKABE_ITO["vermillion"],
+        Patch(facecolor=OKABE_ITO["blue"], alpha=0.35, edgecolor=OKABE_ITO["blue"], label="fingertip k"),
+        Line2D([], [], color=OKABE_ITO["orange"], lw=1.6, label=r"spring $x_b$ (width $\propto s_x$)"),
+        Line2D([], [], color=OKABE_ITO["green"], lw=1.6, ls=(0, (4, 1)),
+               label=r"spring $y_b$ (width $\propto s_y$)"),
+        Line2D([], [], ls="none", marker=r"$\longrightarrow$", ms=18, color=OKABE_ITO["vermillion"],
                label="force on the object"),
     ]
     if any_cone:
         handles.append(Patch(facecolor=OKABE_ITO["yellow"], alpha=0.55, edgecolor=OKABE_ITO["orange"], ls="--",
-                             label=r"friction cone (half-angle $\arctan\mu$)"))
+                             label=r"friction cone ($\arctan\mu$)"))
 
     if data.load is not None:
         q = np.asarray(data.load.point)
@@ -537,7 +638,7 @@ def plot_grasp(grasp, *, shape=None, load=None, ax: Axes | None = None, legend: 
             _arrow(ax, q, vector, OKABE_ITO["purple"], "load", lw=2.4)
             extent.add(q + vector)
             extent.add(q)
-            handles.append(Line2D([], [], ls="none", marker=r"$\longrightarrow$", ms=22, color=OKABE_ITO["purple"],
+            handles.append(Line2D([], [], ls="none", marker=r"$\longrightarrow$", ms=18, color=OKABE_ITO["purple"],
                                   label="external load"))
         if data.load.moment != 0:
             radius = 0.12 * size
@@ -549,19 +650,22 @@ def plot_grasp(grasp, *, shape=None, load=None, ax: Axes | None = None, legend: 
             moment.set_gid("load-moment")
             ax.add_patch(moment)
             ax.text(*(q + np.array([0.0, 1.25 * radius])), f"M = {data.load.moment:.3g} N m", ha="center",
-                    va="bottom", fontsize=8, color=OKABE_ITO["purple"])
+                    va="bottom", fontsize=8, color=OKABE_ITO["purple"], gid="load-moment-label")
             extent.add(q[:, None] + 1.6 * radius * np.array([[-1, 1], [-1, 1]]))
             if not np.any(load_force != 0):
                 handles.append(Line2D([], [], color=OKABE_ITO["purple"], lw=1.8, label="external moment"))
 
-    extent.apply(ax)
-    _label_axes_m(ax)
+    extent.apply(ax, margin=0.14 if scale_bar else 0.08)  # room for the scale bars in the corners
+    set_length_axes(ax, unit)
+    ax.xaxis.set_major_locator(MaxNLocator(5))
+    ax.yaxis.set_major_locator(MaxNLocator(5))
     if scale_bar:
-        _add_scale_bar(ax, extent)
+        _add_scale_bar(ax, extent, unit)
+        _add_force_bar(ax, force_scale, f_max, unit)
     if legend and own_figure:  # constrained layout makes room for a figure legend, not for an axes one
-        fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False)
+        fig.legend(handles=handles, loc="outside right upper", fontsize=7.5)
     elif legend:  # the caller's axes: stay inside them
-        ax.legend(handles=handles, loc="best", fontsize=7, framealpha=0.85)
+        ax.legend(handles=handles, loc="best", fontsize=6.5, framealpha=0.85, frameon=True)
     return fig
 
 
@@ -584,32 +688,49 @@ def _rigid_motion(points: np.ndarray, eps: np.ndarray) -> np.ndarray:
     return _rot(eps[2]) @ points + eps[:2, None]
 
 
-def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, characteristic_length: float | None = None,
-               shape=None, amplitude: float | None = None, axes=None) -> Figure:
+@styled
+def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, load=_REQUIRED,
+               characteristic_length: float | None = None, shape=None, amplitude: float | None = None,
+               axes=None, units: str = "auto", modes: Sequence[int] | None = None) -> Figure:
     """The object displaced along each eigenvector of the scaled stiffness matrix (as Figures 4 and 8).
 
     The eigenvector v (a column of ``eigenvectors``) of ``D H D``, ``D = diag(1, 1, 1/L_c)``, is the object
     displacement ``eps = a D v = a (v_x, v_y, v_zeta / L_c)`` (m, m, rad); each panel shows the outline
     ``Rot(a v_zeta / L_c) q + a (v_x, v_y)`` (solid, gid ``outline-displaced-j``) over the original outline
     (dashed, gid ``outline-original-j``), the displaced contact points, and the centre of the finite rotation
-    (gid ``rotation-centre``) when the mode turns the object. Titles give the eigenvalues in N/m.
+    (gid ``rotation-centre``) when the mode turns the object. Titles give the eigenvalues in N/m (a zero
+    eigenvalue as 0); repeated eigenvalues are said on the figure (gid ``repeated-note``), since their modes
+    are then one arbitrary basis of the eigenspace.
 
     Args:
-        grasp: contacts or a result-like object (contacts, shape, L_c and eigen-decomposition taken from it).
+        grasp: a result-like object (its contacts, load, shape, L_c and eigen-decomposition are drawn), or bare
+            contacts, which then need ``load=``.
         eigenvalues: (m,) eigenvalues of ``D H D`` (N/m). With ``eigenvectors``; default the result's, else
-            computed from the closed-form H (eq. (12)) with ``numpy.linalg.eigh``.
+            computed from the closed-form H (eq. (12), load included) with ``numpy.linalg.eigh``.
         eigenvectors: (3, m) eigenvectors as columns.
+        load: the external :class:`Load` (None: none); default the result's; required for bare contacts.
         characteristic_length: L_c (m); default the result's or shape's (see :func:`_grasp_data`).
         shape: outline source (``outline(n)``); without one, local arcs at the contacts are displaced.
         amplitude: a (m), the drawn displacement scale; default 0.15 L_c (exaggerated so the motion shows).
-        axes: a sequence of m axes to draw into; a new figure with one panel per mode when None.
+        axes: a sequence of m axes to draw into; a new figure with one panel per mode when None (only then a
+            figure title and legend are added).
+        units: "auto", "m" or "mm" for the tick labels (data in m).
+        modes: indices of the modes to draw (default all); zero and repeated eigenvalues are still judged
+            against the whole spectrum.
 
     Returns:
         The figure.
     """
-    data = _grasp_data(grasp, shape=shape, characteristic_length=characteristic_length,
+    data = _grasp_data(grasp, shape=shape, load=load, characteristic_length=characteristic_length,
                        eigenvalues=eigenvalues, eigenvectors=eigenvectors)
-    values, vectors = _scaled_eigen(data)
+    all_values, all_vectors = _scaled_eigen(data)
+    if modes is None:
+        modes = list(range(all_values.size))
+    else:
+        modes = list(modes)
+        if not modes or not all(isinstance(i, (int, np.integer)) and 0 <= i < all_values.size for i in modes):
+            raise GraspInputError("modes", modes, f"expected mode indices in 0..{all_values.size - 1}")
+    values, vectors = all_values[modes], all_vectors[:, modes]
     L = data.characteristic_length
     a = 0.15 * L if amplitude is None else float(amplitude)
     if not (math.isfinite(a) and a > 0):
@@ -617,7 +738,7 @@ def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, characteristic_len
     m = values.size
     own_figure = axes is None
     if own_figure:
-        fig = Figure(figsize=(3.6 * m + 0.6, 4.2), layout="constrained")
+        fig = Figure(figsize=(2.6 * m + 0.4, 3.4), layout="constrained")
         axes = [fig.add_subplot(1, m, i + 1) for i in range(m)]
     else:
         axes = list(axes)
@@ -625,8 +746,12 @@ def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, characteristic_len
             raise GraspInputError("axes", axes, f"expected {m} matplotlib Axes, one per mode")
         fig = _root_figure(axes[0])
     size = _scene_size(data)
+    unit = _axes_unit(units, size)
     pieces, closed = _outline_pieces(data, size)
     positions = np.array([c.position for c in data.contacts]).T
+    shown = _shown_eigenvalues(all_values)[modes]
+    repeated_all = {i for group in _repeated_groups(all_values) for i in group}
+    repeated = {j for j, i in enumerate(modes) if i in repeated_all}
     extent = _Extent()
     moved_all = []
     for i in range(m):
@@ -638,16 +763,16 @@ def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, characteristic_len
         colour = SERIES_COLOURS[i % len(SERIES_COLOURS)]
         eps = mode_displacement(vectors[:, i], L, a)
         for j, (piece, moved) in enumerate(zip(pieces, moved_all[i], strict=True)):
-            (orig,) = ax.plot(piece[0], piece[1], color="0.45", lw=1.2, ls="--", zorder=1)
+            (orig,) = ax.plot(piece[0], piece[1], color="0.45", lw=1.0, ls="--", zorder=1)
             orig.set_gid(f"outline-original-{j}")
             if closed:
                 fill = Polygon(moved.T, closed=True, facecolor=colour, alpha=0.12, edgecolor="none", zorder=0)
                 ax.add_patch(fill)
-            (disp,) = ax.plot(moved[0], moved[1], color=colour, lw=1.8, zorder=2)
+            (disp,) = ax.plot(moved[0], moved[1], color=colour, lw=1.6, zorder=2)
             disp.set_gid(f"outline-displaced-{j}")
-        ax.plot(positions[0], positions[1], ls="none", marker="o", ms=4, color="0.45", zorder=3)
+        ax.plot(positions[0], positions[1], ls="none", marker="o", ms=3.5, color="0.45", zorder=3)
         moved_contacts = _rigid_motion(positions, eps)
-        (mc,) = ax.plot(moved_contacts[0], moved_contacts[1], ls="none", marker="o", ms=4, color=colour,
+        (mc,) = ax.plot(moved_contacts[0], moved_contacts[1], ls="none", marker="o", ms=3.5, color=colour,
                         zorder=4)
         mc.set_gid("contacts-displaced")
         ax.plot([0.0], [0.0], marker="+", color="0.45", ms=8, ls="none", zorder=3)
@@ -656,29 +781,35 @@ def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, characteristic_len
         if abs(eps[2]) > 1e-12:
             centre = np.linalg.solve(np.eye(2) - _rot(eps[2]), eps[:2])  # fixed point of the rigid motion
             if np.linalg.norm(centre) <= 1.5 * size:  # farther away it is nearly a translation
-                (rc,) = ax.plot([centre[0]], [centre[1]], marker="x", ms=8, mew=2, ls="none",
+                (rc,) = ax.plot([centre[0]], [centre[1]], marker="x", ms=7, mew=1.8, ls="none",
                                 color=OKABE_ITO["vermillion"], zorder=5)
                 rc.set_gid("rotation-centre")
                 extent.add(centre)
         v = np.round(vectors[:, i], 2) + 0.0  # no "-0.00"
-        ax.set_title(f"mode {i + 1}: $\\lambda$ = {_number(values[i])} N/m\n"
-                     f"v = ({v[0]:.2f}, {v[1]:.2f}, {v[2]:.2f})", fontsize=10)
-        _label_axes_m(ax)
+        mark = " (repeated)" if i in repeated else ""
+        ax.set_title(f"mode {modes[i] + 1}: $\\lambda$ = {_number(shown[i])} N/m{mark}\n"
+                     f"v = ({v[0]:.2f}, {v[1]:.2f}, {v[2]:.2f})")
     for ax in axes:
         extent.apply(ax)
-        ax.xaxis.set_major_locator(MaxNLocator(5))
+        set_length_axes(ax, unit)
+        ax.xaxis.set_major_locator(MaxNLocator(4))
         ax.yaxis.set_major_locator(MaxNLocator(5))
-    handles = [Line2D([], [], color="0.45", ls="--", lw=1.2, label="initial"),
-               Line2D([], [], color=SERIES_COLOURS[0], lw=1.8, label="displaced"),
-               Line2D([], [], marker="x", mew=2, ls="none", color=OKABE_ITO["vermillion"],
-                      label="centre of rotation")]
-    container = axes[0].figure  # the (sub)figure holding the panels
-    container.suptitle(f"displacement $\\varepsilon = a\\,(v_x, v_y, v_\\zeta/L_c)$, a = {a:.3g} m, "
-                 f"$L_c$ = {L:.3g} m (eigenvectors of $DHD$)", fontsize=10)
+    note = _repeated_note(all_values) if repeated else ""
     if own_figure:
-        fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize=8, frameon=False)
-    else:
-        axes[-1].legend(handles=handles, fontsize=8, frameon=False)
+        handles = [Line2D([], [], color="0.45", ls="--", lw=1.0, label="initial"),
+                   Line2D([], [], color=SERIES_COLOURS[0], lw=1.6, label="displaced"),
+                   Line2D([], [], marker="x", mew=1.8, ls="none", color=OKABE_ITO["vermillion"],
+                          label="centre of rotation")]
+        fig.suptitle(f"displacement $\\varepsilon = a\\,(v_x, v_y, v_\\zeta/L_c)$, a = "
+                     f"{format_length(a, unit, 3)} {unit}, $L_c$ = {format_length(L, unit, 3)} {unit} "
+                     "(eigenvectors of $DHD$)")
+        fig.legend(handles=handles, loc="outside lower center", ncols=3)
+        if note:
+            fig.text(0.5, 0.0, note, ha="center", va="bottom", fontsize=7.5, color=OKABE_ITO["vermillion"],
+                     gid="repeated-note", wrap=True)
+    elif note:
+        axes[0].text(0.02, 0.02, note.replace(": ", ":\n", 1), transform=axes[0].transAxes, fontsize=6.5,
+                     va="bottom", ha="left", color=OKABE_ITO["vermillion"], gid="repeated-note")
     return fig
 
 
@@ -728,9 +859,10 @@ def energy_along_mode(contacts, load, eigenvector, characteristic_length: float,
     return a, dU, failed
 
 
-def plot_energy_landscape(contacts, load=None, eigenvalues=None, eigenvectors=None, *,
+@styled
+def plot_energy_landscape(contacts, load=_REQUIRED, eigenvalues=None, eigenvectors=None, *,
                           characteristic_length: float | None = None, amplitudes=None,
-                          ax: Axes | None = None) -> Figure:
+                          ax: Axes | None = None, units: str = "auto") -> Figure:
     """Exact potential energy along each eigen-direction against the quadratic model of G and H.
 
     Along ``eps(a) = a D v`` (v an eigenvector of ``D H D``; a in m, the rotation scaled by L_c) the figure
@@ -740,16 +872,19 @@ def plot_energy_landscape(contacts, load=None, eigenvalues=None, eigenvectors=No
     :func:`graspopt.mechanics.grasp_gradient_hessian`, eq. (12)), which in equilibrium (G = 0) equals
     ``a^2 lambda / 2``. Where they part, the linear stability analysis stops describing the grasp. A curve
     ends (marker ``x``) where a sliding contact loses its energy minimum. Energies in J, mJ or microjoule as
-    the y label says.
+    the y label says. The exact curves are solid, the quadratic ones dashed with open markers, one colour and
+    one legend entry per mode.
 
     Args:
-        contacts: contacts or a result-like object (contacts, load, L_c, eigen-decomposition taken from it).
-        load: the external :class:`Load` (default the result's, else none).
+        contacts: a result-like object (contacts, load, L_c, eigen-decomposition taken from it), or bare
+            contacts, which then need ``load`` (None: no load).
+        load: the external :class:`Load`; default the result's.
         eigenvalues, eigenvectors: of ``D H D`` (N/m; vectors as columns). Default the result's, else
             computed from the closed-form H.
         characteristic_length: L_c (m).
         amplitudes: the amplitudes a (m) to evaluate; default 41 values in [-0.5 L_c, 0.5 L_c].
         ax: axes to draw into.
+        units: "auto", "m" or "mm": the unit of the amplitude axis (data in m).
 
     Returns:
         The figure.
@@ -767,7 +902,9 @@ def plot_energy_landscape(contacts, load=None, eigenvalues=None, eigenvectors=No
         raise GraspInputError("amplitudes", amplitudes, "expected at least two finite amplitudes (m)")
     G, H = grasp_gradient_hessian(data.contacts, data.load)
     own_figure = ax is None
-    fig, ax = _figure_and_axes(ax, (8.6, 4.4))
+    fig, ax = _figure_and_axes(ax, (6.4, 3.6))
+    lunit = _axes_unit(units, _scene_size(data))
+    shown = _shown_eigenvalues(values)
 
     curves = []
     for i in range(values.size):
@@ -784,11 +921,13 @@ def plot_energy_landscape(contacts, load=None, eigenvalues=None, eigenvectors=No
     any_failed = False
     for i, (a_exact, dU, failed, quadratic) in enumerate(curves):
         colour = SERIES_COLOURS[i % len(SERIES_COLOURS)]
-        label = f"mode {i + 1}: $\\lambda$ = {_number(values[i])} N/m"
-        (exact,) = ax.plot(a_exact, dU * factor, color=colour, lw=2.0, ls=SERIES_LINESTYLES[0], label=label)
+        label = f"mode {i + 1}: $\\lambda$ = {_number(shown[i])} N/m"
+        (exact,) = ax.plot(a_exact, dU * factor, color=colour, lw=1.8, ls=SERIES_LINESTYLES[0], label=label)
         exact.set_gid(f"energy-mode-{i}")
         handles.append(exact)
-        (quad,) = ax.plot(amplitudes, quadratic * factor, color=colour, lw=1.3, ls=(0, (5, 2)), zorder=3)
+        (quad,) = ax.plot(amplitudes, quadratic * factor, color=colour, lw=1.1, ls=(0, (4, 2)), zorder=3,
+                          marker=SERIES_MARKERS[i % len(SERIES_MARKERS)], ms=3.5, mfc="white",
+                          markevery=max(1, amplitudes.size // 10))
         quad.set_gid(f"quadratic-mode-{i}")
         if failed and a_exact.size:
             ends = [a_exact[0]] if any(f < 0 for f in failed) else []
@@ -798,10 +937,12 @@ def plot_energy_landscape(contacts, load=None, eigenvalues=None, eigenvectors=No
             stop.set_gid(f"energy-end-{i}")
             any_failed = True
     ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
-    ax.set_xlabel(r"amplitude $a$ (m),  $\varepsilon = a\,(v_x, v_y, v_\zeta / L_c)$" + f",  $L_c$ = {L:.3g} m")
+    set_length_axes(ax, lunit, x="amplitude", y=None)
+    ax.set_xlabel(f"amplitude $a$ ({lunit}),  $\\varepsilon = a\\,(v_x, v_y, v_\\zeta / L_c)$,  $L_c$ = "
+                  f"{format_length(L, lunit, 3)} {lunit}")
     ax.set_ylabel(f"$U(\\varepsilon) - U(0)$ ({unit})")
     handles.append(Line2D([], [], color="0.3", lw=2.0, label="exact energy (energy reference)"))
-    handles.append(Line2D([], [], color="0.3", lw=1.3, ls=(0, (5, 2)),
+    handles.append(Line2D([], [], color="0.3", lw=1.1, ls=(0, (4, 2)), marker="o", ms=3.5, mfc="white",
                           label=r"quadratic model $G\cdot\varepsilon + \frac{1}{2}\varepsilon^T H \varepsilon$"))
     if any_failed:
         handles.append(Line2D([], [], color="0.3", ls="none", marker="x", ms=9, mew=2,
@@ -819,19 +960,24 @@ def plot_energy_landscape(contacts, load=None, eigenvalues=None, eigenvectors=No
 # ----------------------------------------------------------------------------------------------------------
 
 
-def plot_eigenvalues(designs: Mapping[str, Any], *, ax: Axes | None = None) -> Figure:
+@styled
+def plot_eigenvalues(designs: Mapping[str, Any], *, ax: Axes | None = None, failed: Sequence[str] = ()) -> Figure:
     """Grouped bars of the eigenvalues of ``D H D`` (N/m) of several designs, e.g. rolling vs sliding.
 
     Args:
         designs: name -> eigenvalues (a sequence, N/m) or a result-like object with ``.eigenvalues``. Each
             design's eigenvalues are sorted ascending; group i holds every design's i-th smallest (bars in
-            the order of the mapping, gid ``eigenvalues-<name>``).
+            the order of the mapping, gid ``eigenvalues-<name>``), labelled with the value (a zero as 0).
         ax: axes to draw into.
+        failed: names of designs with no eigenvalues to show (a failed solve): listed on the axes (gid
+            ``failed-designs``) so their absence is not mistaken for a zero.
+
+    The legend sits right of the axes, never over the bars.
 
     Returns:
         The figure.
     """
-    if not isinstance(designs, Mapping) or not designs:
+    if not isinstance(designs, Mapping) or (not designs and not failed):
         raise GraspInputError("designs", designs, "expected a non-empty mapping name -> eigenvalues")
     table = {}
     for name, value in designs.items():
@@ -843,21 +989,26 @@ def plot_eigenvalues(designs: Mapping[str, Any], *, ax: Axes | None = None) -> F
         if arr.size == 0 or not np.all(np.isfinite(arr)):
             raise GraspInputError(f"designs[{name!r}]", value, "expected finite eigenvalues (N/m)")
         table[str(name)] = arr
-    m = max(arr.size for arr in table.values())
-    fig, ax = _figure_and_axes(ax, (max(5.0, 1.2 + 0.9 * m * len(table) ** 0.5 + 1.0), 4.0))
-    width = 0.8 / len(table)
+    m = max((arr.size for arr in table.values()), default=3)
+    fig, ax = _figure_and_axes(ax, (6.4, 3.2))
+    width = 0.8 / max(len(table), 1)
     for j, (name, arr) in enumerate(table.items()):
         x = np.arange(arr.size) + (j - (len(table) - 1) / 2) * width
         bars = ax.bar(x, arr, width=width * 0.95, color=SERIES_COLOURS[j % len(SERIES_COLOURS)],
                       hatch=SERIES_HATCHES[j % len(SERIES_HATCHES)], edgecolor="white", linewidth=0.5, label=name,
                       gid=f"eigenvalues-{name}")
-        ax.bar_label(bars, fmt="{:.4g}", fontsize=7, padding=2)
+        ax.bar_label(bars, labels=[_number(v) for v in _shown_eigenvalues(arr)], fontsize=6.5, padding=2,
+                     rotation=90 if len(table) > 3 else 0)
     ax.set_xticks(np.arange(m), [f"$\\lambda_{i + 1}$" + (" (min)" if i == 0 else "") for i in range(m)])
     ax.axhline(0.0, color="0.3", lw=0.8)
     ax.set_ylabel("eigenvalue of $DHD$ (N/m)")
     ax.set_xlabel("mode (ascending eigenvalue)")
-    ax.margins(y=0.12)
-    ax.legend(fontsize=8, frameon=False)
+    ax.margins(y=0.25 if len(table) > 3 else 0.12)
+    if failed:
+        ax.text(0.01, 0.98, "no eigenvalues (failed): " + ", ".join(failed), transform=ax.transAxes, ha="left",
+                va="top", fontsize=7.5, color=OKABE_ITO["vermillion"], gid="failed-designs")
+    if table:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     return fig
 
 
@@ -874,56 +1025,112 @@ def _names_values(names, values, what: str, *, allow_nan: bool = False):
     return names, values
 
 
-def plot_sensitivities(names: Sequence[str], values, *, groups: Sequence[str] | None = None,
-                       units: Sequence[str] | None = None, ax: Axes | None = None,
-                       xlabel: str = r"$\partial\lambda_{min}/\partial p$ (N/m per unit of p)") -> Figure:
-    """Horizontal bars of the sensitivities ``d lambda_min / d p`` of every parameter, grouped by finger.
+def _sensitivity_of(obj):
+    """The :class:`graspopt.sensitivity.GraspSensitivity` of a report (``.sensitivities``) or itself."""
+    sens = getattr(obj, "sensitivities", None)
+    sens = obj if sens is None else sens
+    needed = ("labels", "units", "values", "fingers", "d_min_eigenvalue_up", "repeated")
+    if not all(hasattr(sens, name) for name in needed):
+        raise GraspInputError("sensitivity", type(obj).__name__,
+                              "expected a GraspSensitivity or an analysis report with .sensitivities")
+    return sens
+
+
+#: The ways :func:`plot_sensitivities` states the effect of each parameter.
+SENSITIVITY_CHANGES = ("typical", "elasticity", "per_unit")
+
+
+@styled
+def plot_sensitivities(sensitivity, *, change: str = "typical", ax: Axes | None = None) -> Figure:
+    """How ``lambda_min`` (N/m) responds to each parameter, in units that can share one axis.
 
     Args:
-        names: parameter names (tick labels), e.g. ``"s_x"``.
-        values: the derivatives (N/m per unit of the parameter, e.g. dimensionless for a stiffness in N/m,
-            1/m for a force in N, N/m per rad for an angle). NaN (not differentiable: a repeated minimum
-            eigenvalue) is drawn as "n/a".
-        groups: a group label per parameter (e.g. ``"finger 1"``); bars of a group are drawn together in one
-            colour (gid ``sensitivities-<group>``), groups in order of first appearance.
-        units: each parameter's unit, appended to its tick label as "name (unit)".
-        ax: axes to draw into.
-        xlabel: the value axis label (state the unit).
+        sensitivity: a :class:`graspopt.sensitivity.GraspSensitivity` or an analysis report (its
+            ``.sensitivities``). The bars use ``d_min_eigenvalue_up``, the derivative of lambda_min for an
+            increase of the parameter (defined also when lambda_min is repeated; the figure then says so,
+            gid ``repeated-note``).
+        change: ``"typical"`` (default): the change of lambda_min (N/m) for a typical increase of each
+            parameter, stated in its tick label (1 mm for lengths, 1 deg for angles, 1 % of the value, or a
+            fixed step when the value is 0; the rule of the text report). ``"elasticity"``: the relative change
+            ``(d lambda_min / dp) p / lambda_min`` (% per % of p; "n/a" where p = 0). ``"per_unit"``: the raw
+            derivatives, one panel per unit (N/m per m, per N, ...), never mixed on one axis.
+        ax: axes to draw into (for ``per_unit`` the panels share its place).
+
+    Bars are grouped and coloured by finger (``fingers[k]``, then ``load``); gid ``sensitivities-<group>``.
 
     Returns:
         The figure.
     """
-    names, values = _names_values(names, values, "values", allow_nan=True)
-    groups = ["" for _ in names] if groups is None else [str(g) for g in groups]
-    if len(groups) != len(names):
-        raise GraspInputError("groups", groups, f"expected one group per name ({len(names)})")
-    if units is not None:
-        units = [str(u) for u in units]
-        if len(units) != len(names):
-            raise GraspInputError("units", units, f"expected one unit per name ({len(names)})")
-        names = [f"{n} ({u})" for n, u in zip(names, units, strict=True)]
+    from .analysis import _reference_step
+
+    sens = _sensitivity_of(sensitivity)
+    if change not in SENSITIVITY_CHANGES:
+        raise GraspInputError("change", change, f"expected one of {SENSITIVITY_CHANGES}")
+    labels = [str(x) for x in sens.labels]
+    units = [str(u) for u in sens.units]
+    derivative = np.asarray(sens.d_min_eigenvalue_up, dtype=float)
+    values = np.asarray(sens.values, dtype=float)
+    groups = [f"fingers[{k}]" if k >= 0 else "load" for k in sens.fingers]
+    lam = float(np.asarray(sens.eigenvalues, dtype=float)[0])
+    if change == "typical":
+        steps = [_reference_step(u, float(v)) for u, v in zip(units, values, strict=True)]
+        bars = derivative * np.array([st for st, _ in steps])
+        ticks = [f"{name} (+{text})" for name, (_, text) in zip(labels, steps, strict=True)]
+        panels = [(list(range(len(labels))), r"change of $\lambda_{min}$ (N/m) for the increase shown")]
+    elif change == "elasticity":
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bars = np.where(values != 0, derivative * values / lam, np.nan) if lam != 0 else np.full_like(values,
+                                                                                                       np.nan)
+        ticks = labels
+        panels = [(list(range(len(labels))), r"elasticity $(\partial\lambda_{min}/\partial p)\,p/\lambda_{min}$"
+                                             " (% per %)")]
+    else:
+        bars = derivative
+        ticks = [f"{name} ({u})" for name, u in zip(labels, units, strict=True)]
+        by_unit = {}
+        for i, u in enumerate(units):
+            by_unit.setdefault(u, []).append(i)
+        panels = [(idx, f"$\\partial\\lambda_{{min}}/\\partial p$ (N/m per {u})") for u, idx in by_unit.items()]
+    rows = [len(idx) + len(dict.fromkeys(groups[i] for i in idx)) for idx, _ in panels]
+    if ax is None:
+        fig = Figure(figsize=(6.0, 1.0 + 0.2 * sum(rows) + 0.5 * len(panels)), layout="constrained")
+        axes = fig.subplots(len(panels), 1, squeeze=False, height_ratios=[r + 2 for r in rows])[:, 0]
+    else:
+        fig, ax = _figure_and_axes(ax, None)
+        if len(panels) == 1:
+            axes = [ax]
+        else:
+            spec = ax.get_subplotspec().subgridspec(len(panels), 1, height_ratios=[r + 2 for r in rows])
+            container = ax.figure
+            ax.remove()
+            axes = [container.add_subplot(spec[i]) for i in range(len(panels))]
     order = list(dict.fromkeys(groups))
-    fig, ax = _figure_and_axes(ax, (6.5, 1.4 + 0.28 * (len(names) + len(order))))
-    y = 0.0
-    ticks, labels = [], []
-    for g_index, group in enumerate(order):
-        idx = [i for i, g in enumerate(groups) if g == group]
-        ys = y - np.arange(len(idx))
-        ax.barh(ys, values[idx], height=0.75, color=SERIES_COLOURS[g_index % len(SERIES_COLOURS)],
-                hatch=SERIES_HATCHES[g_index % len(SERIES_HATCHES)], edgecolor="white", linewidth=0.5,
-                label=group or None, gid=f"sensitivities-{group}")
-        for yy, i in zip(ys, idx, strict=True):
-            if np.isnan(values[i]):
-                ax.text(0.0, yy, " n/a (repeated eigenvalue)", va="center", ha="left", fontsize=7, color="0.3")
-        ticks += list(ys)
-        labels += [names[i] for i in idx]
-        y = ys[-1] - 1.5
-    ax.set_yticks(ticks, labels, fontsize=8)
-    ax.axvline(0.0, color="0.3", lw=0.8)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("parameter")
-    if any(order):
-        ax.legend(fontsize=8, frameon=False, loc="best")
+    for panel_ax, (idx, xlabel) in zip(axes, panels, strict=True):
+        y = 0.0
+        tick_y, tick_text = [], []
+        for group in order:
+            members = [i for i in idx if groups[i] == group]
+            if not members:
+                continue
+            g = order.index(group)
+            ys = y - np.arange(len(members))
+            panel_ax.barh(ys, np.nan_to_num(bars[members]), height=0.75, color=SERIES_COLOURS[g % len(SERIES_COLOURS)],
+                          hatch=SERIES_HATCHES[g % len(SERIES_HATCHES)], edgecolor="white", linewidth=0.5,
+                          label=group, gid=f"sensitivities-{group}")
+            for yy, i in zip(ys, members, strict=True):
+                if np.isnan(bars[i]):
+                    panel_ax.text(0.0, yy, " n/a (p = 0)", va="center", ha="left", fontsize=6.5, color="0.3")
+            tick_y += list(ys)
+            tick_text += [ticks[i] for i in members]
+            y = ys[-1] - 1.5
+        panel_ax.set_yticks(tick_y, tick_text, fontsize=6.5)
+        panel_ax.axvline(0.0, color="0.3", lw=0.8)
+        panel_ax.set_xlabel(xlabel)
+        panel_ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=7)
+    if bool(np.asarray(sens.repeated)[0]):
+        axes[0].set_title(r"$\lambda_{min}$ = " + f"{_number(_shown_eigenvalues(np.asarray(sens.eigenvalues))[0])}"
+                          " N/m is repeated: one-sided derivative for an increase", fontsize=7.5,
+                          color=OKABE_ITO["vermillion"], gid="repeated-note")
     return fig
 
 
@@ -943,6 +1150,7 @@ def _budget_items(budget) -> tuple[list[str], np.ndarray, float, str, float | No
     return names, values, float(budget.worst_case_loss), "worst case (sum)", std, stats
 
 
+@styled
 def plot_error_budget(contributions, monte_carlo_losses=None, *, total: str = "rss", top: int | None = None,
                       ax: Axes | None = None) -> Figure:
     """Error budget of ``lambda_min`` (N/m): first-order contributions, their total, and a Monte Carlo check.
@@ -1047,15 +1255,20 @@ def plot_error_budget(contributions, monte_carlo_losses=None, *, total: str = "r
     return fig
 
 
+@styled
 def plot_sweep(x, values_by_mode: Mapping[str, Sequence], *, xlabel: str, ax: Axes | None = None,
                ylabel: str = r"minimum eigenvalue $\lambda_{min}$ of $DHD$ (N/m)") -> Figure:
-    """Minimum eigenvalue against a swept parameter, one line per mode, the spread over starts as a band.
+    """Minimum eigenvalue against one swept parameter, one line per mode, the spread over starts as a band.
+
+    For a 1-D study only: when a second parameter is varied too, use :func:`plot_sweep_grid` (a band here
+    would also span the other parameter).
 
     Args:
         x: the swept parameter values shared by the modes (or None when every mode brings its own).
         values_by_mode: mode name -> ``(best, lo, hi)`` over ``x``, or ``(x, best, lo, hi)`` with its own x:
             the best ``lambda_min`` over the multistart runs (line, gid ``sweep-<mode>``) and the lowest and
-            highest over the starts (band, gid ``sweep-band-<mode>``), in N/m. NaN (failed points) leave gaps.
+            highest over the starts (band, gid ``sweep-band-<mode>``), in N/m. NaN (failed points) leave gaps;
+            a mode without any finite value is left out of the plot and the legend.
         xlabel: the swept parameter's label with its unit, e.g. ``"fingertip curvature (1/m)"``.
         ax: axes to draw into.
         ylabel: the value axis label.
@@ -1067,7 +1280,8 @@ def plot_sweep(x, values_by_mode: Mapping[str, Sequence], *, xlabel: str, ax: Ax
         raise GraspInputError("values_by_mode", values_by_mode, "expected a mapping mode -> (x, best, lo, hi)")
     if not isinstance(xlabel, str) or not xlabel:
         raise GraspInputError("xlabel", xlabel, "give the swept parameter's name and unit")
-    fig, ax = _figure_and_axes(ax, (6.5, 4.2))
+    fig, ax = _figure_and_axes(ax, (5.0, 3.4))
+    drawn = 0
     for j, (mode, series) in enumerate(values_by_mode.items()):
         series = list(series)
         if len(series) == 3:
@@ -1080,18 +1294,213 @@ def plot_sweep(x, values_by_mode: Mapping[str, Sequence], *, xlabel: str, ax: Ax
         if not (xs.size == best.size == lo.size == hi.size) or xs.size == 0:
             raise GraspInputError(f"values_by_mode[{mode!r}]", (xs.size, best.size, lo.size, hi.size),
                                   "x, best, lo and hi must have the same length")
+        if not np.any(np.isfinite(best)):
+            continue  # no data: not drawn, not in the legend
+        drawn += 1
         order = np.argsort(xs, kind="stable")
         xs, best, lo, hi = xs[order], best[order], lo[order], hi[order]
         colour = SERIES_COLOURS[j % len(SERIES_COLOURS)]
         band = ax.fill_between(xs, lo, hi, color=colour, alpha=0.2, linewidth=0, label=f"{mode}: range over starts")
         band.set_gid(f"sweep-band-{mode}")
-        (line,) = ax.plot(xs, best, color=colour, lw=1.8, ls=SERIES_LINESTYLES[j % len(SERIES_LINESTYLES)],
+        (line,) = ax.plot(xs, best, color=colour, lw=1.6, ls=SERIES_LINESTYLES[j % len(SERIES_LINESTYLES)],
                           marker=SERIES_MARKERS[j % len(SERIES_MARKERS)], ms=4, label=f"{mode}: best")
         line.set_gid(f"sweep-{mode}")
     ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.legend(fontsize=8, frameon=False)
+    if drawn:
+        ax.legend(loc="best")
+    else:
+        ax.text(0.5, 0.5, "no successful case", transform=ax.transAxes, ha="center", va="center",
+                gid="no-data")
+    return fig
+
+
+def _grid_values(values, ny: int, nx: int, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise GraspInputError(name, values, "expected numbers (N/m), NaN where a case failed") from None
+    if arr.shape != (ny, nx):
+        raise GraspInputError(name, arr.shape, f"expected shape ({ny}, {nx}): one row per other value, one "
+                                               "column per swept value")
+    return arr
+
+
+@styled
+def plot_sweep_grid(x, y, values_by_mode: Mapping[str, Any], *, xlabel: str, ylabel: str, kind: str = "heatmap",
+                    ax: Axes | None = None, value_label: str = r"$\lambda_{min}$ of $DHD$ (N/m)") -> Figure:
+    """A study over two parameters: ``lambda_min`` (N/m) on the grid (x, y), per contact mode.
+
+    Args:
+        x: the values of the first swept parameter (n_x,); y: those of the second (n_y,).
+        values_by_mode: mode -> (n_y, n_x) array of the best ``lambda_min`` (N/m) of the case at
+            (x[j], y[i]), NaN where it failed. Modes without any finite value are left out.
+        xlabel, ylabel: the parameters' names with units.
+        kind: ``"heatmap"``: one panel per mode, cells coloured by value on one shared colour scale (gid
+            ``sweep-grid-<mode>``) and labelled with the value when the grid has at most 64 cells, failed
+            cells hatched grey; ``"lines"``: one axes, lambda_min against x with one curve per value of y
+            (colour) and mode (line style), gid ``sweep-<mode>-<i>`` for y[i].
+        ax: axes to draw into (a heat map of several modes shares its place).
+        value_label: the colour bar / value axis label.
+
+    Returns:
+        The figure.
+    """
+    xs = np.asarray(x, dtype=float).reshape(-1)
+    ys = np.asarray(y, dtype=float).reshape(-1)
+    if xs.size == 0 or ys.size == 0:
+        raise GraspInputError("x/y", (xs.size, ys.size), "expected at least one value of each parameter")
+    for name, label in (("xlabel", xlabel), ("ylabel", ylabel)):
+        if not isinstance(label, str) or not label:
+            raise GraspInputError(name, label, "give the parameter's name and unit")
+    if not isinstance(values_by_mode, Mapping) or not values_by_mode:
+        raise GraspInputError("values_by_mode", values_by_mode, "expected a mapping mode -> (n_y, n_x) values")
+    grids = {str(m): _grid_values(v, ys.size, xs.size, f"values_by_mode[{m!r}]") for m, v in values_by_mode.items()}
+    grids = {m: g for m, g in grids.items() if np.any(np.isfinite(g))}
+    if kind not in ("heatmap", "lines"):
+        raise GraspInputError("kind", kind, 'expected "heatmap" or "lines"')
+    if kind == "lines":
+        fig, ax = _figure_and_axes(ax, (5.4, 3.6))
+        ox, oy = np.argsort(xs, kind="stable"), np.argsort(ys, kind="stable")
+        for j, (mode, grid) in enumerate(grids.items()):
+            for c, i in enumerate(oy):
+                if not np.any(np.isfinite(grid[i])):
+                    continue
+                (line,) = ax.plot(xs[ox], grid[i, ox], color=SERIES_COLOURS[c % len(SERIES_COLOURS)],
+                                  ls=SERIES_LINESTYLES[j % len(SERIES_LINESTYLES)], marker=SERIES_MARKERS[j % 8],
+                                  ms=4, lw=1.4, label=f"{mode}, {ylabel} = {ys[i]:g}")
+                line.set_gid(f"sweep-{mode}-{i}")
+        ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(value_label)
+        if grids:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=7)
+        return fig
+    n = max(len(grids), 1)
+    if ax is None:
+        fig = Figure(figsize=(2.9 * n + 1.0, 3.2), layout="constrained")
+        axes = list(fig.subplots(1, n, squeeze=False)[0])
+    else:
+        fig, ax = _figure_and_axes(ax, None)
+        if n == 1:
+            axes = [ax]
+        else:
+            spec = ax.get_subplotspec().subgridspec(1, n)
+            container = ax.figure
+            ax.remove()
+            axes = [container.add_subplot(spec[0, i]) for i in range(n)]
+    finite = np.concatenate([g[np.isfinite(g)] for g in grids.values()]) if grids else np.zeros(1)
+    lo, hi = float(finite.min()), float(finite.max())
+    if hi - lo <= 1e-12 * max(abs(hi), 1.0):
+        lo, hi = (lo - 1.0, hi + 1.0) if hi == 0 else (lo - 0.05 * abs(lo), hi + 0.05 * abs(hi))
+    from matplotlib.colors import Normalize
+
+    norm = Normalize(lo, hi)
+    mesh = None
+    for panel, (mode, grid) in zip(axes, grids.items(), strict=False):
+        ox, oy = np.argsort(xs, kind="stable"), np.argsort(ys, kind="stable")
+        g = grid[np.ix_(oy, ox)]
+        mesh = panel.pcolormesh(np.arange(xs.size + 1) - 0.5, np.arange(ys.size + 1) - 0.5,
+                                np.ma.masked_invalid(g), cmap="viridis", norm=norm, shading="flat")
+        mesh.set_gid(f"sweep-grid-{mode}")
+        panel.set_facecolor("0.85")
+        for i in range(ys.size):
+            for jx in range(xs.size):
+                if not np.isfinite(g[i, jx]):
+                    corners = [(jx - 0.5, i - 0.5), (jx + 0.5, i - 0.5), (jx + 0.5, i + 0.5), (jx - 0.5, i + 0.5)]
+                    panel.add_patch(Polygon(corners, closed=True, facecolor="0.85", edgecolor="0.55", hatch="xx",
+                                            lw=0, gid=f"sweep-failed-{mode}"))
+                elif g.size <= 64:
+                    bright = norm(g[i, jx]) > 0.6
+                    panel.text(jx, i, _number(g[i, jx]), ha="center", va="center", fontsize=6.5,
+                               color="black" if bright else "white", gid=f"sweep-value-{mode}")
+        panel.set_xticks(np.arange(xs.size), [f"{v:g}" for v in xs[ox]])
+        panel.set_yticks(np.arange(ys.size), [f"{v:g}" for v in ys[oy]])
+        if xs.size > 6:
+            panel.tick_params(axis="x", labelrotation=90)
+        panel.set_xlabel(xlabel)
+        panel.set_ylabel(ylabel)
+        panel.set_title(mode)
+    if mesh is not None:
+        bar = fig.colorbar(mesh, ax=axes)
+        bar.set_label(value_label)
+    else:
+        axes[0].text(0.5, 0.5, "no successful case", transform=axes[0].transAxes, ha="center", va="center",
+                     gid="no-data")
+    return fig
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Rolling against sliding
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _comparison_designs(comparison):
+    designs = getattr(comparison, "designs", None)
+    if not isinstance(designs, Mapping) or not designs:
+        raise GraspInputError("comparison", type(comparison).__name__,
+                              "expected a graspopt.compare.Comparison (with .designs)")
+    return designs
+
+
+def _own_evaluation(design):
+    """The evaluation under the model the design was optimized for (sliding if any finger slid)."""
+    model = "rolling" if design.design == "rolling" or all(m == "rolling" for m in design.modes) else "sliding"
+    e = design.evaluations[model]
+    return e if e.meaningful else design.evaluations["rolling"]
+
+
+@styled
+def plot_comparison(comparison, *, units: str = "auto") -> Figure:
+    """Rolling against sliding designs (paper Section III.A) of a :class:`graspopt.compare.Comparison`.
+
+    Three rows: the eigenvalues of ``D H D`` (N/m) of every design under every meaningful contact model (bars,
+    failed designs named on the axes, gid ``failed-designs``); each design's finger layout
+    (:func:`plot_grasp`, title with its status and lambda_min, "FAILED" when the solve did not succeed);
+    each design's weakest mode (:func:`plot_modes`) under its own model, with the displacement stated above
+    that row only.
+
+    Returns:
+        The figure.
+    """
+    designs = _comparison_designs(comparison)
+    L = float(comparison.characteristic_length)
+    bars, failed = {}, []
+    for name, d in designs.items():
+        shown = False
+        for model, e in d.evaluations.items():
+            if e.meaningful:
+                bars[f"{name} design as {model}"] = e.eigenvalues
+                shown = True
+        if not shown:
+            failed.append(f"{name} ({d.status})")
+    drawn = [d for d in designs.values() if d.result.contacts]
+    n = max(len(drawn), 1)
+    fig = Figure(figsize=(max(6.4, 2.6 * n + 0.6), 8.4), layout="constrained")
+    top, middle, bottom = fig.subfigures(3, 1, height_ratios=[1.0, 1.15, 1.15])
+    plot_eigenvalues(bars, ax=top.add_subplot(), failed=failed)
+    layout_axes = middle.subplots(1, n, squeeze=False)[0]
+    mode_axes = bottom.subplots(1, n, squeeze=False)[0]
+    unit = "m"
+    for j, d in enumerate(drawn):
+        ok = bool(d.result.success)
+        plot_grasp(d.result, ax=layout_axes[j], legend=False, units=units)
+        unit = layout_axes[j].get_xlabel().split("(")[-1].rstrip(")")
+        flag = "" if ok else "FAILED, "
+        layout_axes[j].set_title(f"{d.design} design: {flag}{d.status}\n"
+                                 f"$\\lambda_{{min}}$ = {_number(_shown_eigenvalues([d.min_eigenvalue])[0])} N/m",
+                                 color="black" if ok else OKABE_ITO["vermillion"])
+        e = _own_evaluation(d)
+        plot_modes(d.result, e.eigenvalues, e.eigenvectors, characteristic_length=L, axes=[mode_axes[j]],
+                   units=units, modes=[0])
+        mode_axes[j].set_title(f"{d.design} design as {e.model}, weakest mode\n{mode_axes[j].get_title()}")
+    for ax in list(layout_axes[len(drawn):]) + list(mode_axes[len(drawn):]):
+        ax.set_visible(False)
+    middle.suptitle("finger layouts (forces on the object, springs, numbered as fingers[k])")
+    amplitude = 0.15 * L
+    bottom.suptitle(f"weakest mode: displacement $\\varepsilon = a\\,(v_x, v_y, v_\\zeta/L_c)$, a = "
+                    f"{format_length(amplitude, unit, 3)} {unit}, $L_c$ = {format_length(L, unit, 3)} {unit}")
     return fig
 
 
@@ -1100,8 +1509,11 @@ def plot_sweep(x, values_by_mode: Mapping[str, Sequence], *, xlabel: str, ax: Ax
 # ----------------------------------------------------------------------------------------------------------
 
 
-def save_figure(fig: Figure, path, *, dpi: int = 150) -> Path:
+def save_figure(fig: Figure, path, *, dpi: int = 150, size: tuple[float, float] | None = None) -> Path:
     """Write a figure atomically; the format follows the suffix (.png, .svg, .pdf; none means .png).
+
+    ``dpi`` is the resolution of PNG files (dots per inch, > 0); ``size`` = (width, height) in inches resizes
+    the figure first (its layout adapts).
 
     The file is rendered to a temporary file in the same directory and moved into place with
     :func:`os.replace`, so a reader never sees a half-written figure. Creation dates are left out of SVG and
@@ -1118,12 +1530,22 @@ def save_figure(fig: Figure, path, *, dpi: int = 150) -> Path:
     fmt = _FORMATS.get(path.suffix.lower())
     if fmt is None:
         raise GraspInputError("path", str(path), f"unsupported figure format; use one of {sorted(_FORMATS)}")
+    if isinstance(dpi, bool) or not isinstance(dpi, (int, float)) or not (math.isfinite(dpi) and dpi > 0):
+        raise GraspInputError("dpi", dpi, "expected a resolution > 0 (dots per inch)")
+    if size is not None:
+        try:
+            width, height = (float(v) for v in size)
+        except (TypeError, ValueError):
+            raise GraspInputError("size", size, "expected (width, height) in inches") from None
+        if not (0 < width <= 50 and 0 < height <= 50):
+            raise GraspInputError("size", size, "width and height must be in (0, 50] inches")
+        fig.set_size_inches(width, height)
     path.parent.mkdir(parents=True, exist_ok=True)
     metadata = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}[fmt]
     from .results_io import atomic_open
 
     # a fixed hash salt makes SVG element ids, hence the file, reproducible
-    with atomic_open(path, "wb") as stream, rc_context({"svg.hashsalt": "graspopt"}):
+    with atomic_open(path, "wb") as stream, figure_style():
         fig.savefig(stream, format=fmt, dpi=dpi, metadata=metadata, bbox_inches="tight", pad_inches=0.1)
     return path
 
@@ -1169,13 +1591,14 @@ def block_example(half_width: float = 0.03, half_height: float = 0.04, tip_radiu
     return contacts, _Rectangle(half_width, half_height)
 
 
-def render_example_figures(out_dir, result=None, *, suffix: str = ".png") -> dict[str, Path]:
+def render_example_figures(out_dir, result=None, *, suffix: str = ".png", dpi: int = 150) -> dict[str, Path]:
     """Draw the grasp, its modes and its energy landscape and save them into ``out_dir``.
 
     Args:
         out_dir: directory (created if needed).
         result: contacts or a result-like object; default the block example (:func:`block_example`).
         suffix: file format (.png, .svg or .pdf).
+        dpi: resolution of PNG files.
 
     Returns:
         name -> path for ``grasp``, ``modes`` and ``energy``.
@@ -1183,15 +1606,14 @@ def render_example_figures(out_dir, result=None, *, suffix: str = ".png") -> dic
     out_dir = Path(out_dir)
     if result is None:
         contacts, shape = block_example()
-        data = _grasp_data(contacts, shape=shape)
+        data = _grasp_data(contacts, shape=shape, load=None)
     else:
         data = _grasp_data(result)
     values, vectors = _scaled_eigen(data)
+    common = dict(load=data.load, characteristic_length=data.characteristic_length)
     figures = {
         "grasp": plot_grasp(data.contacts, shape=data.shape, load=data.load),
-        "modes": plot_modes(data.contacts, values, vectors, characteristic_length=data.characteristic_length,
-                            shape=data.shape),
-        "energy": plot_energy_landscape(data.contacts, data.load, values, vectors,
-                                        characteristic_length=data.characteristic_length),
+        "modes": plot_modes(data.contacts, values, vectors, shape=data.shape, **common),
+        "energy": plot_energy_landscape(data.contacts, eigenvalues=values, eigenvectors=vectors, **common),
     }
-    return {name: save_figure(fig, out_dir / f"{name}{suffix}") for name, fig in figures.items()}
+    return {name: save_figure(fig, out_dir / f"{name}{suffix}", dpi=dpi) for name, fig in figures.items()}

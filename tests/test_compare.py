@@ -10,7 +10,7 @@ import pytest
 
 import graspopt
 import graspopt.plot
-from graspopt.compare import compare, evaluate_design_modes, friction_loss, plot_comparison
+from graspopt.compare import compare, evaluate_design_modes, friction_loss
 from graspopt.examples import flagship_problem
 from graspopt.model import Contact, Load
 from graspopt.problem import Constraints, FingerSpec, Problem, Variable
@@ -66,8 +66,6 @@ def test_flagship_comparison_and_outputs(tmp_path):
     text = comparison.to_text()
     assert "lambda_min" in text and "N/m" in text
     json.dumps(comparison.to_dict(), allow_nan=False)
-    graspopt.plot.save_figure(plot_comparison(comparison), tmp_path / "compare.png")
-    assert (tmp_path / "compare.png").stat().st_size > 10_000
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -18,6 +18,7 @@ import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import matplotlib.image as mpimg
@@ -29,6 +30,7 @@ from hypothesis import strategies as st
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+import graspopt.shapes as shapes  # noqa: E402
 from graspopt import Contact, GraspInputError, Load
 from graspopt.energy import grasp_energy
 from graspopt.mechanics import grasp_gradient_hessian
@@ -40,11 +42,12 @@ from graspopt.plot import (
     plot_modes,
     plot_sensitivities,
     plot_sweep,
+    plot_sweep_grid,  # noqa: E402
     render_example_figures,
     save_figure,
 )
 
-shapes = pytest.importorskip("graspopt.shapes")
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 W, R_TIP, SX, SY, FN = 0.03, 0.02, 2000.0, 800.0, 10.0
 
@@ -92,6 +95,40 @@ def scaled_eigen(contacts, load, L):
     return np.linalg.eigh(D @ H @ D)
 
 
+def check_layout(fig):
+    """Render with a renderer and check what a reader sees: no two tick labels of an axis overlap, every
+    legend lies inside the figure, and every axis label that names a length, energy or stiffness has a unit."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        for axis in (ax.xaxis, ax.yaxis):
+            boxes = [t.get_window_extent(renderer) for t in axis.get_ticklabels()
+                     if t.get_visible() and t.get_text()]
+            boxes = [b for b in boxes if page.overlaps(b)]
+            for i, first in enumerate(boxes):
+                for second in boxes[i + 1:]:
+                    inter = first.intersection(first, second)
+                    assert inter is None or inter.width * inter.height <= 1.0, (ax.get_title(), axis.axis_name)
+        for label in (ax.get_xlabel(), ax.get_ylabel()):
+            if label and not label.startswith("mode"):
+                assert re.search(r"\((m|mm|N/m|N|J|mJ|\$\\mu\$J|1/m|% per %|N/m per [^)]+)\)", label), label
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None] + list(fig.legends)
+    for legend in legends:
+        box = legend.get_window_extent(renderer)
+        assert page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1 and page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1
+    return renderer
+
+
+def line_width(ax, gid):
+    return by_gid(ax, gid).get_linewidth()
+
+
 def write_png(fig, path):
     written = save_figure(fig, path)
     image = mpimg.imread(written)
@@ -115,7 +152,7 @@ def test_block_example_is_the_notes_grasp():
 def test_grasp_outline_tips_forces_springs_cones(tmp_path):
     shape, contacts = ellipse_grasp()
     load = Load(force=(0.5, -2.0), point=(0.01, 0.005), moment=0.02)
-    fig = plot_grasp(contacts, shape=shape, load=load)
+    fig = plot_grasp(contacts, shape=shape, load=load, units="m")
     assert isinstance(fig, Figure)
     ax = fig.axes[0]
 
@@ -126,6 +163,7 @@ def test_grasp_outline_tips_forces_springs_cones(tmp_path):
 
     forces = []
     springs = []
+    widths = []
     for k, c in enumerate(contacts):
         p = np.array(c.position)
         n = np.array([math.cos(c.angle), math.sin(c.angle)])
@@ -146,7 +184,8 @@ def test_grasp_outline_tips_forces_springs_cones(tmp_path):
             expected)
         assert drawn @ expected > 0
         forces.append(np.linalg.norm(drawn) / np.linalg.norm(expected))
-        # springs: from one anchor along Rot(theta + phi) u1, u2, lengths proportional to s_x, s_y
+        # springs: from one anchor along Rot(theta + phi) u1, u2, to a ground; one drawn length for every
+        # spring, the stiffness in the line width (0.6 + 2 s / s_max points) and in the label
         frame = rot(c.angle + c.stiffness_angle)
         sx_line = line_xy(by_gid(ax, f"spring-{k}-x"))
         sy_line = line_xy(by_gid(ax, f"spring-{k}-y"))
@@ -156,7 +195,14 @@ def test_grasp_outline_tips_forces_springs_cones(tmp_path):
         for axis, line in ((0, sx_line), (1, sy_line)):
             span = line[:, -1] - line[:, 0]
             np.testing.assert_allclose(span / np.linalg.norm(span), frame[:, axis], atol=1e-12)
-            springs.append(np.linalg.norm(span) / c.stiffness[axis])
+            springs.append(np.linalg.norm(span))
+            widths.append((line_width(ax, f"spring-{k}-{'xy'[axis]}") - 0.6) / c.stiffness[axis])
+            ground = line_xy(by_gid(ax, f"ground-{k}-{'xy'[axis]}"))
+            base = ground[:, :2]  # the ground's base line is centred on the spring's far end, across it
+            np.testing.assert_allclose(base.mean(axis=1), line[:, -1], atol=1e-15)
+            assert abs((base[:, 1] - base[:, 0]) @ frame[:, axis]) <= 1e-15
+        assert by_gid(ax, f"stiffness-label-{k}").get_text() == f"{c.stiffness[0]:.4g}, {c.stiffness[1]:.4g} N/m"
+        assert by_gid(ax, f"finger-label-{k}").get_text() == str(k)  # numbered as fingers[k]
         # friction cone only where mu is given: half-angle atan(mu) about n, apex at p
         if c.friction is None:
             assert not [a for a in ax.findobj() if a.get_gid() == f"friction-cone-{k}"]
@@ -167,7 +213,12 @@ def test_grasp_outline_tips_forces_springs_cones(tmp_path):
             mid = math.radians((cone.theta1 + cone.theta2) / 2)
             np.testing.assert_allclose([math.cos(mid), math.sin(mid)], n, atol=1e-12)
     np.testing.assert_allclose(forces, forces[0], rtol=1e-12)  # one force scale
-    np.testing.assert_allclose(springs, springs[0], rtol=1e-12)  # one stiffness scale
+    np.testing.assert_allclose(springs, springs[0], rtol=1e-12)  # one drawn spring length
+    np.testing.assert_allclose(widths, 2.0 / max(max(c.stiffness) for c in contacts), rtol=1e-12)
+    # the force scale bar: its drawn length per newton is the arrows' length per newton
+    force_bar = by_gid(ax, "force-scale-bar")
+    newtons = float(force_bar.txt_label.get_children()[0].get_text().removesuffix(" N"))
+    assert math.isclose(force_bar.size_bar.get_children()[0].get_width() / newtons, forces[0], rel_tol=1e-12)
 
     load_arrow = by_gid(ax, "load")
     np.testing.assert_allclose(load_arrow.xyann, load.point, atol=1e-15)
@@ -206,7 +257,7 @@ def test_grasp_without_shape_draws_local_circles(tmp_path):
         Contact(position=(0.0, -0.04), angle=math.pi / 2, object_curvature=40.0, finger_curvature=-15.0,
                 stiffness=(500.0, 500.0), force=(-3.0, 0.0)),
     ]
-    fig = plot_grasp(contacts)
+    fig = plot_grasp(contacts, load=None)
     ax = fig.axes[0]
     assert not [a for a in ax.findobj() if (a.get_gid() or "").startswith("friction-cone")]
     for k, c in enumerate(contacts):
@@ -230,7 +281,7 @@ def test_grasp_without_shape_draws_local_circles(tmp_path):
 @given(contact=random_contacts(), mu=st.one_of(st.none(), st.floats(0.05, 2.0)))
 def test_grasp_random_contact_force_and_tip(contact, mu):
     contact = contact.replace(friction=mu)
-    fig = plot_grasp([contact], legend=False, scale_bar=False)
+    fig = plot_grasp([contact], load=None, legend=False, scale_bar=False)
     ax = fig.axes[0]
     p = np.array(contact.position)
     n = np.array([math.cos(contact.angle), math.sin(contact.angle)])
@@ -271,23 +322,29 @@ def test_grasp_accepts_result_like_object_and_axes(tmp_path):
 def test_bad_inputs_name_the_field():
     contacts = block_contacts()
     with pytest.raises(GraspInputError, match=r"contacts\[1\]"):
-        plot_grasp([contacts[0], "finger"])
+        plot_grasp([contacts[0], "finger"], load=None)
     with pytest.raises(GraspInputError, match="contacts"):
-        plot_grasp([])
+        plot_grasp([], load=None)
     with pytest.raises(GraspInputError, match="shape"):
-        plot_grasp(contacts, shape=object())
+        plot_grasp(contacts, shape=object(), load=None)
     with pytest.raises(GraspInputError, match="load"):
         plot_grasp(contacts, load=(1.0, 2.0))
     with pytest.raises(GraspInputError, match="ax"):
-        plot_grasp(contacts, ax="axes")
+        plot_grasp(contacts, ax="axes", load=None)
     with pytest.raises(GraspInputError, match="eigenvectors"):
-        plot_modes(contacts, [1.0, 2.0, 3.0], np.eye(2), characteristic_length=0.03)
+        plot_modes(contacts, [1.0, 2.0, 3.0], np.eye(2), characteristic_length=0.03, load=None)
     with pytest.raises(GraspInputError, match="characteristic_length"):
-        plot_modes(contacts, characteristic_length=-1.0)
+        plot_modes(contacts, characteristic_length=-1.0, load=None)
     with pytest.raises(GraspInputError, match="amplitude"):
-        plot_modes(contacts, characteristic_length=0.03, amplitude=0.0)
+        plot_modes(contacts, characteristic_length=0.03, amplitude=0.0, load=None)
     with pytest.raises(GraspInputError, match="axes"):
-        plot_modes(contacts, characteristic_length=0.03, axes=[Figure().add_subplot()])
+        plot_modes(contacts, characteristic_length=0.03, axes=[Figure().add_subplot()], load=None)
+    with pytest.raises(GraspInputError, match="units"):
+        plot_grasp(contacts, load=None, units="inch")
+    # bare contacts carry no load: every function that takes them asks for it
+    for draw in (plot_grasp, plot_modes, plot_energy_landscape):
+        with pytest.raises(GraspInputError, match="load"):
+            draw(contacts)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -299,7 +356,8 @@ def test_modes_are_rigid_motions_of_the_eigenvectors(tmp_path):
     L = shape.characteristic_length
     values, vectors = scaled_eigen(contacts, None, L)
     a = 0.004
-    fig = plot_modes(contacts, values, vectors, characteristic_length=L, shape=shape, amplitude=a)
+    fig = plot_modes(contacts, values, vectors, characteristic_length=L, shape=shape, amplitude=a, load=None,
+                     units="m")
     assert len(fig.axes) == 3
     q = shape.outline(400)
     q = np.hstack([q, q[:, :1]])
@@ -338,7 +396,7 @@ def test_modes_default_amplitude_and_result_like_input(tmp_path):
             moved = rot(a * v[2] / L) @ original + a * v[:2, None]
             np.testing.assert_allclose(line_xy(by_gid(ax, f"outline-displaced-{k}")), moved, atol=1e-15)
     # without eigen-decomposition the figure computes that of D H D itself: same panels
-    fig2 = plot_modes(contacts, characteristic_length=L)
+    fig2 = plot_modes(contacts, characteristic_length=L, load=None)
     for ax, ax2 in zip(fig.axes, fig2.axes, strict=True):
         assert ax.get_title().split("\n")[0] == ax2.get_title().split("\n")[0]
     write_png(fig, tmp_path / "modes_block.png")
@@ -360,7 +418,8 @@ def test_energy_quadratic_model_is_half_a2_lambda(tmp_path):
     L = 0.0391
     values, vectors = scaled_eigen(contacts, None, L)
     amplitudes = np.linspace(-0.02, 0.02, 21)
-    fig = plot_energy_landscape(contacts, None, values, vectors, characteristic_length=L, amplitudes=amplitudes)
+    fig = plot_energy_landscape(contacts, None, values, vectors, characteristic_length=L, amplitudes=amplitudes,
+                                units="m")
     ax = fig.axes[0]
     factor = energy_factor(ax)
     assert ax.get_xlabel().startswith("amplitude $a$ (m)")
@@ -477,25 +536,63 @@ def test_eigenvalue_bars(tmp_path):
         plot_eigenvalues({})
 
 
-def test_sensitivity_bars_grouped_by_finger(tmp_path):
-    names = ["s_x", "s_y", "f_x", "s_x", "s_y", "f_x"]
-    values = [0.5, -0.2, 12.0, 0.4, float("nan"), -3.0]
-    groups = ["finger 1", "finger 1", "finger 1", "finger 2", "finger 2", "finger 2"]
-    units = ["N/m", "N/m", "N", "N/m", "N/m", "N"]
-    fig = plot_sensitivities(names, values, groups=groups, units=units)
+def typical_step(unit, value):
+    """The typical increase the figure states, written again from its documented rule: 1 mm for lengths,
+    1 deg for angles, 1 % of the value, or a fixed step (1/m: 1, N: 0.1, N/m: 1, N m: 1e-3) when the value is 0."""
+    if unit == "m":
+        return 1e-3, "1 mm"
+    if unit == "rad":
+        return math.pi / 180, "1 deg"
+    if value != 0:
+        return 0.01 * abs(value), "1 %"
+    return {"1/m": 1.0, "N": 0.1, "N/m": 1.0, "N m": 1e-3}[unit], None
+
+
+def test_sensitivity_bars_are_changes_for_typical_steps(tmp_path):
+    from graspopt.sensitivity import grasp_sensitivities
+
+    shape, contacts = ellipse_grasp()
+    load = Load(force=(0.0, -1.0), point=(0.01, 0.0))
+    sens = grasp_sensitivities(contacts, load, characteristic_length=shape.characteristic_length)
+    fig = plot_sensitivities(sens)
     ax = fig.axes[0]
-    for g, idx in (("finger 1", [0, 1, 2]), ("finger 2", [3, 4, 5])):
-        widths = [r.get_width() for r in patches(ax, f"sensitivities-{g}")]
-        np.testing.assert_allclose(widths, [values[i] for i in idx], atol=0)
-    labels = [t.get_text() for t in ax.get_yticklabels()]
-    assert labels == [f"{n} ({u})" for n, u in zip(names, units, strict=True)]
-    assert any("n/a" in t.get_text() for t in ax.texts)
     assert "N/m" in ax.get_xlabel()
+    ticks = [t.get_text() for t in ax.get_yticklabels()]
+    heights = {}
+    for g in ["fingers[0]", "fingers[1]", "fingers[2]", "load"]:
+        for bar, label in zip(patches(ax, f"sensitivities-{g}"), [lbl for lbl, k in zip(sens.labels, sens.fingers,
+                                                                 strict=True) if (f"fingers[{k}]" if k >= 0
+                                                                                  else "load") == g], strict=True):
+            heights[label] = bar.get_width()
+    assert set(heights) == set(sens.labels)
+    for i, label in enumerate(sens.labels):
+        step, text = typical_step(sens.units[i], float(sens.values[i]))
+        # the bar is the change of lambda_min for the stated step (first order)
+        expected = step * sens.d_min_eigenvalue_up[i]
+        assert math.isclose(heights[label], expected, rel_tol=1e-12, abs_tol=1e-15)
+        if text is not None:
+            assert f"{label} (+{text})" in ticks
+    # the derivative itself, checked independently on one row: lambda_min of D H D after a finite change
+    i = next(j for j, (k, n) in enumerate(zip(sens.fingers, sens.names, strict=True)) if k == 0 and n == "stiffness_x")
+    h = 1e-3 * contacts[0].stiffness[0]
+    lam = [scaled_eigen([contacts[0].replace(stiffness=(contacts[0].stiffness[0] + d, contacts[0].stiffness[1]))]
+                        + contacts[1:], load, shape.characteristic_length)[0][0] for d in (h, -h)]
+    assert math.isclose((lam[0] - lam[1]) / (2 * h), sens.d_min_eigenvalue_up[i], rel_tol=1e-6)  # central, O(h^2)
+    check_layout(fig)
     write_png(fig, tmp_path / "sensitivities.png")
-    with pytest.raises(GraspInputError, match="groups"):
-        plot_sensitivities(names, values, groups=["a"])
-    with pytest.raises(GraspInputError, match="values"):
-        plot_sensitivities(names, values[:2])
+    # raw derivatives only on request, one panel per unit, never mixed on one axis
+    per_unit = plot_sensitivities(sens, change="per_unit")
+    units = list(dict.fromkeys(sens.units))
+    assert len(per_unit.axes) == len(units)
+    for panel, unit in zip(per_unit.axes, units, strict=True):
+        assert panel.get_xlabel().endswith(f"(N/m per {unit})")
+        assert all(t.get_text().endswith(f"({unit})") for t in panel.get_yticklabels())
+    elastic = plot_sensitivities(sens, change="elasticity").axes[0]
+    assert "%" in elastic.get_xlabel()
+    with pytest.raises(GraspInputError, match="change"):
+        plot_sensitivities(sens, change="raw")
+    with pytest.raises(GraspInputError, match="sensitivity"):
+        plot_sensitivities([1.0, 2.0])
 
 
 def test_error_budget(tmp_path):
@@ -570,7 +667,9 @@ def test_functions_draw_into_given_axes():
     contacts = block_contacts()
     values, vectors = scaled_eigen(contacts, None, 0.03)
     assert plot_eigenvalues({"a": values}, ax=axes[0]) is fig
-    assert plot_sensitivities(["s_x"], [1.0], ax=axes[1]) is fig
+    from graspopt.sensitivity import grasp_sensitivities
+
+    assert plot_sensitivities(grasp_sensitivities(contacts, None, characteristic_length=0.03), ax=axes[1]) is fig
     assert plot_error_budget({"s_x": 1.0}, [0.5, 1.0], ax=axes[2]) is fig
     assert plot_sweep([1, 2], {"m": ([1, 2], [0, 0], [1, 1])}, xlabel="p (m)", ax=axes[3]) is fig
     assert plot_energy_landscape(contacts, None, values, vectors, characteristic_length=0.03,
@@ -578,8 +677,9 @@ def test_functions_draw_into_given_axes():
     assert isinstance(axes[4], Axes) and len(axes[4].lines) >= 6
     sub = Figure().subfigures(1, 2)[1]
     sub_axes = [sub.add_subplot(1, 3, i + 1) for i in range(3)]
-    assert plot_modes(contacts, values, vectors, characteristic_length=0.03, axes=sub_axes) is sub_axes[0].get_figure(
-        root=True)
+    assert plot_modes(contacts, values, vectors, characteristic_length=0.03, axes=sub_axes,
+                      load=None) is sub_axes[0].get_figure(root=True)
+    assert sub._suptitle is None  # the caller's axes: no title added over them
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -640,3 +740,213 @@ def test_render_example_figures_with_result(tmp_path):
     paths = render_example_figures(tmp_path / "out", result, suffix=".svg")
     assert sorted(paths) == ["energy", "grasp", "modes"]
     assert all(p.suffix == ".svg" and p.stat().st_size > 1000 for p in paths.values())
+
+
+# ---------------------------------------------------------------------------------------------------------
+# numbers printed = numbers of the object drawn; repeated and zero eigenvalues
+
+
+def title_value(ax):
+    return float(re.search(r"= (\S+) N/m", ax.get_title()).group(1))
+
+
+def test_modes_figure_prints_the_eigenvalues_of_the_grasp_with_its_load():
+    from graspopt.analysis import analyze
+
+    contacts = block_contacts()
+    load = Load(force=(0.0, -3.0), point=(0.004, 0.012))  # above the centre: the load changes H_zeta_zeta
+    L = 0.03
+    with_load = scaled_eigen(contacts, load, L)[0]
+    without = scaled_eigen(contacts, None, L)[0]
+    assert np.max(np.abs(with_load - without) / with_load) > 1e-3  # the load matters at 4 digits
+    fig = plot_modes(contacts, load=load, characteristic_length=L)
+    for i, ax in enumerate(fig.axes):
+        assert math.isclose(title_value(ax), with_load[i], rel_tol=5e-4)
+    report = analyze(contacts, load, characteristic_length=L)
+    for ax, value in zip(plot_modes(report).axes, report.eigenvalues, strict=True):
+        assert math.isclose(title_value(ax), value, rel_tol=5e-4)
+    energy = plot_energy_landscape(report)
+    shown = [float(re.search(r"= (\S+) N/m", t.get_text()).group(1)) for t in energy.legends[0].get_texts()
+             if "N/m" in t.get_text()]
+    np.testing.assert_allclose(shown, report.eigenvalues, rtol=5e-4)
+
+
+def test_repeated_and_zero_eigenvalues_are_said():
+    # block with s_x = s_y = s and r = w - s w^2 / f_n: H = diag(2 s, 2 s, 2 s w^2 + 2 f_n (r - w)) = diag(2s, 2s, 0)
+    s_, w, fn = 200.0, 0.03, 10.0
+    r = w - s_ * w**2 / fn
+    common = dict(object_curvature=0.0, finger_curvature=1 / r, stiffness=(s_, s_), force=(-fn, 0.0),
+                  stiffness_angle=math.pi)
+    contacts = [Contact(position=(w, 0.0), angle=math.pi, **common), Contact(position=(-w, 0.0), angle=0.0, **common)]
+    values = scaled_eigen(contacts, None, w)[0]
+    assert abs(values[0]) <= 1e-9 * values[-1] and math.isclose(values[1], 2 * s_) and math.isclose(values[2], 2 * s_)
+    fig = plot_modes(contacts, load=None, characteristic_length=w)
+    assert "= 0 N/m" in fig.axes[0].get_title()
+    assert "(repeated)" in fig.axes[1].get_title() and "(repeated)" in fig.axes[2].get_title()
+    assert "(repeated)" not in fig.axes[0].get_title()
+    note = by_gid(fig, "repeated-note").get_text()
+    assert "$\\lambda_2$ = $\\lambda_3$ = 400 N/m" in note and "arbitrary basis" in note
+    check_layout(fig)
+    # a simple spectrum says nothing
+    assert not [a for a in plot_modes(block_contacts(), load=None).findobj() if a.get_gid() == "repeated-note"]
+    bars = plot_eigenvalues({"design": values}).axes[0]
+    assert [t.get_text() for t in bars.texts if t.get_text()][:3] == ["0", "400", "400"]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# sweeps
+
+
+def test_sweep_legend_lists_only_modes_with_data():
+    x = np.array([1.0, 2.0, 3.0])
+    nan = np.full(3, np.nan)
+    fig = plot_sweep(x, {"rolling": (x, x - 1, x + 1), "sliding": (nan, nan, nan)}, xlabel="p (m)")
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["rolling: range over starts", "rolling: best"]
+    assert not [a for a in ax.findobj() if (a.get_gid() or "").endswith("sliding")]
+    check_layout(fig)
+
+
+def test_sweep_grid_heat_map_and_lines(tmp_path):
+    from matplotlib.colors import to_rgba
+
+    x = np.array([0.5, 1.0, 2.0])
+    y = np.array([300.0, 100.0])  # unsorted on purpose
+    rolling = np.array([[1.0, 2.0, np.nan], [3.0, 4.0, 5.5]])
+    fig = plot_sweep_grid(x, y, {"rolling": rolling, "sliding": np.full((2, 3), np.nan)},
+                          xlabel="tip curvature (1/m)", ylabel="stiffness budget (N/m)")
+    panels = [ax for ax in fig.axes if ax.get_title()]
+    assert [ax.get_title() for ax in panels] == ["rolling"]  # a mode without data gets no panel
+    ax = panels[0]
+    mesh = by_gid(ax, "sweep-grid-rolling")
+    grid = np.ma.filled(mesh.get_array().reshape(2, 3).astype(float), np.nan)
+    np.testing.assert_array_equal(grid, rolling[::-1])  # rows in ascending y: 100, 300
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["100", "300"]
+    texts = sorted(float(t.get_text()) for t in ax.texts if t.get_gid() == "sweep-value-rolling")
+    assert texts == sorted(v for v in rolling.ravel() if np.isfinite(v))
+    assert len([p for p in ax.patches if p.get_gid() == "sweep-failed-rolling"]) == 1
+    colorbar = [a for a in fig.axes if a not in panels][0]
+    assert colorbar.get_ylabel().endswith("(N/m)")
+    assert to_rgba(mesh.cmap(mesh.norm(5.5))) == to_rgba(mesh.cmap(1.0))  # the scale ends at the data
+    check_layout(fig)
+    write_png(fig, tmp_path / "grid.png")
+    lines = plot_sweep_grid(x, y, {"rolling": rolling}, xlabel="tip curvature (1/m)",
+                            ylabel="stiffness budget (N/m)", kind="lines")
+    ax = lines.axes[0]
+    for i in range(2):  # one curve per value of the other parameter
+        np.testing.assert_array_equal(line_xy(by_gid(ax, f"sweep-rolling-{i}")), np.vstack([x, rolling[i]]))
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "rolling, stiffness budget (N/m) = 100", "rolling, stiffness budget (N/m) = 300"]
+    check_layout(lines)
+    with pytest.raises(GraspInputError, match="values_by_mode"):
+        plot_sweep_grid(x, y, {"rolling": rolling.T}, xlabel="a (m)", ylabel="b (N)")
+
+
+# ---------------------------------------------------------------------------------------------------------
+# rolling vs sliding
+
+
+def test_comparison_figure_reads_the_comparison(tmp_path):
+    import graspopt
+    from graspopt.plot import plot_comparison
+
+    problem = graspopt.load_problem(PROBLEMS / "block.toml")
+    comparison = graspopt.compare(problem, multistart=1)
+    fig = plot_comparison(comparison)
+    top, middle, bottom = fig.subfigs
+    bars_ax = top.axes[0]
+    for name, d in comparison.designs.items():
+        for model, e in d.evaluations.items():
+            heights = [r.get_height() for r in patches(bars_ax, f"eigenvalues-{name} design as {model}")]
+            np.testing.assert_array_equal(heights, np.sort(e.eigenvalues))
+    # the sliding design of the block has a zero eigenvalue (2.8e-14 N/m in the result): printed as 0
+    assert comparison.designs["sliding"].min_eigenvalue < 1e-9
+    labels = [t.get_text() for t in bars_ax.texts]
+    assert "0" in labels and not any("e-" in t for t in labels)
+    # legend right of the bars, inside the figure
+    renderer = check_layout(fig)
+    assert bars_ax.get_legend().get_window_extent(renderer).x0 >= bars_ax.get_window_extent(renderer).x1
+    # each design's finger layout, from its own result
+    for ax, d in zip(middle.axes, comparison.designs.values(), strict=True):
+        assert d.design in ax.get_title() and str(d.status) in ax.get_title()
+        for k, c in enumerate(d.result.contacts):
+            np.testing.assert_allclose(by_gid(ax, f"force-{k}").xyann, c.position, atol=1e-15)
+    # the displacement is stated over the mode panels only
+    assert fig._suptitle is None and middle._suptitle is not None
+    assert "displacement" in bottom._suptitle.get_text() and "displacement" not in middle._suptitle.get_text()
+    for ax, d in zip(bottom.axes, comparison.designs.values(), strict=True):
+        assert math.isclose(title_value(ax) if "= 0 N/m" not in ax.get_title() else 0.0,
+                            float(np.where(abs(d.min_eigenvalue) < 1e-9, 0.0, d.min_eigenvalue)), rel_tol=5e-4)
+    write_png(fig, tmp_path / "compare.png")
+
+
+def test_failed_designs_are_named_on_the_bars():
+    fig = plot_eigenvalues({"rolling": [1.0, 2.0, 3.0]}, failed=["sliding (infeasible)"])
+    assert by_gid(fig, "failed-designs").get_text() == "no eigenvalues (failed): sliding (infeasible)"
+
+
+# ---------------------------------------------------------------------------------------------------------
+# style, units, layout
+
+
+def test_style_is_a_context_not_global_state():
+    import matplotlib
+
+    from graspopt.style import STYLE
+
+    before = dict(matplotlib.rcParams)
+    fig = plot_grasp(block_contacts(), load=None)
+    assert dict(matplotlib.rcParams) == before
+    ax = fig.axes[0]
+    assert ax.xaxis.label.get_fontsize() == STYLE["axes.labelsize"]
+    assert ax.get_xticklabels()[0].get_fontsize() == STYLE["xtick.labelsize"]
+
+
+def test_units_mm_label_the_metre_data():
+    contacts = block_contacts()
+    fig = plot_grasp(contacts, load=None)  # auto: a 6 cm block is drawn in mm
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "x (mm)" and ax.get_ylabel() == "y (mm)"
+    check_layout(fig)
+    for tick, text in zip(ax.get_xticks(), ax.get_xticklabels(), strict=True):
+        if text.get_text():
+            assert math.isclose(float(text.get_text()), tick * 1e3, rel_tol=1e-9, abs_tol=1e-9)
+    bar = by_gid(ax, "scale-bar")
+    width = bar.size_bar.get_children()[0].get_width()
+    assert bar.txt_label.get_children()[0].get_text() == f"{width * 1e3:g} mm"
+    np.testing.assert_allclose(line_xy(by_gid(ax, "contacts")), np.array([c.position for c in contacts]).T)
+    assert plot_grasp(contacts, load=None, units="m").axes[0].get_xlabel() == "x (m)"
+
+
+def test_every_figure_type_is_laid_out_cleanly():
+    from graspopt.shape_plots import plot_shapes
+
+    shape, contacts = ellipse_grasp()
+    load = Load(force=(0.0, -2.0), point=(0.005, 0.0))
+    L = shape.characteristic_length
+    values, vectors = scaled_eigen(contacts, load, L)
+    result = SimpleNamespace(contacts=tuple(contacts), problem=SimpleNamespace(shape=shape, load=load),
+                             eigenvalues=values, eigenvectors=vectors, characteristic_length=L)
+    for fig in (plot_grasp(result), plot_modes(result), plot_energy_landscape(result),
+                plot_eigenvalues({"rolling": values, "sliding": values * 0.5}),
+                plot_error_budget({"s_x": 3.0, "f_x": -12.0}, [0.5, 1.0, 2.0]),
+                plot_sweep([1.0, 2.0], {"rolling": ([1.0, 2.0], [0.5, 1.5], [1.5, 2.5])}, xlabel="p (m)"),
+                plot_shapes({"ellipse": shape})):
+        check_layout(fig)
+
+
+def test_layout_check_detects_crowding():
+    # the checker itself: crowded tick labels and a legend outside the figure are caught
+    fig = Figure(figsize=(1.5, 1.5))
+    ax = fig.add_subplot()
+    ax.set_xticks(np.arange(40))
+    ax.set_xlabel("x (m)")
+    with pytest.raises(AssertionError):
+        check_layout(fig)
+    fig = Figure(figsize=(3, 3))
+    ax = fig.add_subplot()
+    ax.plot([0, 1], [0, 1], label="a line")
+    ax.set_xlabel("x (m)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.5, 1.0))
+    with pytest.raises(AssertionError):
+        check_layout(fig)

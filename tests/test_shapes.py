@@ -10,16 +10,13 @@ import dataclasses
 import functools
 import json
 import math
-from pathlib import Path
 
 import casadi as ca
-import matplotlib
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from graspopt.shape_plots import plot_shapes
 from graspopt.shapes import (
     SHAPE_KEYS,
     Circle,
@@ -37,10 +34,7 @@ from graspopt.shapes import (
     shape_from_dict,
 )
 
-matplotlib.use("Agg")
-
 TWO_PI = 2.0 * math.pi
-FIGURE = Path(__file__).resolve().parents[1] / "results" / "figures" / "shapes.png"
 
 # ----------------------------------------------------------------------------------------------------------
 # test shapes (built once: fitting a curve takes a few tens of ms)
@@ -736,20 +730,3 @@ def test_shapes_are_frozen_and_hashable():
     assert Ellipse(semi_axes=[0.05, 0.03]).semi_axes == (0.05, 0.03)
 
 
-# ----------------------------------------------------------------------------------------------------------
-# figure
-
-
-def test_shapes_figure():
-    shapes = {
-        "Circle(radius=0.04)": SMOOTH["circle"],
-        "Ellipse(semi_axes=(0.05, 0.03))": SMOOTH["ellipse"],
-        "Superellipse((0.05, 0.03), n=4)": SMOOTH["superellipse4"],
-        "RoundedRectangle((0.05, 0.03), r=0.01)": RR,
-        "curve through 60 ellipse points": ELLIPSE_FIT,
-        "curve through 40 bean points (concave)": BEAN,
-    }
-    path = plot_shapes(shapes, FIGURE)
-    assert path == FIGURE and FIGURE.stat().st_size > 20_000
-    image = matplotlib.image.imread(FIGURE)
-    assert image.ndim == 3 and image.shape[0] > 500 and image.shape[1] > 1000
