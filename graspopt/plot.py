@@ -787,12 +787,12 @@ def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, load=_REQUIRED,
                 extent.add(centre)
         v = np.round(vectors[:, i], 2) + 0.0  # no "-0.00"
         mark = " (repeated)" if i in repeated else ""
-        ax.set_title(f"mode {modes[i] + 1}: $\\lambda$ = {_number(shown[i])} N/m{mark}\n"
-                     f"v = ({v[0]:.2f}, {v[1]:.2f}, {v[2]:.2f})")
+        ax.set_title(f"$\\lambda_{modes[i] + 1}$ = {_number(shown[i])} N/m{mark}\n"
+                     f"v = ({v[0]:.2f}, {v[1]:.2f}, {v[2]:.2f})", fontsize=7.5)
     for ax in axes:
         extent.apply(ax)
         set_length_axes(ax, unit)
-        ax.xaxis.set_major_locator(MaxNLocator(4))
+        ax.xaxis.set_major_locator(MaxNLocator(3 if len(axes) > 2 else 4))
         ax.yaxis.set_major_locator(MaxNLocator(5))
     note = _repeated_note(all_values) if repeated else ""
     if own_figure:
@@ -800,9 +800,8 @@ def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, load=_REQUIRED,
                    Line2D([], [], color=SERIES_COLOURS[0], lw=1.6, label="displaced"),
                    Line2D([], [], marker="x", mew=1.8, ls="none", color=OKABE_ITO["vermillion"],
                           label="centre of rotation")]
-        fig.suptitle(f"displacement $\\varepsilon = a\\,(v_x, v_y, v_\\zeta/L_c)$, a = "
-                     f"{format_length(a, unit, 3)} {unit}, $L_c$ = {format_length(L, unit, 3)} {unit} "
-                     "(eigenvectors of $DHD$)")
+        fig.suptitle(f"eigenvectors v of $DHD$ as displacements $\\varepsilon = a\\,(v_x, v_y, v_\\zeta/L_c)$\n"
+                     f"a = {format_length(a, unit, 3)} {unit}, $L_c$ = {format_length(L, unit, 3)} {unit}")
         fig.legend(handles=handles, loc="outside lower center", ncols=3)
         if note:
             fig.text(0.5, 0.0, note, ha="center", va="bottom", fontsize=7.5, color=OKABE_ITO["vermillion"],
@@ -1249,9 +1248,9 @@ def plot_error_budget(contributions, monte_carlo_losses=None, *, total: str = "r
     ax.axvline(0.0, color="0.3", lw=0.8)
     ax.set_xlabel(r"loss of $\lambda_{min}$ (N/m)")
     if own_figure:
-        fig.legend(loc="outside right upper", fontsize=8, frameon=False)
+        fig.legend(loc="outside lower center", ncols=2, fontsize=7)
     else:
-        ax.legend(fontsize=7, frameon=False, loc="best")
+        ax.legend(fontsize=7, loc="best")
     return fig
 
 

@@ -410,11 +410,29 @@ def test_json_ready_is_strict_json():
 
 
 def test_analyze_and_compare_write_their_figures(tmp_path):
-    from graspopt import cli
+    """The figures are written with the figure options, and what they show is read from the report drawn."""
+    import re
+
+    import matplotlib.image as mpimg
+
+    from graspopt import analysis, plot
 
     out = tmp_path / "fig"
-    assert cli.main(["analyze", str(PROBLEMS / "block.toml"), "--out", str(out), "--quiet"]) == 0
+    assert cli.main(["analyze", str(PROBLEMS / "block.toml"), "--out", str(out), "--quiet", "--dpi", "80",
+                     "--figsize", "4x3", "--units", "m"]) == 0
     for name in ("grasp", "modes", "sensitivities", "error_budget"):
-        assert (out / f"analysis_{name}.png").stat().st_size > 5_000, name
-    assert cli.main(["compare", str(PROBLEMS / "block.toml"), "--out", str(out), "--quiet", "--multistart", "2"]) == 0
-    assert (out / "compare.json").exists() and (out / "compare_designs.png").stat().st_size > 5_000
+        image = mpimg.imread(out / f"analysis_{name}.png")
+        # 4 x 3 inches at 80 dpi, give or take the tight bounding box (0.1 inch padding, a title's overhang)
+        assert 0.8 * 4 * 80 <= image.shape[1] <= 4.5 * 80 and 0.8 * 3 * 80 <= image.shape[0] <= 3.5 * 80, name
+    problem = load_problem(PROBLEMS / "block.toml")
+    report = analysis.analyze(problem)
+    kit = cli._FigureKit(plot=plot, units="m")
+    figures = {stem: draw() for stem, draw in cli._analysis_figures(kit, analysis, report, problem)}
+    assert set(figures) == {"grasp", "modes", "sensitivities", "error_budget"}
+    shown = [float(re.search(r"= (\S+) N/m", ax.get_title()).group(1)) for ax in figures["modes"].axes]
+    np.testing.assert_allclose(shown, report.eigenvalues, rtol=5e-4)  # the report's eigenvalues, load included
+    assert figures["grasp"].axes[0].get_xlabel() == "x (m)"
+    assert cli.main(["compare", str(PROBLEMS / "block.toml"), "--out", str(out), "--quiet", "--multistart", "2",
+                     "--format", "svg"]) == 0
+    assert (out / "compare.json").exists()
+    assert (out / "compare_designs.svg").read_text().lstrip().startswith(("<?xml", "<svg"))
