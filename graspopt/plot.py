@@ -786,7 +786,7 @@ def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, load=_REQUIRED,
                 rc.set_gid("rotation-centre")
                 extent.add(centre)
         v = np.round(vectors[:, i], 2) + 0.0  # no "-0.00"
-        mark = " (repeated)" if i in repeated else ""
+        mark = ("" if i not in repeated else " (repeated)" if own_figure else " (repeated:\nany basis of its eigenspace)")
         ax.set_title(f"$\\lambda_{modes[i] + 1}$ = {_number(shown[i])} N/m{mark}\n"
                      f"v = ({v[0]:.2f}, {v[1]:.2f}, {v[2]:.2f})", fontsize=7.5)
     for ax in axes:
@@ -802,13 +802,9 @@ def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, load=_REQUIRED,
                           label="centre of rotation")]
         fig.suptitle(f"eigenvectors v of $DHD$ as displacements $\\varepsilon = a\\,(v_x, v_y, v_\\zeta/L_c)$\n"
                      f"a = {format_length(a, unit, 3)} {unit}, $L_c$ = {format_length(L, unit, 3)} {unit}")
-        fig.legend(handles=handles, loc="outside lower center", ncols=3)
-        if note:
-            fig.text(0.5, 0.0, note, ha="center", va="bottom", fontsize=7.5, color=OKABE_ITO["vermillion"],
-                     gid="repeated-note", wrap=True)
-    elif note:
-        axes[0].text(0.02, 0.02, note.replace(": ", ":\n", 1), transform=axes[0].transAxes, fontsize=6.5,
-                     va="bottom", ha="left", color=OKABE_ITO["vermillion"], gid="repeated-note")
+        legend = fig.legend(handles=handles, loc="outside lower center", ncols=3, title=note or None)
+        if note:  # the legend's title: laid out with it, below the panels
+            legend.get_title().set(color=OKABE_ITO["vermillion"], fontsize=7.5, gid="repeated-note")
     return fig
 
 

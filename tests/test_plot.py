@@ -122,6 +122,16 @@ def check_layout(fig):
     for legend in legends:
         box = legend.get_window_extent(renderer)
         assert page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1 and page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1
+    # figure-level legends, titles and notes (of the figure and its subfigures) do not cover one another
+    containers = [fig, *fig.subfigs]
+    own = [a for f in containers for a in (*f.legends, f._suptitle, f._supxlabel, *f.texts)
+           if a is not None and a.get_visible() and (not hasattr(a, "get_text") or a.get_text())]
+    own = list({id(a): a for a in own}.values())  # a suptitle is also one of the figure's texts
+    boxes = [a.get_window_extent(renderer) for a in own]
+    for i, first in enumerate(boxes):
+        for second in boxes[i + 1:]:
+            inter = first.intersection(first, second)
+            assert inter is None or inter.width * inter.height <= 1.0, "figure-level texts overlap"
     return renderer
 
 
