@@ -7,17 +7,20 @@ optimized; the only computations are closed forms (:func:`graspopt.mechanics.gra
 energy reference (:func:`graspopt.energy.grasp_energy`) and, where no eigen-decomposition is given, a 3x3
 ``numpy.linalg.eigh`` of the scaled stiffness matrix.
 
-Conventions (``shared/NOTES.md``): the base frame is the initial object frame; a displacement
+Conventions (docs/conventions.md): the base frame is the initial object frame; a displacement
 ``eps = (x, y, zeta)`` (m, m, rad) moves an object point ``q`` to ``Rot(zeta) q + (x, y)``. Eigenvalues and
 eigenvectors are those of the scaled matrix ``D H D`` with ``D = diag(1, 1, 1/L_c)`` (N/m), eigenvectors as
 the *columns* of a (3, m) array (``numpy.linalg.eigh`` layout); the eigenvector ``v`` corresponds to the
 displacement ``eps = D v = (v_x, v_y, v_zeta / L_c)``.
 
 The figures are :class:`matplotlib.figure.Figure` objects built without ``pyplot``, so they render on any
-machine without a display and never touch the global pyplot state. Every function takes an optional ``ax``
-(or ``axes``) to draw into and returns the figure. Colours are the Okabe-Ito colour-blind-safe palette, and
-line styles/hatches double the colour cue. Lengths are in metres on every drawing axis, with equal aspect.
-:func:`save_figure` writes PNG by default, SVG or PDF by suffix, atomically.
+machine without a display and never touch the global pyplot state. The plot contract: every function takes the
+result or report it draws (bare contacts need ``load=``), accepts ``ax`` (or ``axes``) to draw into, returns
+the Figure, and adds no figure title over axes the caller gave. Every function draws inside the one style of
+:mod:`graspopt.style` (an rcParams context, no global state). Colours are the Okabe-Ito colour-blind-safe
+palette, and line styles/hatches double the colour cue. Drawn data are in SI units (m); tick labels show mm
+for objects under 1 m (``units="auto"``) or the unit asked for. :func:`save_figure` writes PNG by default, SVG
+or PDF by suffix, atomically.
 """
 
 from __future__ import annotations
@@ -786,7 +789,7 @@ def plot_modes(grasp, eigenvalues=None, eigenvectors=None, *, load=_REQUIRED,
                 rc.set_gid("rotation-centre")
                 extent.add(centre)
         v = np.round(vectors[:, i], 2) + 0.0  # no "-0.00"
-        mark = ("" if i not in repeated else " (repeated)" if own_figure else " (repeated:\nany basis of its eigenspace)")
+        mark = "" if i not in repeated else " (repeated)" if own_figure else " (repeated:\nany basis of its eigenspace)"
         ax.set_title(f"$\\lambda_{modes[i] + 1}$ = {_number(shown[i])} N/m{mark}\n"
                      f"v = ({v[0]:.2f}, {v[1]:.2f}, {v[2]:.2f})", fontsize=7.5)
     for ax in axes:
@@ -1571,7 +1574,7 @@ class _Rectangle:
 
 def block_example(half_width: float = 0.03, half_height: float = 0.04, tip_radius: float = 0.02,
                   stiffness=(2000.0, 800.0), normal_force: float = 10.0, friction: float | None = 0.5):
-    """The block grasp of ``shared/NOTES.md``: two rolling fingers on opposite flat faces.
+    """The block grasp of the Cutkosky-Kao check (as problems/block.toml): two rolling fingers on opposite faces.
 
     Fingers at ``(+-w, 0)``, pointing into the block (angles pi and 0), kappa_o = 0, hemispherical tips of
     radius r, phi = pi, normal force f_n: ``H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w))``.

@@ -1,6 +1,6 @@
 """Figures (graspopt.plot): they render headless and their artists carry the right data.
 
-Expected geometry is derived here by hand from the conventions of NOTES.md, never read back from plot.py:
+Expected geometry is derived here by hand from the conventions of docs/conventions.md, never read back from plot.py:
 
 * L_f's x axis n = (cos theta, sin theta) points into the object; the finger lies on the -x side, so a
   fingertip of curvature kappa_f is the circle of radius |1/kappa_f| about ``p - (1/kappa_f) n``, and touches
@@ -58,7 +58,8 @@ def rot(angle):
 
 
 def block_contacts(friction=0.5):
-    """NOTES.md block: fingers at (+-w, 0) on flat faces, pointing into the block (angles pi and 0)."""
+    """The Cutkosky-Kao block (as problems/block.toml): fingers at (+-w, 0) on flat faces, pointing into the block
+    (angles pi and 0)."""
     common = dict(object_curvature=0.0, finger_curvature=1 / R_TIP, stiffness=(SX, SY), force=(-FN, 0.0),
                   stiffness_angle=math.pi, friction=friction)
     return [Contact(position=(W, 0.0), angle=math.pi, **common), Contact(position=(-W, 0.0), angle=0.0, **common)]
@@ -152,7 +153,7 @@ def write_png(fig, path):
 
 
 def test_block_example_is_the_notes_grasp():
-    # The test grasp itself: H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w)) and G = 0 (NOTES.md).
+    # The test grasp itself: H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w)) and G = 0 (problems/block.toml).
     G, H = grasp_gradient_hessian(block_contacts())
     expected = np.diag([2 * SX, 2 * SY, 2 * SY * W**2 + 2 * FN * (R_TIP - W)])
     assert np.max(np.abs(H - expected)) <= 1e-12 * np.max(np.abs(expected))
@@ -960,3 +961,31 @@ def test_layout_check_detects_crowding():
     ax.legend(loc="upper left", bbox_to_anchor=(1.5, 1.0))
     with pytest.raises(AssertionError):
         check_layout(fig)
+
+
+@pytest.mark.slow
+def test_gallery_commands_render(tmp_path):
+    """docs/figures.md: every figure type shown, each produced by its documented command (run into tmp_path)."""
+    import importlib.util
+
+    import graspopt.plot
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("readme_figures", root / "tools" / "readme_figures.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    text = (root / "docs" / "figures.md").read_text()
+    gallery = tool.gallery_section(text)
+    for name in graspopt.plot.__all__:  # every figure function is in the gallery or the function list
+        if name.startswith("plot_"):
+            assert f"`{name}(" in text, name
+    for name in ("plot_grasp", "plot_modes", "plot_energy", "sensitivities", "error budget", "plot_sweep",
+                 "sweep grid", "plot_shapes", "compare"):
+        assert name.split("_")[-1] in gallery, name
+    images = tool.render_gallery(tmp_path)
+    assert len(images) >= 9
+    for image in images:
+        pixels = mpimg.imread(image)
+        assert pixels.ndim == 3 and np.ptp(pixels[..., :3]) > 0, image.name
+        assert (root / "results" / "figures" / image.name).exists(), image.name  # the gallery shows it
+    assert not list(Path.cwd().glob("sweep*.png"))  # the Python blocks wrote into tmp_path, not here

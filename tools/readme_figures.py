@@ -1,35 +1,82 @@
-"""Regenerate the figures the README shows (results/figures/): the flagship grasp, its modes, its energy
-landscape, the rolling-vs-sliding comparison and the shapes of the catalog.
+"""Regenerate the gallery of docs/figures.md and the figures the README shows (results/figures/).
+
+Runs every command and Python block of the gallery section of docs/figures.md (``OUT`` is the output
+directory) and copies the images the gallery shows into results/figures/. The test suite runs the same
+gallery into a temporary directory (``render_gallery``).
 
     python tools/readme_figures.py
 """
 
 from __future__ import annotations
 
+import re
+import shlex
+import shutil
+import tempfile
 from pathlib import Path
 
-import graspopt
-from graspopt.plot import plot_comparison, render_example_figures, save_figure
-from graspopt.shape_plots import plot_shapes
-from graspopt.shapes import Circle, Ellipse, RoundedRectangle, Superellipse
+ROOT = Path(__file__).resolve().parent.parent
+GALLERY = ROOT / "docs" / "figures.md"
+OUT = ROOT / "results" / "figures"
+#: files the commands write under another name than the gallery (and the README) show them
+RENAMED = {"compare_designs.png": "compare.png"}
 
-OUT = Path(__file__).resolve().parent.parent / "results" / "figures"
+
+def gallery_section(text: str) -> str:
+    """The text of the "## Gallery" section."""
+    match = re.search(r"^## Gallery\n(.*?)(?=^## )", text, flags=re.S | re.M)
+    if match is None:
+        raise ValueError("docs/figures.md has no '## Gallery' section")
+    return match.group(1)
+
+
+def gallery_steps(text: str) -> list[tuple[str, str, list[str]]]:
+    """``("sh", command, files written)`` and ``("python", code, [])`` of the gallery, in order."""
+    steps = []
+    for kind, body in re.findall(r"^```(sh|python)\n(.*?)^```", gallery_section(text), flags=re.S | re.M):
+        if kind == "python":
+            steps.append(("python", body, []))
+            continue
+        for line in body.splitlines():
+            command, _, comment = line.partition("#")
+            if command.strip().startswith("graspopt "):
+                files = comment.split("writes", 1)[1].split() if "writes" in comment else []
+                steps.append(("sh", command.strip(), files))
+    return steps
+
+
+def gallery_images(text: str) -> list[str]:
+    """The file names of the images the gallery shows (from results/figures/)."""
+    return re.findall(r"!\[[^\]]*\]\(\.\./results/figures/([^)]+)\)", gallery_section(text))
+
+
+def render_gallery(out: Path) -> list[Path]:
+    """Run the gallery into ``out``; return the images it shows, as written there."""
+    from graspopt import cli
+
+    out = Path(out)
+    text = GALLERY.read_text()
+    for kind, body, files in gallery_steps(text):
+        if kind == "python":
+            code = body.replace('Path("results/figures")', f"Path({str(out)!r})")
+            exec(compile(code, f"{GALLERY}:gallery", "exec"), {"__name__": "__gallery__"})  # noqa: S102
+            continue
+        run = out / "runs" / str(abs(hash(body)))
+        args = [str(run) if word == "OUT" else word for word in shlex.split(body)[1:]]
+        status = cli.main([*args, "--quiet"])
+        if status != 0:
+            raise RuntimeError(f"{body!r} exited with {status}")
+        for name in files:
+            shutil.copyfile(run / name, out / RENAMED.get(name, name))
+    return [out / name for name in gallery_images(text)]
 
 
 def main() -> None:
-    problem = graspopt.load_problem(Path(__file__).resolve().parent.parent / "problems" / "flagship.toml")
-    result = graspopt.solve(problem)
-    written = render_example_figures(OUT, result)
-    comparison = graspopt.compare(problem)
-    written["compare"] = save_figure(plot_comparison(comparison), OUT / "compare.png", dpi=110)
-    shapes = {"Circle(radius=0.04)": Circle(radius=0.04),
-              "Ellipse(semi_axes=(0.05, 0.03))": Ellipse(semi_axes=(0.05, 0.03)),
-              "Superellipse((0.05, 0.03), n=4)": Superellipse(semi_axes=(0.05, 0.03), exponent=4.0),
-              "RoundedRectangle((0.05, 0.03), r=0.01)": RoundedRectangle(half_size=(0.05, 0.03),
-                                                                         corner_radius=0.01)}
-    written["shapes"] = save_figure(plot_shapes(shapes, ncols=2), OUT / "shapes.png", dpi=110)
-    for name, path in written.items():
-        print(f"{name}: {path}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for image in render_gallery(Path(tmp)):
+            OUT.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(image, OUT / image.name)
+            print(f"{OUT / image.name}")
 
 
 if __name__ == "__main__":
