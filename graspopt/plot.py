@@ -900,7 +900,6 @@ def plot_energy_landscape(contacts, load=_REQUIRED, eigenvalues=None, eigenvecto
         raise GraspInputError("amplitudes", amplitudes, "expected at least two finite amplitudes (m)")
     G, H = grasp_gradient_hessian(data.contacts, data.load)
     own_figure = ax is None
-    fig, ax = _figure_and_axes(ax, (6.4, 3.6))
     lunit = _axes_unit(units, _scene_size(data))
     shown = _shown_eigenvalues(values)
 
@@ -915,41 +914,59 @@ def plot_energy_landscape(contacts, load=_REQUIRED, eigenvalues=None, eigenvecto
                     + [float(np.max(np.abs(c[1]))) for c in curves if c[1].size])
     unit, factor = _energy_unit(magnitude)
 
+    m = values.size
+    repeated = {i for group in _repeated_groups(values) for i in group}
+    if own_figure:  # one panel per mode: curves of equal eigenvalues would hide one another on one axes
+        fig = Figure(figsize=(2.3 * m + 0.9, 3.3), layout="constrained")
+        panels = list(fig.subplots(1, m, sharey=True, squeeze=False)[0])
+    else:
+        fig, ax = _figure_and_axes(ax, None)
+        panels = [ax] * m
     handles = []
     any_failed = False
     for i, (a_exact, dU, failed, quadratic) in enumerate(curves):
+        target = panels[i]
         colour = SERIES_COLOURS[i % len(SERIES_COLOURS)]
-        label = f"mode {i + 1}: $\\lambda$ = {_number(shown[i])} N/m"
-        (exact,) = ax.plot(a_exact, dU * factor, color=colour, lw=1.8, ls=SERIES_LINESTYLES[0], label=label)
+        mark = " (repeated)" if i in repeated else ""
+        label = f"mode {i + 1}: $\\lambda$ = {_number(shown[i])} N/m{mark}"
+        (exact,) = target.plot(a_exact, dU * factor, color=colour, lw=1.8, ls=SERIES_LINESTYLES[0], label=label)
         exact.set_gid(f"energy-mode-{i}")
         handles.append(exact)
-        (quad,) = ax.plot(amplitudes, quadratic * factor, color=colour, lw=1.1, ls=(0, (4, 2)), zorder=3,
-                          marker=SERIES_MARKERS[i % len(SERIES_MARKERS)], ms=3.5, mfc="white",
-                          markevery=max(1, amplitudes.size // 10))
+        (quad,) = target.plot(amplitudes, quadratic * factor, color=colour, lw=1.1, ls=(0, (4, 2)), zorder=3,
+                              marker=SERIES_MARKERS[i % len(SERIES_MARKERS)], ms=3.5, mfc="white",
+                              markevery=max(1, amplitudes.size // 10))
         quad.set_gid(f"quadratic-mode-{i}")
         if failed and a_exact.size:
             ends = [a_exact[0]] if any(f < 0 for f in failed) else []
             ends += [a_exact[-1]] if any(f >= 0 for f in failed) else []
             ends_u = [float(dU[0]) if e == a_exact[0] else float(dU[-1]) for e in ends]
-            (stop,) = ax.plot(ends, np.array(ends_u) * factor, ls="none", marker="x", ms=9, mew=2, color=colour)
+            (stop,) = target.plot(ends, np.array(ends_u) * factor, ls="none", marker="x", ms=9, mew=2,
+                                  color=colour)
             stop.set_gid(f"energy-end-{i}")
             any_failed = True
-    ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
-    set_length_axes(ax, lunit, x="amplitude", y=None)
-    ax.set_xlabel(f"amplitude $a$ ({lunit}),  $\\varepsilon = a\\,(v_x, v_y, v_\\zeta / L_c)$,  $L_c$ = "
-                  f"{format_length(L, lunit, 3)} {lunit}")
-    ax.set_ylabel(f"$U(\\varepsilon) - U(0)$ ({unit})")
-    handles.append(Line2D([], [], color="0.3", lw=2.0, label="exact energy (energy reference)"))
-    handles.append(Line2D([], [], color="0.3", lw=1.1, ls=(0, (4, 2)), marker="o", ms=3.5, mfc="white",
-                          label=r"quadratic model $G\cdot\varepsilon + \frac{1}{2}\varepsilon^T H \varepsilon$"))
+        if own_figure:
+            target.set_title(label, fontsize=8)
+    style = [Line2D([], [], color="0.3", lw=1.8, label="exact energy (energy reference)"),
+             Line2D([], [], color="0.3", lw=1.1, ls=(0, (4, 2)), marker="o", ms=3.5, mfc="white",
+                    label=r"quadratic model $G\cdot\varepsilon + \frac{1}{2}\varepsilon^T H \varepsilon$")]
     if any_failed:
-        handles.append(Line2D([], [], color="0.3", ls="none", marker="x", ms=9, mew=2,
-                              label="a sliding contact loses its energy minimum beyond"))
+        style.append(Line2D([], [], color="0.3", ls="none", marker="x", ms=9, mew=2,
+                            label="a sliding contact loses its energy minimum beyond"))
+    for target in dict.fromkeys(panels):
+        target.axhline(0.0, color="0.6", lw=0.8, zorder=0)
+        set_length_axes(target, lunit, x="amplitude $a$", y=None)
+        target.xaxis.set_major_locator(MaxNLocator(5))
+        target.set_ylim(bottom=min(target.get_ylim()[0], -0.05 * magnitude * factor))
+    panels[0].set_ylabel(f"$U(\\varepsilon) - U(0)$ ({unit})")
+    definition = (f"$\\varepsilon = a\\,(v_x, v_y, v_\\zeta / L_c)$ along eigenvectors v of $DHD$, $L_c$ = "
+                  f"{format_length(L, lunit, 3)} {lunit}")
     if own_figure:
-        fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False)
+        fig.suptitle(definition)
+        fig.legend(handles=style, loc="outside lower center", ncols=len(style))
     else:
-        ax.legend(handles=handles, fontsize=7, frameon=False, loc="best")
-    ax.set_ylim(bottom=min(ax.get_ylim()[0], -0.05 * magnitude * factor))
+        panels[0].set_xlabel(f"amplitude $a$ ({lunit}),  " + definition.split(" along")[0] + f",  $L_c$ = "
+                             f"{format_length(L, lunit, 3)} {lunit}")
+        panels[0].legend(handles=handles + style, fontsize=6.5, loc="best")
     return fig
 
 

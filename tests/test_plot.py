@@ -435,11 +435,11 @@ def test_energy_quadratic_model_is_half_a2_lambda(tmp_path):
     factor = energy_factor(ax)
     assert ax.get_xlabel().startswith("amplitude $a$ (m)")
     for i, lam in enumerate(values):
-        quad = by_gid(ax, f"quadratic-mode-{i}")
+        quad = by_gid(fig, f"quadratic-mode-{i}")
         np.testing.assert_allclose(quad.get_xdata(), amplitudes, atol=0)
         np.testing.assert_allclose(np.asarray(quad.get_ydata()) / factor, 0.5 * amplitudes**2 * lam, rtol=1e-12,
                                    atol=1e-15 * lam)
-        exact = by_gid(ax, f"energy-mode-{i}")
+        exact = by_gid(fig, f"energy-mode-{i}")
         a = np.asarray(exact.get_xdata())
         U = np.asarray(exact.get_ydata()) / factor
         np.testing.assert_allclose(a, amplitudes, atol=0)
@@ -472,7 +472,7 @@ def test_energy_with_load_has_linear_term():
     factor = energy_factor(ax)
     for i, lam in enumerate(values):
         Dv = vectors[:, i] * np.array([1.0, 1.0, 1.0 / L])
-        quad = np.asarray(by_gid(ax, f"quadratic-mode-{i}").get_ydata()) / factor
+        quad = np.asarray(by_gid(fig, f"quadratic-mode-{i}").get_ydata()) / factor
         np.testing.assert_allclose(quad, amplitudes * (G @ Dv) + 0.5 * amplitudes**2 * lam, rtol=1e-12,
                                    atol=1e-14)
 
@@ -492,7 +492,7 @@ def test_energy_curve_stops_where_sliding_contact_loses_its_minimum(tmp_path):
     U0 = grasp_energy(contacts, np.zeros(3))
     for i in range(3):
         v = vectors[:, i]
-        exact = by_gid(ax, f"energy-mode-{i}")
+        exact = by_gid(fig, f"energy-mode-{i}")
         a = np.asarray(exact.get_xdata())
         np.testing.assert_allclose(a, amplitudes[(amplitudes >= a[0]) & (amplitudes <= a[-1])], atol=0)  # contiguous
         for end, step in ((a[-1], +1), (a[0], -1)):
@@ -506,7 +506,7 @@ def test_energy_curve_stops_where_sliding_contact_loses_its_minimum(tmp_path):
                 last = np.asarray(exact.get_ydata())[-1 if step > 0 else 0] / factor
                 assert math.isclose(last, grasp_energy(contacts, eps) - U0, rel_tol=1e-12)
         if a.size < amplitudes.size:
-            by_gid(ax, f"energy-end-{i}")
+            by_gid(fig, f"energy-end-{i}")
     assert stopped >= 2
     write_png(fig, tmp_path / "energy_sliding.png")
 
@@ -776,9 +776,8 @@ def test_modes_figure_prints_the_eigenvalues_of_the_grasp_with_its_load():
     report = analyze(contacts, load, characteristic_length=L)
     for ax, value in zip(plot_modes(report).axes, report.eigenvalues, strict=True):
         assert math.isclose(title_value(ax), value, rel_tol=5e-4)
-    energy = plot_energy_landscape(report)
-    shown = [float(re.search(r"= (\S+) N/m", t.get_text()).group(1)) for t in energy.legends[0].get_texts()
-             if "N/m" in t.get_text()]
+    energy = plot_energy_landscape(report)  # one panel per mode, its eigenvalue in the title
+    shown = [title_value(ax) for ax in energy.axes]
     np.testing.assert_allclose(shown, report.eigenvalues, rtol=5e-4)
 
 
