@@ -683,7 +683,7 @@ def _analysis_figures(kit: _FigureKit, mod, report, problem) -> list[tuple[str, 
     """The grasp and its modes, the change of lambda_min per typical parameter change, and the error budget."""
     figures = _report_figures(kit, report, problem)
     if getattr(report, "sensitivities", None) is not None:
-        figures.append(("sensitivities", lambda: kit.plot.plot_sensitivities(report)))
+        figures.append(("sensitivities", lambda: kit.plot.plot_sensitivities(report, top=20)))
     budget = getattr(report, "error_budget", None)
     if budget is not None:
         figures.append(("error_budget", lambda: kit.plot.plot_error_budget(budget)))

@@ -1056,7 +1056,8 @@ SENSITIVITY_CHANGES = ("typical", "elasticity", "per_unit")
 
 
 @styled
-def plot_sensitivities(sensitivity, *, change: str = "typical", ax: Axes | None = None) -> Figure:
+def plot_sensitivities(sensitivity, *, change: str = "typical", top: int | None = None,
+                       ax: Axes | None = None) -> Figure:
     """How ``lambda_min`` (N/m) responds to each parameter, in units that can share one axis.
 
     Args:
@@ -1069,6 +1070,8 @@ def plot_sensitivities(sensitivity, *, change: str = "typical", ax: Axes | None 
             fixed step when the value is 0; the rule of the text report). ``"elasticity"``: the relative change
             ``(d lambda_min / dp) p / lambda_min`` (% per % of p; "n/a" where p = 0). ``"per_unit"``: the raw
             derivatives, one panel per unit (N/m per m, per N, ...), never mixed on one axis.
+        top: show only the ``top`` rows of largest magnitude (the figure then says how many it leaves out,
+            gid ``rows-left-out``); default every row.
         ax: axes to draw into (for ``per_unit`` the panels share its place).
 
     Bars are grouped and coloured by finger (``fingers[k]``, then ``load``); gid ``sensitivities-<group>``.
@@ -1106,6 +1109,14 @@ def plot_sensitivities(sensitivity, *, change: str = "typical", ax: Axes | None 
         for i, u in enumerate(units):
             by_unit.setdefault(u, []).append(i)
         panels = [(idx, f"$\\partial\\lambda_{{min}}/\\partial p$ (N/m per {u})") for u, idx in by_unit.items()]
+    left_out = 0
+    if top is not None:
+        if isinstance(top, bool) or not isinstance(top, int) or top < 1:
+            raise GraspInputError("top", top, "expected an integer >= 1")
+        keep = set(np.argsort(-np.nan_to_num(np.abs(bars), nan=-1.0), kind="stable")[:top].tolist())
+        left_out = len(labels) - len(keep)
+        panels = [([i for i in idx if i in keep], xlabel) for idx, xlabel in panels]
+        panels = [(idx, xlabel) for idx, xlabel in panels if idx]
     rows = [len(idx) + len(dict.fromkeys(groups[i] for i in idx)) for idx, _ in panels]
     if ax is None:
         fig = Figure(figsize=(6.0, 1.0 + 0.2 * sum(rows) + 0.5 * len(panels)), layout="constrained")
@@ -1142,6 +1153,9 @@ def plot_sensitivities(sensitivity, *, change: str = "typical", ax: Axes | None 
         panel_ax.axvline(0.0, color="0.3", lw=0.8)
         panel_ax.set_xlabel(xlabel)
         panel_ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=7)
+    if left_out:
+        axes[-1].text(1.0, -0.02, f"{left_out} smaller rows not shown", transform=axes[-1].transAxes, ha="right",
+                      va="top", fontsize=6.5, color="0.3", gid="rows-left-out")
     if bool(np.asarray(sens.repeated)[0]):
         axes[0].set_title(r"$\lambda_{min}$ = " + f"{_number(_shown_eigenvalues(np.asarray(sens.eigenvalues))[0])}"
                           " N/m is repeated: one-sided derivative for an increase", fontsize=7.5,

@@ -598,6 +598,11 @@ def test_sensitivity_bars_are_changes_for_typical_steps(tmp_path):
     for panel, unit in zip(per_unit.axes, units, strict=True):
         assert panel.get_xlabel().endswith(f"(N/m per {unit})")
         assert all(t.get_text().endswith(f"({unit})") for t in panel.get_yticklabels())
+    # the largest effects only: the rows kept are the 5 largest bars, the rest is counted on the figure
+    top = plot_sensitivities(sens, top=5)
+    kept = sorted(abs(p.get_width()) for p in top.axes[0].patches if (p.get_gid() or "").startswith("sens"))
+    assert kept == sorted(sorted(abs(h) for h in heights.values())[-5:])
+    assert by_gid(top, "rows-left-out").get_text() == f"{len(sens.labels) - 5} smaller rows not shown"
     elastic = plot_sensitivities(sens, change="elasticity").axes[0]
     assert "%" in elastic.get_xlabel()
     with pytest.raises(GraspInputError, match="change"):
