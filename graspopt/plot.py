@@ -1154,8 +1154,8 @@ def plot_sensitivities(sensitivity, *, change: str = "typical", top: int | None 
         panel_ax.set_xlabel(xlabel)
         panel_ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=7)
     if left_out:
-        axes[-1].text(1.0, -0.02, f"{left_out} smaller rows not shown", transform=axes[-1].transAxes, ha="right",
-                      va="top", fontsize=6.5, color="0.3", gid="rows-left-out")
+        axes[0].set_title(f"the {len(labels) - left_out} largest; {left_out} smaller rows not shown", loc="right",
+                          fontsize=6.5, color="0.3", gid="rows-left-out")
     if bool(np.asarray(sens.repeated)[0]):
         axes[0].set_title(r"$\lambda_{min}$ = " + f"{_number(_shown_eigenvalues(np.asarray(sens.eigenvalues))[0])}"
                           " N/m is repeated: one-sided derivative for an increase", fontsize=7.5,

@@ -602,7 +602,8 @@ def test_sensitivity_bars_are_changes_for_typical_steps(tmp_path):
     top = plot_sensitivities(sens, top=5)
     kept = sorted(abs(p.get_width()) for p in top.axes[0].patches if (p.get_gid() or "").startswith("sens"))
     assert kept == sorted(sorted(abs(h) for h in heights.values())[-5:])
-    assert by_gid(top, "rows-left-out").get_text() == f"{len(sens.labels) - 5} smaller rows not shown"
+    assert by_gid(top, "rows-left-out").get_text() == f"the 5 largest; {len(sens.labels) - 5} smaller rows not shown"
+    check_layout(top)
     elastic = plot_sensitivities(sens, change="elasticity").axes[0]
     assert "%" in elastic.get_xlabel()
     with pytest.raises(GraspInputError, match="change"):
