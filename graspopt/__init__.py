@@ -23,6 +23,7 @@ from .model import Contact, GraspInputError, Load
 from .optimize import GraspOptimizer, StructureError, clear_cache, solve, structure_key
 from .problem import Constraints, FingerSpec, Problem, SolverOptions, Variable
 from .problem_file import FileIssue, ProblemFile, ProblemFileError, load_problem, load_problem_file, problem_from_dict
+from .quality import GraspQuality, grasp_quality
 from .result import STATUSES, MultistartSummary, SolveResult, problem_to_dict
 from .sensitivity import PARAMETERS as SENSITIVITY_PARAMETERS
 from .sensitivity import (
@@ -58,6 +59,7 @@ __all__ = [
     "SolveResult", "MultistartSummary", "STATUSES", "problem_to_dict", "problem_from_dict",
     "certify", "Certificate", "FixedLocationSDP", "global_search", "GlobalSearchResult",
     "compare", "Comparison", "DesignComparison",
+    "grasp_quality", "GraspQuality",
     "analyze", "StabilityReport", "error_budget", "ErrorBudget", "DEFAULT_TOLERANCES",
     "contact_sensitivity", "contact_sensitivities", "grasp_sensitivities", "GraspSensitivity", "ContactSensitivity",
     "SENSITIVITY_PARAMETERS", "closed_forms",
