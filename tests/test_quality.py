@@ -280,10 +280,12 @@ def test_q1_and_closure_agree_with_linear_programs_and_a_brute_force_hull(seed):
 @pytest.mark.parametrize("seed", range(12))
 def test_q_infinity_agrees_with_a_linear_program_and_a_brute_force_minkowski_sum(seed):
     rng = np.random.default_rng(100 + seed)
-    fingers, mus = random_grasp(rng, 3)
-    q = grasp_quality(fingers, mus, characteristic_length=R)
-    if not q.force_closure:
-        return
+    for _ in range(100):  # the first grasp in force closure (Q-infinity is 0 otherwise, tested elsewhere)
+        fingers, mus = random_grasp(rng, 3)
+        q = grasp_quality(fingers, mus, characteristic_length=R)
+        if q.force_closure:
+            break
+    assert q.force_closure
     w, owner = np.asarray(q.wrenches), q.finger_of_wrench
     per_finger = [[np.zeros(3)] + [w[j] for j in range(len(w)) if owner[j] == k] for k in range(3)]
     sums = np.array([sum(choice) for choice in itertools.product(*per_finger)])
