@@ -352,3 +352,13 @@ def test_quality_is_frozen_and_to_dict_is_json_ready():
     data = json.loads(json.dumps(q.to_dict()))
     assert data["epsilon_l1"] == q.epsilon_l1 and data["force_closure"] is True
     assert np.array_equal(np.array(data["wrenches"]), q.wrenches)
+
+
+def test_the_python_blocks_of_docs_quality_run():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "quality.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
+    assert blocks
+    for block in blocks:
+        exec(compile(block, "docs/quality.md", "exec"), {})
