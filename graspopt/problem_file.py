@@ -64,7 +64,7 @@ _FINGER_KEYS = ("location", "position", "angle", "object_curvature", *_FINGER_SH
 _CONSTRAINT_KEYS = tuple(Constraints.__dataclass_fields__)
 _SOLVER_KEYS = tuple(SolverOptions.__dataclass_fields__)
 _VARIABLE_KEYS = ("init", "min", "max")
-_SHAPES = ("circle", "ellipse", "superellipse", "rounded_rectangle", "curve")
+_SHAPES = ("circle", "ellipse", "superellipse", "rounded_rectangle", "polygon", "curve")
 
 #: Where each known key belongs, for "belongs in [...]" hints on misplaced keys.
 _HOME = {
