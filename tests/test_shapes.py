@@ -10,7 +10,6 @@ import dataclasses
 import functools
 import json
 import math
-from pathlib import Path
 
 import casadi as ca
 import matplotlib
@@ -40,7 +39,6 @@ from graspopt.shapes import (
 matplotlib.use("Agg")
 
 TWO_PI = 2.0 * math.pi
-FIGURE = Path(__file__).resolve().parents[1] / "results" / "figures" / "shapes.png"
 
 # ----------------------------------------------------------------------------------------------------------
 # test shapes (built once: fitting a curve takes a few tens of ms)
@@ -740,7 +738,8 @@ def test_shapes_are_frozen_and_hashable():
 # figure
 
 
-def test_shapes_figure():
+def test_shapes_figure(tmp_path):
+    figure = tmp_path / "figures" / "shapes.png"  # the suite writes only into temporary directories
     shapes = {
         "Circle(radius=0.04)": SMOOTH["circle"],
         "Ellipse(semi_axes=(0.05, 0.03))": SMOOTH["ellipse"],
@@ -749,7 +748,7 @@ def test_shapes_figure():
         "curve through 60 ellipse points": ELLIPSE_FIT,
         "curve through 40 bean points (concave)": BEAN,
     }
-    path = plot_shapes(shapes, FIGURE)
-    assert path == FIGURE and FIGURE.stat().st_size > 20_000
-    image = matplotlib.image.imread(FIGURE)
+    path = plot_shapes(shapes, figure)
+    assert path == figure and figure.stat().st_size > 20_000
+    image = matplotlib.image.imread(figure)
     assert image.ndim == 3 and image.shape[0] > 500 and image.shape[1] > 1000
