@@ -33,6 +33,7 @@ import numpy as np
 from .batch_eval import evaluate_grasps
 from .mechanics import contact_gradient_hessian, load_gradient_hessian, sliding_margin
 from .model import Contact, GraspInputError, Load
+from .quality import GraspQuality, grasp_quality
 from .sensitivity import (
     LOAD_PARAMETERS,
     PARAMETERS,
@@ -463,6 +464,8 @@ class StabilityReport:
         sensitivities: :class:`graspopt.sensitivity.GraspSensitivity` or None.
         error_budget: :class:`ErrorBudget` or None.
         tolerances used: equilibrium_tolerance (relative).
+        quality: wrench-space quality of the contacts (:func:`graspopt.quality.grasp_quality` with each contact's
+            friction coefficient and L_c), or None when a rolling contact's coefficient is unknown.
     """
 
     stable: bool
@@ -488,6 +491,7 @@ class StabilityReport:
     sensitivities: GraspSensitivity | None = None
     error_budget: ErrorBudget | None = None
     equilibrium_tolerance: float = EQUILIBRIUM_TOLERANCE
+    quality: GraspQuality | None = None
 
     @property
     def stability_margin(self) -> float:
@@ -531,6 +535,7 @@ class StabilityReport:
             "load": self.load.to_dict(),
             "sensitivities": None if self.sensitivities is None else self.sensitivities.to_dict(),
             "error_budget": None if self.error_budget is None else self.error_budget.to_dict(),
+            "quality": None if self.quality is None else self.quality.to_dict(),
         }
 
     def to_text(self) -> str:
@@ -571,11 +576,21 @@ class StabilityReport:
                 f"  finger {f.index} ({f.mode}): p = {_vec(f.position, ('m', 'm'))}, theta = {_fmt(f.angle, 'rad')}, "
                 f"f = {_vec(f.force, ('N', 'N'))}, s = {_vec(f.stiffness, ('N/m', 'N/m'))}, "
                 f"s'22 = {_fmt(f.sliding_margin, 'N/m')}, |f_y|/(-f_x) = {_fmt(f.friction_ratio, '', 3)} ({mu})")
+        lines.append(_quality_text(self.quality))
         if self.sensitivities is not None:
             lines.append(_sensitivity_text(self.sensitivities))
         if self.error_budget is not None:
             lines.append(self.error_budget.to_text())
         return "\n".join(lines)
+
+
+def _quality_text(quality: GraspQuality | None) -> str:
+    if quality is None:
+        return "Wrench-space quality: not computed (a rolling contact's friction coefficient is unknown)"
+    closure = "force closure" if quality.force_closure else "NOT in force closure"
+    return (f"Wrench-space quality (docs/quality.md): {closure}; Q1 = {_fmt(quality.epsilon_l1, '', 4)}, "
+            f"Q-infinity = {_fmt(quality.epsilon_linf, '', 4)} (dimensionless, moments / L_c); grasp matrix rank "
+            f"{quality.grasp_matrix_rank}")
 
 
 def _reference_step(unit: str, value: float) -> tuple[float, str]:
@@ -775,11 +790,14 @@ def analyze(problem_or_contacts, load: Load | None = None, *, characteristic_len
         samples = 1000 if error_budget_samples is None else error_budget_samples
         budget = error_budget(contacts, load, tolerances=tolerances, n_samples=samples, seed=seed,
                               characteristic_length=L, sensitivities=sens)
+    unknown = any(c.friction is None and c.mode != "sliding" for c in contacts)
+    quality = None if unknown else grasp_quality(contacts, [c.friction or 0.0 for c in contacts],
+                                                 characteristic_length=L)
     return StabilityReport(
         stable=stable, reasons=reasons, checks=tuple(checks), min_eigenvalue=float(w[0]), eigenvalues=w,
         eigenvectors=V, characteristic_length=L, characteristic_length_source=source, G=G,
         equilibrium_residual=residual, force_scale=scale, relative_residual=rel, H=H, scaled_H=DHD,
         fingers=tuple(fingers), contacts=tuple(contacts), load=load, problem_name=problem_name,
         evaluated_at=evaluated_at, free_variables=free, sensitivities=sens, error_budget=budget,
-        equilibrium_tolerance=float(equilibrium_tolerance),
+        equilibrium_tolerance=float(equilibrium_tolerance), quality=quality,
     )

@@ -4,7 +4,10 @@ enumeration without qhull and linear programs with scipy.optimize.linprog)."""
 from __future__ import annotations
 
 import itertools
+import json
 import math
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-from graspopt import Contact, GraspInputError, GraspQuality, grasp_quality
+from graspopt import Contact, GraspInputError, GraspQuality, analyze, grasp_quality, load_problem
 
 R = 0.05  # disk radius (m)
 
@@ -341,8 +344,6 @@ def test_q_infinity_is_at_least_q1(seed, n):
 
 
 def test_quality_is_frozen_and_to_dict_is_json_ready():
-    import json
-
     q = grasp_quality(on_disk([0.0, 2.0, 4.0]), 0.3, characteristic_length=R)
     assert isinstance(q, GraspQuality)
     with pytest.raises(AttributeError):
@@ -355,10 +356,44 @@ def test_quality_is_frozen_and_to_dict_is_json_ready():
 
 
 def test_the_python_blocks_of_docs_quality_run():
-    from pathlib import Path
-
     text = (Path(__file__).resolve().parents[1] / "docs" / "quality.md").read_text()
     blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
     assert blocks
     for block in blocks:
         exec(compile(block, "docs/quality.md", "exec"), {})
+
+
+# ----------------------------------------------------------------------------------------- in the analysis
+
+
+def test_analyze_reports_the_quality_of_the_block():
+    """block.toml: fingers at (+-w, 0) on flat faces, mu from the file, L_c = sqrt(area / pi) of the rounded
+    rectangle: the two-opposing-fingers case above with R = w, Q1 = 1 / sqrt(1/c^2 + 1/s^2 + (L_c / (w s))^2)."""
+    path = Path(__file__).resolve().parents[1] / "problems" / "block.toml"
+    data = tomllib.loads(path.read_text())
+    w, h = data["object"]["half_size"]
+    rc = data["object"]["corner_radius"]
+    b = math.atan(data["finger_defaults"]["friction"])
+    lc = math.sqrt((4 * w * h - (4 - math.pi) * rc**2) / math.pi)
+    report = analyze(load_problem(path), sensitivities=False)
+    assert report.characteristic_length == pytest.approx(lc, rel=1e-14)
+    q = report.quality
+    assert q.force_closure
+    assert q.epsilon_l1 == pytest.approx(1 / math.sqrt(1 / math.cos(b) ** 2 + 1 / math.sin(b) ** 2
+                                                       + (lc / (w * math.sin(b))) ** 2), rel=1e-10)
+    assert report.to_dict()["quality"]["epsilon_l1"] == q.epsilon_l1
+    text = report.to_text()
+    assert f"force closure; Q1 = {q.epsilon_l1:.4g}, Q-infinity = {q.epsilon_linf:.4g}" in text
+
+
+def test_analyze_without_friction_coefficients_does_not_guess_the_quality():
+    fingers = on_disk([0.0, 2.0, 4.0])  # friction None: unknown
+    report = analyze_contacts(fingers)
+    assert report.quality is None and report.to_dict()["quality"] is None
+    assert "not computed" in report.to_text()
+    known = [f.replace(friction=0.4) for f in fingers]
+    assert analyze_contacts(known).quality == grasp_quality(known, 0.4, characteristic_length=R)
+
+
+def analyze_contacts(fingers):
+    return analyze(fingers, characteristic_length=R)
