@@ -588,8 +588,9 @@ def _quality_text(quality: GraspQuality | None) -> str:
     if quality is None:
         return "Wrench-space quality: not computed (a rolling contact's friction coefficient is unknown)"
     closure = "force closure" if quality.force_closure else "NOT in force closure"
-    return (f"Wrench-space quality (docs/quality.md): {closure}; Q1 = {_fmt(quality.epsilon_l1, '', 4)}, "
-            f"Q-infinity = {_fmt(quality.epsilon_linf, '', 4)} (dimensionless, moments / L_c); grasp matrix rank "
+    return (f"Wrench-space quality (docs/quality.md; wrenches (f_x, f_y, moment / L_c) per N of normal force): "
+            f"{closure}; Q1 = {_fmt(quality.epsilon_l1, '', 4)} (dimensionless), "
+            f"Q-infinity = {_fmt(quality.epsilon_linf, '', 4)} (dimensionless); grasp matrix rank "
             f"{quality.grasp_matrix_rank}")
 
 

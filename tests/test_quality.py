@@ -383,7 +383,8 @@ def test_analyze_reports_the_quality_of_the_block():
                                                        + (lc / (w * math.sin(b))) ** 2), rel=1e-10)
     assert report.to_dict()["quality"]["epsilon_l1"] == q.epsilon_l1
     text = report.to_text()
-    assert f"force closure; Q1 = {q.epsilon_l1:.4g}, Q-infinity = {q.epsilon_linf:.4g}" in text
+    assert (f"force closure; Q1 = {q.epsilon_l1:.4g} (dimensionless), Q-infinity = {q.epsilon_linf:.4g} "
+            "(dimensionless); grasp matrix rank 3") in text
 
 
 def test_analyze_without_friction_coefficients_does_not_guess_the_quality():
