@@ -666,9 +666,11 @@ class Polygon(Shape):
             t += arc
             phi += float(exterior[k])
         object.__setattr__(self, "_pieces", tuple(pieces))
-        samples = np.concatenate([self.point(np.linspace(p.t0, p.t1, 2 if p.kind == "line" else 33)[:-1])
-                                  for p in pieces], axis=1)
-        if _self_intersects(samples.T):
+        # the polygon is simple; its rounded boundary could still cross itself where a fillet reaches a nearby edge:
+        # checked on the chords of the arcs (8 per arc, each piece by its own formula)
+        samples = [np.stack(self._piece(p, np.linspace(p.t0, p.t1, 2 if p.kind == "line" else 9)[:-1])[:2])
+                   for p in pieces]
+        if _self_intersects(np.concatenate(samples, axis=1).T):
             raise ShapeError("fillet_radius", r, "the rounded boundary intersects itself (a fillet reaches another "
                                                  "edge); use a smaller fillet_radius")
 
