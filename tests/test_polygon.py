@@ -4,6 +4,7 @@ finite differences of the point, numpy against CasADi, validation, problem files
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from hypothesis import strategies as st
 from graspopt import Polygon, ShapeError, grasp_quality, shape_from_dict, solve
 from graspopt.conventions import is_positive_definite
 from graspopt.mechanics import grasp_gradient_hessian
-from graspopt.problem_file import ProblemFileError, load_problem, problem_from_dict
+from graspopt.problem_file import ProblemFileError, load_problem, problem_from_dict, problem_to_file_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 # an L (non-convex): outer 60 x 60 mm, arms 20 mm wide; five convex corners and one reflex corner at (0.02, 0.02)
@@ -285,6 +286,8 @@ def problem_dict(**object_changes):
 def test_problem_files_read_polygons():
     problem = problem_from_dict(problem_dict())
     assert problem.shape == Polygon(L_SHAPE, 0.004)
+    again = problem_from_dict(problem_to_file_dict(problem))
+    assert dataclasses.replace(again, source=None) == dataclasses.replace(problem, source=None)
 
 
 @pytest.mark.parametrize("changes, key, match", [
