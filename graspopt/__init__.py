@@ -23,6 +23,7 @@ from .model import Contact, GraspInputError, Load
 from .optimize import GraspOptimizer, StructureError, clear_cache, solve, structure_key
 from .problem import Constraints, FingerSpec, Problem, SolverOptions, Variable
 from .problem_file import FileIssue, ProblemFile, ProblemFileError, load_problem, load_problem_file, problem_from_dict
+from .quality import GraspQuality, grasp_quality
 from .result import STATUSES, MultistartSummary, SolveResult, problem_to_dict
 from .sensitivity import PARAMETERS as SENSITIVITY_PARAMETERS
 from .sensitivity import (
@@ -36,6 +37,7 @@ from .shapes import (
     Circle,
     Ellipse,
     FourierCurve,
+    Polygon,
     RoundedRectangle,
     Shape,
     ShapeError,
@@ -51,13 +53,14 @@ __all__ = [
     "Contact", "Load", "GraspInputError",
     "contact_gradient_hessian", "grasp_gradient_hessian", "load_gradient_hessian", "sliding_margin",
     "friction_direction", "friction_difference",
-    "Shape", "ShapeError", "Circle", "Ellipse", "Superellipse", "RoundedRectangle", "FourierCurve",
+    "Shape", "ShapeError", "Circle", "Ellipse", "Superellipse", "RoundedRectangle", "Polygon", "FourierCurve",
     "curve_through_points", "shape_from_dict",
     "Problem", "FingerSpec", "Variable", "Constraints", "SolverOptions", "flagship_problem",
     "solve", "GraspOptimizer", "structure_key", "StructureError", "clear_cache",
     "SolveResult", "MultistartSummary", "STATUSES", "problem_to_dict", "problem_from_dict",
     "certify", "Certificate", "FixedLocationSDP", "global_search", "GlobalSearchResult",
     "compare", "Comparison", "DesignComparison",
+    "grasp_quality", "GraspQuality",
     "analyze", "StabilityReport", "error_budget", "ErrorBudget", "DEFAULT_TOLERANCES",
     "contact_sensitivity", "contact_sensitivities", "grasp_sensitivities", "GraspSensitivity", "ContactSensitivity",
     "SENSITIVITY_PARAMETERS", "closed_forms",
