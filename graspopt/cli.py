@@ -236,7 +236,11 @@ class _Terminated(BaseException):
     """Raised by the SIGTERM handler so that temporary files are removed on the way out (exit 143)."""
 
 
+_SIGNALLED: list[int] = []  # SIGTERM seen during the current command (CasADi may swallow the exception)
+
+
 def _on_sigterm(signum, frame) -> None:
+    _SIGNALLED.append(signum)
     raise _Terminated()
 
 
@@ -332,6 +336,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_INPUT
     previous = None
+    _SIGNALLED.clear()
     with contextlib.suppress(ValueError):  # not the main thread: no handler
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
@@ -350,6 +355,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         _error(str(exc))
         return exc.status
     except KeyboardInterrupt:
+        if _SIGNALLED:  # SIGTERM arrived inside IPOPT: CasADi turned it into an interrupted solve
+            _error("terminated (SIGTERM); temporary files were removed")
+            return 143
         _error("interrupted")
         return 130
     except BrokenPipeError:  # e.g. `graspopt solve ... | head`: the reader went away

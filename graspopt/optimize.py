@@ -831,6 +831,10 @@ class _Context:
             return _Run(None, None, None, Status.ERROR, f"{type(exc).__name__}: {exc}", 0,
                         time.perf_counter() - start, math.nan, math.inf)
         message = str(stats.get("return_status", "unknown"))
+        if message == "NonIpopt_Exception_Thrown":
+            # CasADi checks for signals inside IPOPT and turns the handler's exception (KeyboardInterrupt on
+            # Ctrl-C) into this status: the caller asked to stop, so stop instead of running the next start
+            raise KeyboardInterrupt("a signal interrupted the IPOPT solve")
         status = STATUS_TABLE.get(message, Status.ERROR)
         x = np.asarray(sol["x"], dtype=float).ravel()
         g = np.asarray(sol["g"], dtype=float).ravel()

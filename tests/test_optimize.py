@@ -178,6 +178,29 @@ def test_exception_inside_ipopt_gives_status_error():
     assert "MUMPS exploded" in res.message
 
 
+def test_a_signal_inside_ipopt_stops_the_multistart():
+    """CasADi checks for signals inside IPOPT and reports a handler's exception as NonIpopt_Exception_Thrown: the
+    solve must stop there (KeyboardInterrupt) instead of running the remaining starts."""
+    problem = block_problem()
+    opt = GraspOptimizer(problem)
+    real = opt._solver
+    calls = []
+
+    class Interrupted:
+        def __call__(self, **kwargs):
+            calls.append(1)
+            return real(**kwargs)
+
+        def stats(self):
+            return {**real.stats(), "return_status": "NonIpopt_Exception_Thrown"}
+
+    opt._solver = Interrupted()
+    opt._solver_for = lambda order: opt._solver
+    with pytest.raises(KeyboardInterrupt):
+        opt.solve(problem, multistart=5)
+    assert len(calls) == 1
+
+
 def test_same_seed_same_result_and_cache_reuse():
     problem = flagship_problem(multistart=4, seed=7)
     a = solve(problem).to_dict()
