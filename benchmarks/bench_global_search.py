@@ -34,7 +34,6 @@ STRATEGIES = {
     "screen 64 + refine 3..8": lambda p, s: gs.screen_and_refine(p, s),
     "hopping 5 + 15": lambda p, s: gs.basin_hopping(p, s, n_initial=5, n_hops=15),
     "hopping 20 + 20": lambda p, s: gs.basin_hopping(p, s, n_initial=20, n_hops=20),
-    "multistart + screen 32/3": lambda p, s: gs.hybrid(p, s),
 }
 
 

@@ -72,6 +72,13 @@ def test_grid_size_rule():
     assert builder.grid_size(7, 100) == 3
 
 
+def _sdp_rtol(cert) -> float:
+    """Clarabel solves to 1e-9 gaps; where it reports "optimal_inaccurate" (status "acceptable", e.g. three
+    sliding fingers, whose normal forces equilibrium fixes) repeated solves differ by ~1e-7 relative: there the
+    comparison is at the issue's 1e-6."""
+    return 1e-8 if cert.status == "optimal" else RTOL
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(REFERENCE))
 def test_reference_is_reproducible(name):
@@ -82,7 +89,7 @@ def test_reference_is_reproducible(name):
     if not free:
         cert = sdp.solve()
         assert cert.success
-        assert cert.min_eigenvalue == pytest.approx(entry["reference"], rel=1e-8)
+        assert cert.min_eigenvalue == pytest.approx(entry["reference"], rel=_sdp_rtol(cert))
         return
     assert builder.free_fingers(problem) == free
     assert [list(builder.location_range(problem, k)) for k in free] == entry["ranges"]
@@ -91,12 +98,14 @@ def test_reference_is_reproducible(name):
                                     for c in entry["candidates"][:3]]
     for cell in cells:
         point = [axes[j][i] for j, i in enumerate(cell["index"])]
-        value = builder.sdp_value(sdp, problem, free, point)[0]
-        assert value == pytest.approx(cell["value"], rel=1e-8), cell["index"]
-    # the reference is attained: the SDP at its locations (the global optimum there) matches it
+        value, cert = builder.sdp_value(sdp, problem, free, point)
+        assert value == pytest.approx(cell["value"], rel=_sdp_rtol(cert)), cell["index"]
+    # the reference is attained: the SDP at its locations (the global optimum there) matches it. At an optimum
+    # the SDP is degenerate (repeated eigenvalues, forces on bounds): repeated Clarabel solves there differ by up
+    # to 3e-8 relative (flagship-sliding, measured), so the comparison is at the issue's 1e-6
     cert = sdp.solve(entry["reference_locations"])
     assert cert.success
-    assert cert.min_eigenvalue == pytest.approx(entry["sdp_at_reference"], rel=1e-8)
+    assert cert.min_eigenvalue == pytest.approx(entry["sdp_at_reference"], rel=RTOL)
     assert abs(cert.min_eigenvalue - entry["reference"]) <= RTOL * abs(entry["reference"])
     # and no candidate's NLP or SDP refinement beat it
     for c in entry["candidates"]:
@@ -113,7 +122,10 @@ def test_one_sdp_refinement_is_reproducible():
     sdp = FixedLocationSDP(problem)
     x, v = builder.refine_sdp(problem, sdp, entry["free_fingers"], entry["ranges"], cand["grid_locations"])
     assert v == pytest.approx(cand["sdp_refined_value"], rel=1e-8)
-    np.testing.assert_allclose(x, cand["sdp_refined_locations"], rtol=0, atol=1e-6)
+    # (the locations are not compared: the flagship's optimum is a ridge, Nelder-Mead's end point on it is not
+    # unique to better than a few 0.01 rad while the value is)
+    lo, hi = np.array(entry["ranges"]).T
+    assert np.all((x >= lo) & (x <= hi))
 
 
 @functools.cache
