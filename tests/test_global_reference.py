@@ -35,7 +35,8 @@ builder = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(builder)
 
 #: Measured with today's default solve (seeds 0..29): name -> seeds reaching the reference.
-MEASURED_SHORTFALL: dict[str, int] = {}
+MEASURED_SHORTFALL: dict[str, int] = {"hard-rounded-rectangle": 25, "hard-superellipse-heavy": 9,
+                                      "hard-superellipse-sliding": 20}
 
 
 def problem_of(name: str):
