@@ -21,7 +21,25 @@ from matplotlib.ticker import FuncFormatter
 
 from .model import GraspInputError
 
-__all__ = ["STYLE", "figure_style", "styled", "LENGTH_UNITS", "length_unit", "set_length_axes", "format_length"]
+__all__ = ["OKABE_ITO", "SERIES_COLOURS", "SERIES_LINESTYLES", "SERIES_HATCHES", "SERIES_MARKERS", "STYLE",
+           "figure_style", "styled", "LENGTH_UNITS", "length_unit", "set_length_axes", "format_length"]
+
+#: Okabe & Ito (2008) colour-blind-safe palette.
+OKABE_ITO = {
+    "black": "#000000",
+    "orange": "#E69F00",
+    "sky_blue": "#56B4E9",
+    "green": "#009E73",
+    "yellow": "#F0E442",
+    "blue": "#0072B2",
+    "vermillion": "#D55E00",
+    "purple": "#CC79A7",
+}
+#: Colour cycle for series (modes, designs, finger groups), in order.
+SERIES_COLOURS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#D55E00", "#56B4E9", "#000000", "#F0E442")
+SERIES_LINESTYLES = ("-", "--", "-.", ":")
+SERIES_HATCHES = ("", "//", "..", "xx", "\\\\", "++", "oo", "--")
+SERIES_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 #: rcParams of every graspopt figure.
 STYLE: dict[str, Any] = {

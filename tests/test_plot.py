@@ -992,5 +992,5 @@ def test_gallery_commands_render(tmp_path):
     for image in images:
         pixels = mpimg.imread(image)
         assert pixels.ndim == 3 and np.ptp(pixels[..., :3]) > 0, image.name
-        assert (root / "results" / "figures" / image.name).exists(), image.name  # the gallery shows it
+        assert (root / "docs" / "figures" / image.name).exists(), image.name  # the gallery shows it
     assert not list(Path.cwd().glob("sweep*.png"))  # the Python blocks wrote into tmp_path, not here

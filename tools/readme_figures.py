@@ -1,7 +1,7 @@
-"""Regenerate the gallery of docs/figures.md and the figures the README shows (results/figures/).
+"""Regenerate the gallery of docs/figures.md and the figures the README shows (docs/figures/).
 
 Runs every command and Python block of the gallery section of docs/figures.md (``OUT`` is the output
-directory) and copies the images the gallery shows into results/figures/. The test suite runs the same
+directory) and copies the images the gallery shows into docs/figures/. The test suite runs the same
 gallery into a temporary directory (``render_gallery``).
 
     python tools/readme_figures.py
@@ -17,7 +17,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 GALLERY = ROOT / "docs" / "figures.md"
-OUT = ROOT / "results" / "figures"
+OUT = ROOT / "docs" / "figures"
 #: files the commands write under another name than the gallery (and the README) show them
 RENAMED = {"compare_designs.png": "compare.png"}
 
@@ -46,8 +46,8 @@ def gallery_steps(text: str) -> list[tuple[str, str, list[str]]]:
 
 
 def gallery_images(text: str) -> list[str]:
-    """The file names of the images the gallery shows (from results/figures/)."""
-    return re.findall(r"!\[[^\]]*\]\(\.\./results/figures/([^)]+)\)", gallery_section(text))
+    """The file names of the images the gallery shows (from docs/figures/)."""
+    return re.findall(r"!\[[^\]]*\]\(figures/([^)]+)\)", gallery_section(text))
 
 
 def render_gallery(out: Path) -> list[Path]:
@@ -58,7 +58,7 @@ def render_gallery(out: Path) -> list[Path]:
     text = GALLERY.read_text()
     for kind, body, files in gallery_steps(text):
         if kind == "python":
-            code = body.replace('Path("results/figures")', f"Path({str(out)!r})")
+            code = body.replace('Path("docs/figures")', f"Path({str(out)!r})")
             exec(compile(code, f"{GALLERY}:gallery", "exec"), {"__name__": "__gallery__"})  # noqa: S102
             continue
         run = out / "runs" / str(abs(hash(body)))
