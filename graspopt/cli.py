@@ -1,8 +1,8 @@
 """The ``graspopt`` command line (also ``python -m graspopt``).
 
 Subcommands live in a registry (:data:`COMMANDS`); :func:`build_parser` turns it into an argparse parser. To add
-one (e.g. ``batch`` or ``export``), write a ``run(args) -> int`` function and register it, here or from another
-module imported by :func:`build_parser`::
+one, write a ``run(args) -> int`` function and register it here (the study commands ``batch`` and ``export`` come
+from :mod:`graspopt.cli_study`, registered at the end of this module)::
 
     from graspopt.cli import register_command
 
@@ -18,18 +18,17 @@ module imported by :func:`build_parser`::
 
 Common options (``--out``, ``--json``, ``--quiet``; ``--seed``, ``--multistart``, ``--set`` for commands that read a
 problem file) are added by the registry, see :func:`register_command`. Helpers for commands: :func:`load_problem_args`
-(reads the file, applies ``--set``/``--seed``/``--multistart``), :func:`require` (an optional module, else a clear
-"not available yet" exit 1), :func:`emit`/:func:`info` (output honouring ``--json``/``--quiet``).
+(reads the file, applies ``--set``/``--seed``/``--multistart``), :func:`emit`/:func:`info` (output honouring
+``--json``/``--quiet``).
 
-Exit status: 0 success; 1 the command ran but did not succeed (e.g. the solve failed: results are still written) or a
-feature is not available; 2 invalid input (a rejected problem file, bad arguments): nothing is written.
+Exit status: 0 success; 1 the command ran but did not succeed (e.g. the solve failed: results are still written);
+2 invalid input (a rejected problem file, bad arguments): nothing is written.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import json
 import math
 import os
@@ -41,6 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from . import cli_study
 from .model import GraspInputError
 from .problem_file import ProblemFile, ProblemFileError, load_problem_file, problem_to_toml
 from .results_io import (
@@ -59,8 +59,6 @@ __all__ = [
     "Command",
     "COMMANDS",
     "CommandError",
-    "FeatureUnavailable",
-    "require",
     "load_problem_args",
     "emit",
     "info",
@@ -82,29 +80,6 @@ class CommandError(Exception):
     def __init__(self, message: str, status: int = EXIT_FAILURE):
         super().__init__(message)
         self.status = status
-
-
-class FeatureUnavailable(CommandError):
-    """An optional part of graspopt (module) is not there yet: exit 1 with a clear message."""
-
-
-def require(module: str, what: str):
-    """Import an optional graspopt module, or raise :class:`FeatureUnavailable` ("... is not available yet")."""
-    try:
-        spec = importlib.util.find_spec(module)
-    except ModuleNotFoundError:
-        spec = None
-    if spec is None:
-        raise FeatureUnavailable(f"{what} is not available yet: this graspopt has no {module} module")
-    return importlib.import_module(module)
-
-
-def optional(module: str):
-    """An optional module, or None when it does not exist."""
-    try:
-        return require(module, module)
-    except FeatureUnavailable:
-        return None
 
 
 # --------------------------------------------------------------------------------------------------- registry
@@ -148,11 +123,6 @@ def register_command(name: str, *, help: str, run: Callable[[argparse.Namespace]
                       examples=examples, problem_options=problem_options)
     COMMANDS[name] = command
     return command
-
-
-#: Modules that register more subcommands when imported (``register_command`` at import; missing ones are skipped):
-#: ``graspopt.batch`` adds ``batch`` and ``export``.
-PLUGIN_MODULES: list[str] = ["graspopt.batch"]
 
 
 def _positive_int(text: str) -> int:
@@ -207,13 +177,7 @@ def _common_parent(problem_options: bool) -> argparse.ArgumentParser:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argparse parser of every registered subcommand (plugins in :data:`PLUGIN_MODULES` imported first)."""
-    for module in PLUGIN_MODULES:
-        try:
-            optional(module)
-        except Exception as exc:  # noqa: BLE001 - a broken plugin must not take the other commands down
-            print(f"{PROG}: warning: the commands of {module} are unavailable: {type(exc).__name__}: {exc}",
-                  file=sys.stderr)
+    """The argparse parser of every registered subcommand."""
     from . import __version__
 
     parser = argparse.ArgumentParser(
@@ -227,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
                "  graspopt analyze problems/block.toml       stability of the grasp as given\n"
                "  graspopt plot results/flagship/result.json redraw the figures of a result\n"
                "  graspopt COMMAND --help                    options of a command\n"
-               "\nexit status: 0 success, 1 failure (solve not successful, feature unavailable), 2 invalid input",
+               "\nexit status: 0 success, 1 failure (solve not successful), 2 invalid input",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -434,42 +398,29 @@ def _write_problem_toml(directory: Path, pf: ProblemFile, args) -> Path | None:
 
 
 def _result_figures(plot, result) -> list[tuple[str, Callable[[], Any]]]:
-    """(file stem, drawing function) of the figures of a solve result (those graspopt.plot provides)."""
-    figures = []
-    if hasattr(plot, "plot_grasp"):
-        figures.append(("grasp", lambda: plot.plot_grasp(result)))
-    if hasattr(plot, "plot_modes"):
-        figures.append(("modes", lambda: plot.plot_modes(result)))
-    if hasattr(plot, "plot_energy_landscape"):
-        figures.append(("energy", lambda: plot.plot_energy_landscape(
-            result.contacts, result.problem.load, result.eigenvalues, result.eigenvectors,
-            characteristic_length=result.characteristic_length)))
-    return figures
+    """(file stem, drawing function) of the figures of a solve result."""
+    return [("grasp", lambda: plot.plot_grasp(result)),
+            ("modes", lambda: plot.plot_modes(result)),
+            ("energy", lambda: plot.plot_energy_landscape(
+                result.contacts, result.problem.load, result.eigenvalues, result.eigenvectors,
+                characteristic_length=result.characteristic_length))]
 
 
 def _problem_figures(plot, problem) -> list[tuple[str, Callable[[], Any]]]:
     """Figures of a problem at its initial (or fixed) values."""
-    from .problem import initial_contacts
+    from .problem import characteristic_length, initial_contacts
 
     contacts = initial_contacts(problem)
-    figures = []
-    if hasattr(plot, "plot_grasp"):
-        figures.append(("grasp", lambda: plot.plot_grasp(contacts, shape=problem.shape, load=problem.load)))
-    if hasattr(plot, "plot_modes"):
-        from .problem import characteristic_length
-
-        figures.append(("modes", lambda: plot.plot_modes(contacts, shape=problem.shape,
-                                                         characteristic_length=characteristic_length(problem))))
-    return figures
+    return [("grasp", lambda: plot.plot_grasp(contacts, shape=problem.shape, load=problem.load)),
+            ("modes", lambda: plot.plot_modes(contacts, shape=problem.shape,
+                                              characteristic_length=characteristic_length(problem)))]
 
 
 def _figures(args, directory: Path, fmt: str, make: Callable[[Any], list[tuple[str, Callable[[], Any]]]],
              *, prefix: str = "") -> list[Path]:
-    """Draw the figures with graspopt.plot (if it exists) and save them atomically; a failed figure is a warning."""
-    plot = optional("graspopt.plot")
-    if plot is None:
-        warn(args, "figures not drawn: graspopt.plot is not available yet")
-        return []
+    """Draw the figures with graspopt.plot and save them atomically; a failed figure is a warning."""
+    from . import plot
+
     written = []
     for stem, draw in make(plot):
         name = f"{prefix}{stem}.{fmt}"
@@ -563,7 +514,8 @@ def _report_md(title: str, pf: ProblemFile, body: str, files: Sequence[Path], me
 
 def _run_solve(args) -> int:
     pf = load_problem_args(args)
-    optimize = require("graspopt.optimize", "the optimizer (graspopt solve)")
+    from . import optimize
+
     problem = pf.problem
     directory = results_dir(problem, args.out)
     info(args, f"solving {problem.name} ({len(problem.fingers)} fingers, {_count_free(problem)} free variables, "
@@ -621,7 +573,7 @@ def _run_report_command(args, *, command: str, module: str, what: str, stem: str
     """Shared body of analyze/compare: ``call(module, problem) -> report`` with ``to_dict``/``to_text``; writes
     ``<stem>.json``, ``<stem>.md``, ``problem.toml`` and ``figures(plot, module, report, problem)``."""
     pf = load_problem_args(args)
-    mod = require(module, what)
+    mod = importlib.import_module(module)
     problem = pf.problem
     directory = results_dir(problem, args.out)
     try:
@@ -662,12 +614,12 @@ def _analysis_figures(plot, mod, report, problem) -> list[tuple[str, Callable[[]
     """The grasp and its modes, d(lambda_min)/dp of every parameter, and the error budget."""
     figures = _problem_figures(plot, problem)
     sens = getattr(report, "sensitivities", None)
-    if sens is not None and hasattr(plot, "plot_sensitivities"):
+    if sens is not None:
         groups = [f"finger {k + 1}" if k >= 0 else "load" for k in sens.fingers]
         figures.append(("sensitivities", lambda: plot.plot_sensitivities(
             sens.names, sens.d_min_eigenvalue_up, groups=groups, units=sens.units)))
     budget = getattr(report, "error_budget", None)
-    if budget is not None and hasattr(plot, "plot_error_budget"):
+    if budget is not None:
         figures.append(("error_budget", lambda: plot.plot_error_budget(budget)))
     return figures
 
@@ -715,7 +667,6 @@ def _run_plot(args) -> int:
     except (KeyError, TypeError, ValueError) as exc:
         raise CommandError(f"{path}: not a readable graspopt result: {type(exc).__name__}: {exc}",
                            EXIT_INPUT) from None
-    require("graspopt.plot", "plotting (graspopt plot)")
     directory = args.out if args.out is not None else path.parent
     if not result.contacts:
         raise CommandError(f"{path}: the result has no contacts to draw (status {result.status})")
@@ -775,6 +726,9 @@ register_command(
         graspopt plot results/flagship/result.json
         graspopt plot results/flagship/result.json --format pdf --out /tmp/figs
     """)
+
+
+cli_study.register(register_command, positive_int=_positive_int)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,273 @@
+"""Run (or resume) a study: the cases of a :class:`graspopt.study.StudyPlan` on a backend, stored as they finish.
+
+``run_study(plan)`` sends the pending cases in chunks to workers (:mod:`graspopt.study_backends`); only this
+(coordinating) process writes the results database (:mod:`graspopt.study_store`), one transaction per batch of
+finished chunks, so a run killed at any moment keeps every committed case and a re-run resumes: stored cases are
+skipped, ``failed`` ones (an exception, or the worker died) re-run with ``retry_failed``. Solved-but-unsuccessful
+cases and ``invalid`` ones are finished results. A lock file refuses a second run on the same folder. The run
+returns a :class:`BatchSummary`; figures are drawn by :mod:`graspopt.plot` from the stored rows (the CLI asks).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import os
+import signal
+import sqlite3
+import threading
+import time
+from collections import deque
+from pathlib import Path
+from typing import IO, Any
+
+from .conventions import Status
+from .results_io import results_dir, versions
+from .study import Case, StudyPlan
+from .study_backends import DaskBackend, LocalBackend
+from .study_progress import Progress
+from .study_store import DATABASE_NAME, BatchError, ResultStore, StudyLock, move_aside
+
+__all__ = ["BatchSummary", "run_study"]
+
+_POLL = 0.25
+
+
+@dataclasses.dataclass
+class BatchSummary:
+    """What a run did.
+
+    Attributes:
+        study: the study's name. directory, database: where the results are.
+        planned: cases in the plan. skipped: already stored (or failed and not retried). run: cases sent to
+            workers. stored: cases stored by this run. succeeded / unsuccessful / failed: among those stored by
+            this run (unsuccessful = solved with another status, or invalid). failed_total: cases of the plan whose
+            stored status is "failed" after the run. missing: cases of the plan not stored (interrupted run).
+        interrupted: stopped by Ctrl-C / SIGTERM (``signal`` gives which). elapsed (s), rate (stored cases/s).
+        backend: the backend's description. chunk_size: cases per chunk.
+        moved_aside: with ``fresh``, where the previous database was moved (None: there was none).
+    """
+
+    study: str
+    directory: Path
+    database: Path
+    planned: int = 0
+    skipped: int = 0
+    run: int = 0
+    stored: int = 0
+    succeeded: int = 0
+    unsuccessful: int = 0
+    failed: int = 0
+    failed_total: int = 0
+    missing: int = 0
+    interrupted: bool = False
+    signal: int | None = None
+    elapsed: float = 0.0
+    rate: float = 0.0
+    backend: str = ""
+    chunk_size: int = 0
+    moved_aside: Path | None = None
+    warnings: list[str] = dataclasses.field(default_factory=list)
+
+    @property
+    def exit_status(self) -> int:
+        """0: every case finished; 1: some cases failed; 128 + signal (130 for Ctrl-C): interrupted."""
+        if self.interrupted:
+            return 128 + (self.signal or signal.SIGINT)
+        return 1 if self.failed_total or self.missing else 0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields, with ``exit_status``."""
+        data = dataclasses.asdict(self)
+        data.update(directory=str(self.directory), database=str(self.database), exit_status=self.exit_status,
+                    moved_aside=None if self.moved_aside is None else str(self.moved_aside))
+        return data
+
+
+class _StopFlag:
+    """SIGINT/SIGTERM set a flag the run loop checks (a second Ctrl-C raises KeyboardInterrupt at once)."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _StopFlag:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, signum, frame) -> None:
+        if self.signal is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.signal = signum
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+    @property
+    def stopped(self) -> bool:
+        return self.signal is not None
+
+
+def default_chunk_size(pending: int, workers: int) -> int:
+    """About 4 chunks per worker (load balance at the end of a run), between 1 and 64 cases a chunk (IPC
+    amortized; a killed run loses at most the chunks in flight)."""
+    return max(1, min(64, math.ceil(pending / (4 * workers))))
+
+
+def _failed_row(case: Case, message: str) -> dict[str, Any]:
+    return {"id": case.id, "status": Status.FAILED.value, "success": 0, "error": message, "started_at": None,
+            "finished_at": time.time(), "worker": None}
+
+
+def run_study(plan: StudyPlan, *, out: str | os.PathLike | None = None, workers: int | None = None,
+              scheduler: str | None = None, dask_local: int | None = None, retry_failed: bool = False,
+              fresh: bool = False, chunk_size: int | None = None, quiet: bool = False,
+              progress_stream: IO[str] | None = None) -> BatchSummary:
+    """Run (or resume) a study; results in ``<out>/study.sqlite`` (default ``results/<study name>/``).
+
+    Args:
+        plan: the planned study (:func:`graspopt.study.load_study` / :func:`graspopt.study.plan_study`).
+        out: the study's folder (database, lock).
+        workers: local process-pool size (default: all cores, ``os.cpu_count()``).
+        scheduler: address of an existing Dask scheduler (``tcp://host:8786``) instead of the local pool.
+        dask_local: start a Dask LocalCluster of this many single-threaded worker processes for the run.
+        retry_failed: re-run cases stored as "failed" (exception or dead worker).
+        fresh: move an existing database aside (``study.sqlite.broken-<time>``) and start the study anew.
+        chunk_size: cases per task sent to a worker (default: see :func:`default_chunk_size`).
+        quiet: no progress output.
+        progress_stream: where progress goes (default stderr; a tqdm bar when it is a terminal).
+
+    Returns:
+        :class:`BatchSummary`. Raises :class:`graspopt.study_store.BatchError` (lock held, database of another
+        problem or unreadable, Dask unavailable) before anything runs.
+    """
+    if sum(x is not None for x in (workers, scheduler, dask_local)) > 1:
+        raise BatchError("give at most one of workers, scheduler and dask_local")
+    for name, value in (("workers", workers), ("dask_local", dask_local), ("chunk_size", chunk_size)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise BatchError(f"{name} = {value!r}: must be an integer >= 1")
+    directory = results_dir(plan.study.name, out)
+    summary = BatchSummary(study=plan.study.name, directory=directory, database=directory / DATABASE_NAME,
+                           planned=len(plan.cases))
+    t_start = time.perf_counter()
+    with StudyLock(directory):
+        if fresh:
+            summary.moved_aside = move_aside(summary.database)
+        with ResultStore(summary.database) as store:
+            store.prepare(plan)
+            stored = store.statuses()
+            todo = [c for c in plan.cases
+                    if c.id not in stored or (retry_failed and stored[c.id] == Status.FAILED)]
+            summary.skipped = len(plan.cases) - len(todo)
+            if todo:
+                _run_cases(plan, todo, store, summary, workers=workers, scheduler=scheduler, dask_local=dask_local,
+                           chunk_size=chunk_size, quiet=quiet, progress_stream=progress_stream)
+            stored = store.statuses()
+    summary.failed_total = sum(stored.get(c.id) == Status.FAILED for c in plan.cases)
+    summary.missing = sum(c.id not in stored for c in plan.cases)
+    summary.elapsed = time.perf_counter() - t_start
+    return summary
+
+
+def _backend(summary: BatchSummary, *, workers, scheduler, dask_local):
+    if scheduler is None and dask_local is None:
+        return LocalBackend(workers or os.cpu_count() or 1)
+    backend = DaskBackend(scheduler=scheduler, local_workers=dask_local)
+    mine = versions()
+    for name in ("graspopt", "casadi"):
+        if backend.probe.get(name) != mine.get(name):
+            summary.warnings.append(f"the Dask workers have {name} {backend.probe.get(name)}, this process "
+                                    f"{mine.get(name)}: results may differ")
+    return backend
+
+
+def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: BatchSummary, *, workers, scheduler,
+               dask_local, chunk_size, quiet, progress_stream) -> None:
+    backend = _backend(summary, workers=workers, scheduler=scheduler, dask_local=dask_local)
+    size = chunk_size or default_chunk_size(len(todo), backend.workers)
+    summary.backend, summary.chunk_size, summary.run = backend.describe(), size, len(todo)
+    context = {"problem": plan.problem, "source": plan.source, "default_name": plan.base.name,
+               "multistart": plan.study.multistart}
+    run_id = store.begin_run({"backend": summary.backend, "workers": backend.workers, "chunk_size": size,
+                              "planned": len(plan.cases), "pending": len(todo)})
+    by_id = {c.id: c for c in todo}
+    queue = deque(todo[i:i + size] for i in range(0, len(todo), size))
+    suspects: deque[Case] = deque()  # cases in flight when a worker died: re-run one at a time
+    inflight: dict[Any, tuple[list[Case], bool]] = {}
+    max_inflight = 2 * backend.workers
+    progress = Progress(plan.study.name, len(todo), quiet=quiet, stream=progress_stream)
+    outcome = "completed"
+
+    def submit(cases: list[Case], isolated: bool) -> None:
+        payload = [{"id": c.id, "index": c.index, "params": c.params, "mode": c.mode} for c in cases]
+        inflight[backend.submit(context, payload)] = (cases, isolated)
+
+    def store_rows(rows: list[dict[str, Any]]) -> None:
+        if not rows:
+            return
+        for row in rows:
+            case = by_id[row["id"]]
+            row.update(case_index=case.index, params=json.dumps(case.params, allow_nan=False), mode=case.mode,
+                       run_id=run_id)
+        store.write(rows)
+        summary.stored += len(rows)
+        progress.update(rows)
+
+    try:
+        with _StopFlag() as stop:
+            while (queue or suspects or inflight) and not stop.stopped:
+                if suspects:
+                    if not inflight:
+                        submit([suspects.popleft()], True)
+                else:
+                    while queue and len(inflight) < max_inflight:
+                        submit(queue.popleft(), False)
+                done = backend.wait(list(inflight), _POLL)
+                rows: list[dict[str, Any]] = []
+                broken = False
+                for future in done:
+                    cases, isolated = inflight.pop(future)
+                    kind, payload = backend.outcome(future)
+                    if kind == "ok":
+                        rows.extend(payload)
+                    elif kind == "died":
+                        broken = broken or backend.breaks_all
+                        if isolated:
+                            rows.extend(_failed_row(c, payload) for c in cases)
+                        else:
+                            suspects.extend(cases)
+                    else:
+                        rows.extend(_failed_row(c, f"the chunk failed in the worker: {payload}") for c in cases)
+                if broken:
+                    for future in list(inflight):
+                        cases, _ = inflight.pop(future)
+                        kind, payload = backend.outcome(future) if future.done() else ("died", "")
+                        if kind == "ok":
+                            rows.extend(payload)
+                        else:
+                            suspects.extend(cases)
+                store_rows(rows)
+                if broken:
+                    backend.restart()
+            if stop.stopped:
+                outcome = "interrupted"
+                summary.interrupted, summary.signal = True, stop.signal
+    except KeyboardInterrupt:
+        outcome = "interrupted"
+        summary.interrupted, summary.signal = True, signal.SIGINT
+    except BaseException:
+        outcome = "crashed"
+        raise
+    finally:
+        progress.close()
+        summary.rate = progress.rate()
+        summary.succeeded, summary.unsuccessful, summary.failed = (progress.succeeded, progress.unsuccessful,
+                                                                   progress.failed)
+        backend.close(kill=outcome != "completed")
+        with contextlib.suppress(sqlite3.Error):
+            store.end_run(run_id, stored=summary.stored, failed=summary.failed, outcome=outcome)

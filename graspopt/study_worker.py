@@ -1,0 +1,194 @@
+"""The worker side of a study: solve a chunk of cases and return one row per case (never raises for a case).
+
+Each worker process keeps one :class:`graspopt.optimize.GraspOptimizer` per problem structure (a worker-global
+cache), so the NLP is built once per worker and structure and re-solved case after case with new parameter values.
+A case whose own input is rejected by the problem-file reader is ``invalid`` (finished); anything else that raises
+is ``failed`` with its traceback (re-run with ``retry_failed``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from .conventions import Status, is_success
+from .problem_file import ProblemFileError
+from .study import Case, case_problem
+
+__all__ = ["run_chunk", "run_case", "design_values", "design_key_path", "solve_case_problem"]
+
+#: Worker-global cache: problem structure key -> GraspOptimizer (built once per worker process and structure).
+_OPTIMIZERS: dict[Any, Any] = {}
+_MAX_OPTIMIZERS = 32
+#: The design quantities of a finger, in column order, and whether each is a vector.
+_DESIGN_FIELDS = (("location", False), ("stiffness", True), ("force", True), ("stiffness_angle", False))
+
+
+def worker_init(coordinator: int | None = None) -> None:
+    """Process-pool worker start: Ctrl-C is the coordinator's business (it stops the run and the pool), and the
+    worker exits when the coordinating process is gone (killed with SIGKILL: nobody else would stop it)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if coordinator:
+        threading.Thread(target=_watch_coordinator, args=(coordinator,), name="graspopt-watchdog",
+                         daemon=True).start()
+
+
+def _process_gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # the pid now belongs to another user's process
+        return True
+    try:  # a killed process that its parent has not reaped yet is a zombie
+        with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except (OSError, IndexError):
+        return False
+
+
+def _watch_coordinator(pid: int) -> None:
+    while True:
+        time.sleep(0.5)
+        if _process_gone(pid):
+            os._exit(1)
+
+
+def worker_ready() -> int:
+    """A no-op task that makes the pool start a worker process."""
+    return os.getpid()
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def worker_probe() -> dict[str, Any]:
+    """Run on a Dask worker before a study: can it import graspopt's optimizer, and which versions does it have."""
+    import casadi
+
+    from . import __version__, optimize  # noqa: F401 - the import is the check
+
+    return {"graspopt": __version__, "casadi": casadi.__version__, "worker": worker_name(),
+            "python": sys.version.split()[0]}
+
+
+def _optimizer_for(problem) -> tuple[Any, float]:
+    """The cached optimizer of the problem's structure, and its build time if it was built now (else 0)."""
+    from .optimize import GraspOptimizer, structure_key
+
+    key = structure_key(problem)
+    opt = _OPTIMIZERS.get(key)
+    if opt is not None:
+        return opt, 0.0
+    opt = GraspOptimizer(problem)
+    if len(_OPTIMIZERS) >= _MAX_OPTIMIZERS:
+        _OPTIMIZERS.pop(next(iter(_OPTIMIZERS)))
+    _OPTIMIZERS[key] = opt
+    return opt, float(opt.build_time)
+
+
+def solve_case_problem(problem, multistart: int | None):
+    """Solve one case's problem with the worker's cached optimizer: ``(SolveResult, build time in s)``."""
+    opt, build_time = _optimizer_for(problem)
+    return opt.solve(problem, multistart=multistart), build_time
+
+
+def design_key_path(finger: int, name: str, component: int | None = None) -> str:
+    """``fingers[k].name`` or ``fingers[k].name[i]`` (0-based), the spelling of the problem files."""
+    # TODO(keypaths): use graspopt.keypaths once it lands; this is the only place the spelling is written.
+    return f"fingers[{finger}].{name}" + ("" if component is None else f"[{component}]")
+
+
+def design_values(result) -> dict[str, float]:
+    """Key path -> value (SI units: location as the shape's parameter, N/m, N, rad) of every free design
+    component of a solve result, in finger order; empty without contacts. A component is free when its bounds
+    differ; f_y of a sliding finger is held at 0 (eq. (19)) and is not a design variable."""
+    out: dict[str, float] = {}
+    if not result.contacts:
+        return out
+    for k, (spec, contact) in enumerate(zip(result.problem.fingers, result.contacts, strict=True)):
+        values = {"location": (result.locations[k],), "stiffness": tuple(contact.stiffness),
+                  "force": tuple(contact.force), "stiffness_angle": (contact.stiffness_angle,)}
+        for name, vector in _DESIGN_FIELDS:
+            var = getattr(spec, name)
+            if var is None or not var.is_free:
+                continue
+            for i, (lo, hi) in enumerate(zip(var.lower, var.upper, strict=True)):
+                if hi <= lo or (name == "force" and i == 1 and contact.mode == "sliding"):
+                    continue
+                value = values[name][i]
+                out[design_key_path(k, name, i if vector else None)] = None if value is None else float(value)
+    return out
+
+
+def _finite_or_none(value: Any) -> float | None:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return None
+    return value if math.isfinite(value) else None
+
+
+def _json(data: Any) -> str:
+    try:
+        return json.dumps(data, separators=(",", ":"), allow_nan=False)
+    except (TypeError, ValueError):
+        from .results_io import json_ready
+
+        return json.dumps(json_ready(data), separators=(",", ":"), allow_nan=False)
+
+
+def run_case(context: Mapping[str, Any], case: Mapping[str, Any]) -> dict[str, Any]:
+    """Solve one case (a dict with id, index, params, mode) of the study ``context`` (raw problem, source,
+    default_name, multistart); its result row. Never raises for the case (``failed`` with the traceback)."""
+    started, t0 = time.time(), time.perf_counter()
+    row: dict[str, Any] = {"id": case["id"], "worker": worker_name(), "started_at": started, "build_time": 0.0}
+    try:
+        try:
+            problem = case_problem(context["problem"], Case(case["id"], case["index"], case["params"], case["mode"]),
+                                   source=context.get("source"), default_name=context.get("default_name", "problem"))
+        except ProblemFileError as exc:  # this combination of values is not a valid problem: a finished case
+            row.update(status=Status.INVALID.value, success=0, stable=0, error=str(exc))
+            return row
+        result, build_time = solve_case_problem(problem, context.get("multistart"))
+        ms = result.multistart
+        good = [v for v, s in zip(ms.values, ms.statuses, strict=True) if is_success(s) and math.isfinite(v)]
+        row.update(
+            status=str(Status(result.status).value),
+            success=int(bool(result.success)),
+            stable=int(bool(result.stable)),
+            min_eigenvalue=_finite_or_none(result.min_eigenvalue),
+            eigenvalues=_json([_finite_or_none(v) for v in result.eigenvalues]),
+            design=_json(design_values(result)),
+            n_starts=int(ms.n_starts),
+            n_reached_best=int(ms.n_reached_best),
+            starts_min=min(good) if good else None,
+            starts_max=max(good) if good else None,
+            solve_time=_finite_or_none(result.timings.get("total", result.timings.get("solve"))),
+            build_time=build_time,
+            result=_json(result.to_dict()),
+            error=None if result.success else (result.diagnosis or result.message or None),
+        )
+    except Exception as exc:  # noqa: BLE001 - a failing case is recorded with its traceback, the study goes on
+        for key in ("stable", "min_eigenvalue", "eigenvalues", "design", "result"):
+            row.pop(key, None)
+        row.update(status=Status.FAILED.value, success=0, error="".join(traceback.format_exception(exc)).strip())
+    finally:
+        row["case_time"] = time.perf_counter() - t0
+        row["finished_at"] = time.time()
+    return row
+
+
+def run_chunk(context: Mapping[str, Any], cases: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Worker entry point: :func:`run_case` for each of ``cases`` in turn; one result row per case."""
+    return [run_case(context, case) for case in cases]
