@@ -33,10 +33,10 @@ _N_EIGENVALUES = 3
 
 def user_float(value: float) -> str:
     """``value`` rounded to 15 significant digits, as ``repr`` writes that float: the value as a user would
-    write it (``0.30000000000000004`` -> ``0.3``), within 5e-15 relative of ``value``."""
-    if not math.isfinite(value):
-        return repr(value)
-    return repr(float(f"{value:.15g}"))
+    write it (``0.30000000000000004`` -> ``0.3``), within 1e-14 relative of ``value`` (``repr`` itself where the
+    rounding would overflow to infinity)."""
+    rounded = float(f"{value:.15g}")
+    return repr(rounded if math.isfinite(rounded) else value)
 
 
 def _varied_formatter(values: Sequence[Any]):

@@ -144,6 +144,8 @@ class ResultStore:
             self._check_file()
         if not readonly:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+        sides = [self.path.with_name(self.path.name + suffix) for suffix in ("-wal", "-shm")]
+        created = [side for side in sides if not side.exists()]  # removed again if the file is refused
         target = f"{self.path.resolve().as_uri()}?mode=ro" if readonly else str(self.path)
         try:
             self.conn = sqlite3.connect(target, uri=readonly, timeout=30, isolation_level=None)
@@ -157,8 +159,13 @@ class ResultStore:
                 self.conn.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: a committed case survives a kill
                 self.conn.executescript(_SCHEMA)
                 self._add_columns()
-        except sqlite3.DatabaseError as exc:
+        except (sqlite3.DatabaseError, CorruptStoreError) as exc:
             self.conn.close()
+            for side in created:  # the empty journal files this connection made next to a refused file
+                if side.is_file() and side.stat().st_size == 0 or side.name.endswith("-shm"):
+                    side.unlink(missing_ok=True)
+            if isinstance(exc, CorruptStoreError):
+                raise
             raise _unreadable(self.path, f"the database is damaged ({exc})") from None
         except BaseException:
             self.conn.close()

@@ -1,5 +1,6 @@
-"""Batch runs (graspopt.batch): local pool and Dask give the same rows, a killed or interrupted run resumes to the
-same values, failures and dead workers are recorded without stopping the study, the lock, export, figures."""
+"""Batch runs (graspopt.batch and the study_* modules): local pool and Dask give the same rows, a killed or
+interrupted run resumes to the same values, failures and dead workers are recorded without stopping the study, the
+lock, damaged databases, export, figures. Faults are injected by tests/batch_faults.py."""
 
 from __future__ import annotations
 
@@ -17,9 +18,10 @@ import sys
 import time
 from pathlib import Path
 
+import batch_faults
 import pytest
 
-from graspopt import cli
+from graspopt import cli, study_worker
 from graspopt.batch import (
     DATABASE_NAME,
     FAILED,
@@ -30,15 +32,13 @@ from graspopt.batch import (
     StoreMismatchError,
     StudyBusyError,
     StudyLock,
-    _parse_selectors,
-    _Progress,
-    _selected,
     export_csv,
     run_chunk,
     run_study,
     sweep_series,
 )
 from graspopt.study import load_study, plan_study
+from graspopt.study_progress import Progress
 
 # Three fingers on an ellipse under a 2 N load, finger 0 frictionless: "as_given" and "sliding" are two NLP
 # structures. 4 friction values x 3 semi-axes x 2 modes = 24 cases, 2 starts each.
@@ -80,7 +80,9 @@ path = "object.semi_axes[1]"
 values = [0.025, 0.03, 0.035]
 """
 
-DRIVER = "import sys; from graspopt.batch import main; sys.exit(main(sys.argv[1:]))"
+# A command-line run in a subprocess whose every case first sleeps 0.2 s (keeps the run busy while it is killed).
+DRIVER = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); import batch_faults; "
+          "batch_faults.install(slow='*', seconds=0.2); from graspopt.cli import main; sys.exit(main(sys.argv[1:]))")
 N_CASES = 24
 
 
@@ -147,9 +149,8 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def start_driver(args, env_extra=None):
-    env = {**os.environ, **(env_extra or {})}
-    return subprocess.Popen([sys.executable, "-c", DRIVER, *args], env=env, stdout=subprocess.PIPE,
+def start_driver(args):
+    return subprocess.Popen([sys.executable, "-c", DRIVER, *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
@@ -195,10 +196,7 @@ def test_local_pool_stores_every_case(reference):
     assert meta["versions"]["casadi"] and meta["versions"]["graspopt"]
     assert meta["fingerprint"] == plan.fingerprint() and meta["created"]
     assert [r["outcome"] for r in db_runs(out)] == ["completed"]
-    for name in ("sweep_finger_defaults.friction.png", "sweep_object.semi_axes_1.png"):
-        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert sorted(p.name for p in summary.figures) == sorted(["sweep_finger_defaults.friction.png",
-                                                               "sweep_object.semi_axes_1.png"])
+    assert not list(out.glob("*.png"))  # the library run draws nothing (the CLI asks graspopt.plot)
     assert not list(out.glob(".*.tmp"))
 
 
@@ -263,7 +261,7 @@ def test_dask_local_from_the_command_line(study_file, reference, tmp_path, capsy
 def test_resume_skips_stored_cases(reference, tmp_path):
     plan, _, ref_rows, ref_dir = reference
     shutil.copy(ref_dir / DATABASE_NAME, tmp_path / DATABASE_NAME)
-    summary = run_study(plan, out=tmp_path, workers=1, quiet=True, plots=False)
+    summary = run_study(plan, out=tmp_path, workers=1, quiet=True)
     assert (summary.skipped, summary.stored, summary.run) == (N_CASES, 0, 0)
     assert summary.exit_status == 0
     # a larger sweep of the same problem only runs the new cases
@@ -271,7 +269,7 @@ def test_resume_skips_stored_cases(reference, tmp_path):
         "name": "sweep", "modes": ["as_given", "sliding"], "multistart": 2,
         "parameters": [{"path": "finger_defaults.friction", "linspace": [0.2, 1.0, 4]},
                        {"path": "object.semi_axes[1]", "values": [0.025, 0.03, 0.035, 0.04]}]})
-    summary = run_study(bigger, out=tmp_path, workers=2, quiet=True, plots=False)
+    summary = run_study(bigger, out=tmp_path, workers=2, quiet=True)
     assert (summary.skipped, summary.stored) == (N_CASES, 8)
     rows = db_rows(tmp_path)
     assert len(rows) == 32
@@ -281,8 +279,7 @@ def test_resume_skips_stored_cases(reference, tmp_path):
 def test_sigkill_mid_run_loses_only_cases_in_flight(study_file, reference, tmp_path):
     plan, _, ref_rows, _ = reference
     out = tmp_path / "killed"
-    proc = start_driver(["batch", str(study_file), "--out", str(out), "--workers", "2", "--chunk-size", "2"],
-                        {"GRASPOPT_SLOW_CASE": "*", "GRASPOPT_SLOW_SECONDS": "0.2"})
+    proc = start_driver(["batch", str(study_file), "--out", str(out), "--workers", "2", "--chunk-size", "2"])
     try:
         wait_for_rows(out, 4, proc)
         # a second run on the same folder while the first holds it is refused
@@ -319,8 +316,7 @@ def test_sigkill_mid_run_loses_only_cases_in_flight(study_file, reference, tmp_p
 def test_ctrl_c_stops_cleanly_and_resumes(study_file, reference, tmp_path, capsys):
     _, _, ref_rows, _ = reference
     out = tmp_path / "interrupted"
-    proc = start_driver(["batch", str(study_file), "--out", str(out), "--workers", "2", "--chunk-size", "2"],
-                        {"GRASPOPT_SLOW_CASE": "*", "GRASPOPT_SLOW_SECONDS": "0.2"})
+    proc = start_driver(["batch", str(study_file), "--out", str(out), "--workers", "2", "--chunk-size", "2"])
     try:
         wait_for_rows(out, 4, proc)
         os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
@@ -345,8 +341,8 @@ def test_ctrl_c_stops_cleanly_and_resumes(study_file, reference, tmp_path, capsy
 
 def test_injected_failure_is_recorded_and_retried(study_file, reference, tmp_path, monkeypatch, capsys):
     plan, _, ref_rows, _ = reference
-    monkeypatch.setenv("GRASPOPT_FAIL_CASE", "index=5")
-    summary = run_study(plan, out=tmp_path, workers=2, quiet=True, plots=False)
+    batch_faults.install(monkeypatch, fail={"index": {5}})
+    summary = run_study(plan, out=tmp_path, workers=2, quiet=True)
     assert (summary.stored, summary.failed, summary.failed_total, summary.exit_status) == (N_CASES, 1, 1, 1)
     rows = db_rows(tmp_path)
     bad = plan.cases[5].id
@@ -354,8 +350,8 @@ def test_injected_failure_is_recorded_and_retried(study_file, reference, tmp_pat
     assert "RuntimeError: injected failure" in rows[bad]["error"] and "Traceback" in rows[bad]["error"]
     assert_same_rows(rows, ref_rows, set(ref_rows) - {bad})
 
-    monkeypatch.delenv("GRASPOPT_FAIL_CASE")
-    summary = run_study(plan, out=tmp_path, workers=2, quiet=True, plots=False)
+    monkeypatch.undo()
+    summary = run_study(plan, out=tmp_path, workers=2, quiet=True)
     assert (summary.skipped, summary.stored, summary.exit_status) == (N_CASES, 0, 1)  # failed cases stay failed
     capsys.readouterr()
     status = cli.main(["batch", str(study_file), "--out", str(tmp_path), "--workers", "2", "--retry-failed"])
@@ -370,8 +366,8 @@ def test_injected_failure_is_recorded_and_retried(study_file, reference, tmp_pat
 def test_a_dying_worker_fails_only_its_case(reference, tmp_path, monkeypatch):
     plan, _, ref_rows, _ = reference
     victim = plan.cases[9]
-    monkeypatch.setenv("GRASPOPT_CRASH_CASE", victim.id[:8])
-    summary = run_study(plan, out=tmp_path, workers=2, chunk_size=4, quiet=True, plots=False)
+    batch_faults.install(monkeypatch, crash={"id": victim.id[:8]})
+    summary = run_study(plan, out=tmp_path, workers=2, chunk_size=4, quiet=True)
     assert (summary.stored, summary.failed, summary.exit_status) == (N_CASES, 1, 1)
     rows = db_rows(tmp_path)
     assert rows[victim.id]["status"] == FAILED
@@ -422,10 +418,15 @@ def test_export_csv_has_one_row_per_case(reference, tmp_path, capsys):
     assert len(records) == N_CASES
     assert [r["id"] for r in records] == [c.id for c in plan.cases]
     assert list(records[0])[:4] == ["id", "finger_defaults.friction", "object.semi_axes[1]", "mode"]
+    # varied values as the user would write them (issue 14): linspace(0.2, 1.0, 4) to 15 significant digits
+    assert {r["finger_defaults.friction"] for r in records} == {"0.2", "0.466666666666667", "0.733333333333333",
+                                                                "1.0"}
+    assert {r["object.semi_axes[1]"] for r in records} == {"0.025", "0.03", "0.035"}
     for record in records:
         row = rows[record["id"]]
         params = json.loads(row["params"])
-        assert float(record["finger_defaults.friction"]) == params["finger_defaults.friction"]
+        assert float(record["finger_defaults.friction"]) == pytest.approx(params["finger_defaults.friction"],
+                                                                          rel=5e-15, abs=0)
         assert float(record["object.semi_axes[1]"]) == params["object.semi_axes[1]"]
         assert float(record["min_eigenvalue"]) == row["min_eigenvalue"]  # repr: exact round trip
         assert record["status"] == row["status"] and record["mode"] == row["mode"]
@@ -461,29 +462,6 @@ def test_cli_dry_run_counts_without_running(study_file, reference, capsys):
 
 # ----------------------------------------------------------------------------------------------------- pieces
 
-def test_hook_selectors():
-    case = {"id": "0123456789abcdef", "index": 4, "mode": "sliding",
-            "params": {"finger_defaults.friction": 0.30000000000000004, "load.force": [0.0, -1.0]}}
-    assert _selected(_parse_selectors("X", "*"), case)
-    assert _selected(_parse_selectors("X", "0123"), case)
-    assert not _selected(_parse_selectors("X", "1234"), case)
-    assert _selected(_parse_selectors("X", "index=7,index=4"), case)
-    assert _selected(_parse_selectors("X", "mode=sliding&finger_defaults.friction=0.3"), case)
-    assert not _selected(_parse_selectors("X", "mode=rolling&finger_defaults.friction=0.3"), case)
-    assert _selected(_parse_selectors("X", "load.force=[0, -1]"), case)
-    assert not _selected(_parse_selectors("X", "load.moment=0"), case)
-    for bad in ("abc", "index=x", "a..b=1", "mode=rolling&"):
-        with pytest.raises(BatchError, match="X="):
-            _parse_selectors("X", bad)
-
-
-def test_bad_hook_is_refused_before_running(reference, tmp_path, monkeypatch):
-    monkeypatch.setenv("GRASPOPT_SLOW_CASE", "zz")
-    with pytest.raises(BatchError, match="GRASPOPT_SLOW_CASE"):
-        run_study(reference[0], out=tmp_path, workers=1, quiet=True)
-    assert not (tmp_path / DATABASE_NAME).exists()
-
-
 class _Terminal(io.StringIO):
     def isatty(self):
         return True
@@ -493,15 +471,15 @@ def test_progress_plain_lines_and_bar():
     rows = [{"status": "optimal", "success": 1}, {"status": "infeasible", "success": 0},
             {"status": FAILED, "success": 0}]
     stream = io.StringIO()
-    progress = _Progress("s", 3, quiet=False, stream=stream)
+    progress = Progress("s", 3, quiet=False, stream=stream)
     progress.update(rows)
     line = stream.getvalue()
     assert line.startswith("[s] 3/3 cases (100 %), ok 1, unsuccessful 1, failed 1;") and "cases/s" in line
     quiet = io.StringIO()
-    _Progress("s", 3, quiet=True, stream=quiet).update(rows)
+    Progress("s", 3, quiet=True, stream=quiet).update(rows)
     assert quiet.getvalue() == ""
     terminal = _Terminal()
-    bar = _Progress("s", 3, quiet=False, stream=terminal)
+    bar = Progress("s", 3, quiet=False, stream=terminal)
     bar.update(rows)
     bar.close()
     assert "3/3" in terminal.getvalue() and "failed 1" in terminal.getvalue()
@@ -533,26 +511,298 @@ def test_sweep_series_by_hand():
     assert all(math.isnan(b) for b in sweep_series(plan, rows)["load.force[1]"]["as_given"][1])
 
 
-def test_register_batch_commands_on_a_plain_argparse_parser(study_file, tmp_path, capsys):
-    import argparse
-
-    from graspopt.batch import register_batch_commands
-
-    parser = argparse.ArgumentParser(prog="graspopt")
-    register_batch_commands(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["batch", str(study_file), "--out", str(tmp_path), "--dry-run"])
-    assert args.func(args) == 0
-    assert f"{N_CASES} cases" in capsys.readouterr().out
-    args = parser.parse_args(["export", str(tmp_path)])
-    assert args.func(args) == 2  # nothing was run there
-
-
 def test_workers_that_cannot_start_stop_the_run_with_a_message(reference, tmp_path, monkeypatch):
-    import graspopt.batch as batch
-
-    monkeypatch.setattr(batch, "_worker_init", os._exit)  # every worker process dies as it starts
+    monkeypatch.setattr(study_worker, "worker_init", os._exit)  # every worker process dies as it starts
     with pytest.raises(BatchError, match="the worker processes could not start") as info:
         run_study(reference[0], out=tmp_path, workers=2, quiet=True)
     assert info.value.exit_status == 1
     assert db_rows(tmp_path) == {}  # no case was blamed for it
     assert [r["outcome"] for r in db_runs(tmp_path)] == []
+
+
+# ------------------------------------------------------------------------------------------ errors are never swallowed
+
+def test_an_error_inside_the_solver_is_failed_not_invalid(reference, monkeypatch):
+    """Only the reader's refusal of the case's own input is "invalid"; a GraspInputError raised by the solver (a
+    bug, not the case's input) is "failed" with its traceback, so --retry-failed runs it again."""
+    from graspopt.model import GraspInputError
+
+    plan = reference[0]
+
+    def broken_solver(problem, multistart):
+        raise GraspInputError("stiffness", -1.0, "must be positive (raised inside the solver)")
+
+    monkeypatch.setattr(study_worker, "solve_case_problem", broken_solver)
+    [row] = run_chunk({"problem": plan.problem, "multistart": 1}, [plan.cases[0].to_dict()])
+    assert row["status"] == FAILED == "failed" and row["success"] == 0
+    assert "Traceback" in row["error"] and "GraspInputError" in row["error"]
+    assert "broken_solver" in row["error"]  # the traceback reaches into the raising frame
+    assert "result" not in row and "stable" not in row
+
+
+# ----------------------------------------------------------------------------------------------------- stored values
+
+def _expected_design_paths(mode: str) -> list[str]:
+    """By hand from PROBLEM: every finger has a free location, stiffness (2) and force (2); f_y of a sliding finger
+    is held at 0 (finger 0 slides in "as_given", every finger in "sliding"); stiffness_angle is fixed."""
+    paths = []
+    for k in range(3):
+        sliding = mode == "sliding" or k == 0
+        paths += [f"fingers[{k}].location", f"fingers[{k}].stiffness[0]", f"fingers[{k}].stiffness[1]",
+                  f"fingers[{k}].force[0]"] + ([] if sliding else [f"fingers[{k}].force[1]"])
+    return paths
+
+
+def test_rows_carry_stable_eigenvalues_and_design_variables(reference):
+    import numpy as np
+
+    from graspopt.result import SolveResult
+
+    plan, _, raw_rows, out = reference
+    with ResultStore(out / DATABASE_NAME, readonly=True) as store:
+        rows = {r["id"]: r for r in store.rows()}
+    assert set(rows) == set(raw_rows)
+    for case in plan.cases:
+        row = rows[case.id]
+        result = SolveResult.from_dict(json.loads(raw_rows[case.id]["result"]))
+        assert row["stable"] == raw_rows[case.id]["stable"] == int(result.stable)
+        # eigenvalues against numpy's eigvalsh of the stored scaled stiffness matrix
+        assert np.allclose(row["eigenvalues"], np.linalg.eigvalsh(np.asarray(result.scaled_H)), rtol=1e-10,
+                           atol=0)
+        assert row["min_eigenvalue"] == min(row["eigenvalues"])
+        assert list(row["design"]) == _expected_design_paths(case.mode)
+        for k, contact in enumerate(result.contacts):
+            design = row["design"]
+            assert design[f"fingers[{k}].location"] == result.locations[k]
+            assert design[f"fingers[{k}].stiffness[0]"] == contact.stiffness[0]
+            assert design[f"fingers[{k}].stiffness[1]"] == contact.stiffness[1]
+            assert design[f"fingers[{k}].force[0]"] == contact.force[0]
+            if f"fingers[{k}].force[1]" in design:
+                assert design[f"fingers[{k}].force[1]"] == contact.force[1]
+        # the solved design lies within the file's bounds (read from the case's own problem, not the result)
+        problem = plan.problem_for(case)
+        for path, value in row["design"].items():
+            k, name = int(path[8]), path.split(".")[1]
+            var = getattr(problem.fingers[k], name.split("[")[0])
+            i = int(name.split("[")[1][0]) if "[" in name else 0
+            assert var.lower[i] - 1e-9 <= value <= var.upper[i] + 1e-9, (path, value)
+    assert all(r["stable"] == 1 for r in rows.values())  # every case of this study solves to a stable grasp
+
+
+def test_a_free_stiffness_angle_is_a_design_variable():
+    import tomllib
+
+    from graspopt.result import SolveResult
+
+    raw = tomllib.loads(PROBLEM)
+    raw["fingers"][2]["stiffness_angle"] = {"init": 3.0, "min": 2.5, "max": 3.5}
+    plan = plan_study(raw, study={"parameters": [{"path": "load.force[1]", "values": [-2.0]}]})
+    [row] = run_chunk({"problem": plan.problem, "multistart": 1}, [plan.cases[0].to_dict()])
+    design = json.loads(row["design"])
+    result = SolveResult.from_dict(json.loads(row["result"]))
+    assert design["fingers[2].stiffness_angle"] == result.contacts[2].stiffness_angle
+    assert 2.5 - 1e-9 <= design["fingers[2].stiffness_angle"] <= 3.5 + 1e-9
+    assert "fingers[0].stiffness_angle" not in design and "fingers[1].stiffness_angle" not in design
+
+
+def test_export_has_design_eigenvalue_and_stable_columns(reference, tmp_path):
+    plan, _, rows, out = reference
+    target = export_csv(out, tmp_path / "cases.csv")
+    with open(target, newline="", encoding="utf-8") as handle:
+        reader = csv.reader(handle)
+        header = next(reader)
+        records = [dict(zip(header, r, strict=True)) for r in reader]
+    design = [h for h in header if h.startswith("fingers[")]
+    # union over the modes, first seen first: "as_given" cases come first in the plan
+    assert design == [p for p in _expected_design_paths("as_given")]
+    assert header[3:11] == ["mode", "status", "success", "stable", "min_eigenvalue", "eigenvalues[0]",
+                            "eigenvalues[1]", "eigenvalues[2]"]
+    for record in records:
+        row = rows[record["id"]]
+        stored = json.loads(row["design"])
+        for path in design:
+            assert record[path] == ("" if path not in stored else repr(stored[path]))
+            if path in stored:
+                assert float(record[path]) == stored[path]  # exact
+        assert [float(record[f"eigenvalues[{i}]"]) for i in range(3)] == json.loads(row["eigenvalues"])
+        assert record["stable"] == str(row["stable"]) == "1" and record["success"] == "1"
+
+
+def test_docs_sql_example_selects_success_and_stable(reference):
+    """The SQL of docs/batch.md runs on a real store, and averages only successful, stable cases."""
+    import re
+
+    _, _, rows, out = reference
+    text = (Path(__file__).parents[1] / "docs" / "batch.md").read_text(encoding="utf-8")
+    queries = re.findall(r'sqlite3 \S+ "(select [^"]+)"', text.replace("\n", " "))
+    assert queries and all("success and stable" in q.lower() for q in queries)
+    conn = sqlite3.connect(out / DATABASE_NAME)
+    try:
+        got = dict(conn.execute(queries[0]).fetchall())
+    finally:
+        conn.close()
+    for mode in ("as_given", "sliding"):
+        values = [r["min_eigenvalue"] for r in rows.values() if r["mode"] == mode and r["success"] and r["stable"]]
+        assert got[mode] == pytest.approx(sum(values) / len(values), rel=1e-12)
+
+
+# ----------------------------------------------------------------------------------------------------- user_float
+
+def test_user_float_examples_and_distinct_values():
+    from graspopt.batch import export_rows, user_float
+
+    assert user_float(0.30000000000000004) == "0.3"
+    assert user_float(0.1 + 0.2) == "0.3" and user_float(1.0) == "1.0" and user_float(-2.5e-7) == "-2.5e-07"
+    assert user_float(1 / 3) == "0.333333333333333"
+    # two study values that 15 digits would merge keep their exact repr (each written value names one value)
+    a, b = 0.1, 0.1 + 2.0 ** -56
+    meta = {"study": {"parameters": [{"path": "x", "label": "x"}]}}
+    rows = [{"id": str(i), "params": {"x": v}, "mode": "as_given", "status": "optimal"} for i, v in enumerate((a, b))]
+    header, records = export_rows(meta, rows)
+    assert [r[1] for r in records] == [repr(a), repr(b)] and repr(a) != repr(b)
+
+
+@pytest.mark.parametrize("digits", [1, 5, 15])
+def test_user_float_round_trips_short_decimals(digits):
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from graspopt.batch import user_float
+
+    @given(st.integers(-10 ** digits + 1, 10 ** digits - 1), st.integers(-30, 30), st.floats(allow_nan=False,
+                                                                                            allow_infinity=False))
+    def check(mantissa, exponent, anything):
+        text = f"{mantissa}e{exponent}"
+        assert user_float(float(text)) == repr(float(text))  # a short decimal is written as itself
+        written = float(user_float(anything))
+        assert abs(written - anything) <= 1e-14 * abs(anything)  # never further than the 15th digit
+
+    check()
+
+
+# ----------------------------------------------------------------------------------------------------- damaged stores
+
+def _damage(database: Path, how: str) -> None:
+    data = database.read_bytes()
+    page = 4096
+    if how == "garbage_header":
+        database.write_bytes(b"this is not SQLite at all\n" * 200)
+    elif how == "garbage_inside":  # whole pages of the file (from the third on) overwritten
+        assert len(data) > 6 * page
+        noise = bytes((i * 7919 + 13) % 251 for i in range(3 * page))
+        database.write_bytes(data[:2 * page] + noise + data[5 * page:])
+    elif how == "truncated":
+        database.write_bytes(data[:len(data) // 2])
+    elif how == "empty":
+        database.write_bytes(b"")
+    elif how == "other_sqlite":
+        database.unlink()
+        conn = sqlite3.connect(database)
+        conn.execute("CREATE TABLE notes (x TEXT)")
+        conn.commit()
+        conn.close()
+
+
+@pytest.mark.parametrize("how", ["garbage_header", "garbage_inside", "truncated", "empty", "other_sqlite"])
+def test_a_damaged_database_is_refused_naming_the_file(how, study_file, reference, tmp_path, capsys):
+    from graspopt.batch import CorruptStoreError
+
+    plan, _, _, ref_dir = reference
+    shutil.copy(ref_dir / DATABASE_NAME, tmp_path / DATABASE_NAME)
+    database = tmp_path / DATABASE_NAME
+    _damage(database, how)
+    before = database.read_bytes()
+    with pytest.raises(CorruptStoreError, match="--fresh") as info:
+        run_study(plan, out=tmp_path, workers=1, quiet=True)
+    assert str(database) in str(info.value) and info.value.exit_status == 2
+    for argv in (["batch", str(study_file), "--out", str(tmp_path), "--quiet"],
+                 ["batch", str(study_file), "--out", str(tmp_path), "--dry-run"],
+                 ["export", str(tmp_path), "--out", str(tmp_path / "x.csv")]):
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert str(database) in err and "move it aside" in err.lower() and "--fresh" in err, err
+        assert "internal error" not in err and "Traceback" not in err
+    assert database.read_bytes() == before  # nothing re-run over it, nothing written into it
+    assert not (tmp_path / "x.csv").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([DATABASE_NAME, "study.lock"])
+
+
+def test_fresh_moves_a_damaged_database_aside_and_starts_again(study_file, reference, tmp_path, capsys):
+    _, _, ref_rows, ref_dir = reference
+    database = tmp_path / DATABASE_NAME
+    shutil.copy(ref_dir / DATABASE_NAME, database)
+    _damage(database, "truncated")
+    damaged = database.read_bytes()
+    assert cli.main(["batch", str(study_file), "--out", str(tmp_path), "--workers", "2", "--fresh",
+                     "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    [kept] = tmp_path.glob(f"{DATABASE_NAME}.broken-*")
+    assert kept.read_bytes() == damaged and str(kept) in err
+    rows = db_rows(tmp_path)
+    assert set(rows) == set(ref_rows)
+    assert_same_rows(rows, ref_rows)
+
+
+# ----------------------------------------------------------------------------------------------------- export --out
+
+def test_export_out_replaces_only_a_regular_file(reference, tmp_path, capsys):
+    _, _, _, out = reference
+    fifo = tmp_path / "fifo.csv"
+    os.mkfifo(fifo)
+    folder = tmp_path / "folder.csv"
+    folder.mkdir()
+    kept = tmp_path / "kept.csv"
+    kept.write_text("precious\n", encoding="utf-8")
+    link = tmp_path / "link.csv"
+    link.symlink_to(kept)
+    dangling = tmp_path / "dangling.csv"
+    dangling.symlink_to(tmp_path / "nowhere.csv")
+    cases = {fifo: "a FIFO", folder: "a directory", link: "symbolic link", dangling: "symbolic link",
+             Path("/dev/null"): "a device", tmp_path / "no" / "such.csv": "does not exist"}
+    for target, what in cases.items():
+        assert cli.main(["export", str(out), "--out", str(target)]) == 2, target
+        err = capsys.readouterr().err
+        assert str(target) in err and what in err and "Traceback" not in err, err
+    assert kept.read_text(encoding="utf-8") == "precious\n" and link.is_symlink() and fifo.is_fifo()
+    assert not (tmp_path / "nowhere.csv").exists() and list(folder.iterdir()) == []
+
+    regular = tmp_path / "old.csv"
+    regular.write_text("old\n", encoding="utf-8")
+    inode = regular.stat().st_ino
+    assert cli.main(["export", str(out), "--out", str(regular), "--quiet"]) == 0
+    assert regular.read_text(encoding="utf-8").startswith("id,")
+    assert regular.stat().st_ino != inode  # a new file renamed over the old one (atomic), not rewritten in place
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+# ----------------------------------------------------------------------------------------------------- figures
+
+def test_cli_draws_the_sweep_figures_from_the_stored_rows(study_file, reference, tmp_path, monkeypatch):
+    """The CLI asks graspopt.plot.plot_sweep for the figures; the numbers drawn are the stored ones (checked
+    against plain sqlite3 rows, by hand: the best min eigenvalue over the other parameter at each value)."""
+    import graspopt.plot as plot
+
+    _, _, ref_rows, ref_dir = reference
+    shutil.copy(ref_dir / DATABASE_NAME, tmp_path / DATABASE_NAME)
+    drawn = []
+    real = plot.plot_sweep
+
+    def spy(*args, **kwargs):
+        drawn.append(real(*args, **kwargs))
+        return drawn[-1]
+
+    monkeypatch.setattr(plot, "plot_sweep", spy)
+    assert cli.main(["batch", str(study_file), "--out", str(tmp_path), "--quiet"]) == 0  # all stored: no solve
+    names = sorted(p.name for p in tmp_path.glob("sweep_*.png"))
+    assert names == ["sweep_finger_defaults.friction.png", "sweep_object.semi_axes_1.png"]
+    for name in names:
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(drawn) == 2
+    fig = drawn[0]  # finger_defaults.friction, the first parameter
+    lines = {line.get_gid(): line for ax in fig.axes for line in ax.get_lines() if line.get_gid()}
+    for mode in ("as_given", "sliding"):
+        line = lines[f"sweep-{mode}"]
+        xs = sorted({json.loads(r["params"])["finger_defaults.friction"] for r in ref_rows.values()})
+        expected = [max(r["min_eigenvalue"] for r in ref_rows.values() if r["mode"] == mode
+                        and json.loads(r["params"])["finger_defaults.friction"] == x) for x in xs]
+        assert list(line.get_xdata()) == xs and list(line.get_ydata()) == expected

@@ -301,7 +301,7 @@ def scratch_command():
         cli.COMMANDS.pop(name, None)
 
 
-def test_register_command_and_unavailable_modules(scratch_command, tmp_path, capsys):
+def test_register_command_and_a_clean_command_error(scratch_command, tmp_path, capsys):
     calls = []
 
     def configure(parser):
@@ -309,8 +309,7 @@ def test_register_command_and_unavailable_modules(scratch_command, tmp_path, cap
 
     def run_it(args):
         calls.append(args.file)
-        cli.require("graspopt.not_written_yet", "the frobnicator")
-        return 0
+        raise cli.CommandError("the frobnicator cannot frobnicate x.toml")
 
     cli.register_command("frobnicate", help="test", run=run_it, configure=configure, examples="graspopt frobnicate x")
     with pytest.raises(ValueError, match="already registered"):
@@ -319,10 +318,9 @@ def test_register_command_and_unavailable_modules(scratch_command, tmp_path, cap
     status = cli.main(["frobnicate", "x.toml", "--json"])
     out, err = capsys.readouterr()
     assert status == 1 and calls == ["x.toml"]
-    assert "the frobnicator is not available yet" in err and "Traceback" not in err
+    assert "the frobnicator cannot frobnicate x.toml" in err and "Traceback" not in err
     assert json.loads(out) == {"ok": False, "command": "frobnicate",
-                               "error": "the frobnicator is not available yet: this graspopt has no "
-                                        "graspopt.not_written_yet module"}
+                               "error": "the frobnicator cannot frobnicate x.toml"}
 
 
 def test_internal_errors_are_reported_without_traceback(scratch_command, capsys):
@@ -337,17 +335,18 @@ def test_internal_errors_are_reported_without_traceback(scratch_command, capsys)
     assert "Traceback" in capsys.readouterr().err
 
 
-def test_commands_whose_module_is_missing_exit_1(tmp_path, monkeypatch, capsys):
-    import importlib.util
-
-    real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name in ("graspopt.optimize", "graspopt.compare") else real(name, *a))
-    good = write(tmp_path, GOOD, "good.toml")
-    for command in ("solve", "compare"):
-        assert cli.main([command, str(good), "--out", str(tmp_path / "o")]) == 1
-        assert "is not available yet" in capsys.readouterr().err
-    assert not (tmp_path / "o").exists()
+def test_the_library_imports_no_cli_and_a_broken_study_module_is_an_error():
+    """`import graspopt` loads no command-line code; the CLI imports its study commands directly, so a broken
+    graspopt.cli_study is an import error of the CLI, never a warning with the commands missing."""
+    code = ("import sys, graspopt, graspopt.batch; "
+            "print(sorted(m for m in sys.modules if m.startswith('graspopt.cli')))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
+    code = "import sys; sys.modules['graspopt.cli_study'] = None; import graspopt.cli"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1 and "ImportError" in proc.stderr and "graspopt.cli_study" in proc.stderr
+    assert {"batch", "export"} <= set(cli.COMMANDS)
 
 
 # ------------------------------------------------------------------------------------- results_io
