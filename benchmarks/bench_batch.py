@@ -8,12 +8,16 @@ Measured, each the best of ``--repeat`` runs (the machine may be shared):
 
 * bare: the same cases solved in this process, one after the other (problem built from the file dict + the cached
   optimizer's solve): the floor every runner is compared with;
-* worker code in-process: ``graspopt.batch.run_chunk`` here (adds the result's JSON serialization);
+* bare ``multiprocessing.Pool(2)``: ``graspopt.solve`` of each case's problem in a plain pool (``Pool.map``, its
+  default chunks; pool start-up included), returning only the status: the target of the study runner (issue 16:
+  ``run_study`` on 2 workers >= 95 % of it);
+* worker code in-process: ``graspopt.study_worker.run_chunk`` here (adds the row: stable flag, design values,
+  the result's JSON);
 * ``run_study`` on the local process pool with 1 and 2 workers (SQLite store, lock, chunks, IPC; pool start-up
   included; no figures);
 * ``run_study`` on a Dask LocalCluster of 2 single-threaded worker processes, started before the clock (the
   scheduling overhead), with Dask's default settings and with those graspopt uses for its own LocalCluster
-  (``_DaskBackend.LOCAL_CLUSTER_CONFIG``), and the cluster started by the run (``dask_local=2``).
+  (``DaskBackend.LOCAL_CLUSTER_CONFIG``), and the cluster started by the run (``dask_local=2``).
 
 Usage: ``python benchmarks/bench_batch.py [--cases-budget 25 --cases-load 20] [--multistart 1] [--repeat 2]``.
 """
@@ -21,6 +25,7 @@ Usage: ``python benchmarks/bench_batch.py [--cases-budget 25 --cases-load 20] [-
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import sqlite3
 import tempfile
@@ -65,14 +70,41 @@ def bare(plan) -> tuple[float, dict]:
     return time.perf_counter() - t0, statuses
 
 
-def worker_code(plan) -> float:
-    import graspopt.batch as batch
+_POOL_PLAN = None
 
-    batch._OPTIMIZERS.clear()
-    context = {"problem": plan.problem, "source": plan.source, "default_name": plan.base.name,
-               "multistart": plan.study.multistart, "hooks": {}}
+
+def _pool_init(plan) -> None:
+    global _POOL_PLAN
+    _POOL_PLAN = plan
+
+
+def _pool_solve(index: int) -> str:
+    import graspopt
+
+    plan = _POOL_PLAN
+    return str(graspopt.solve(plan.problem_for(plan.cases[index]), multistart=plan.study.multistart).status)
+
+
+def bare_pool(plan, processes: int = 2) -> tuple[float, dict]:
+    """``multiprocessing.Pool(processes)`` (the platform's default start method) over ``graspopt.solve``."""
     t0 = time.perf_counter()
-    batch.run_chunk(context, [c.to_dict() for c in plan.cases])
+    with multiprocessing.Pool(processes, initializer=_pool_init, initargs=(plan,)) as pool:
+        statuses_list = pool.map(_pool_solve, range(len(plan.cases)))
+    wall = time.perf_counter() - t0
+    statuses: dict = {}
+    for status in statuses_list:
+        statuses[status] = statuses.get(status, 0) + 1
+    return wall, statuses
+
+
+def worker_code(plan) -> float:
+    from graspopt import study_worker
+
+    study_worker._OPTIMIZERS.clear()
+    context = {"problem": plan.problem, "source": plan.source, "default_name": plan.base.name,
+               "multistart": plan.study.multistart}
+    t0 = time.perf_counter()
+    study_worker.run_chunk(context, [c.to_dict() for c in plan.cases])
     return time.perf_counter() - t0
 
 
@@ -82,7 +114,7 @@ def batch_run(plan, **kwargs) -> tuple[float, float, str]:
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        summary = run_study(plan, out=tmp, quiet=True, plots=False, **kwargs)
+        summary = run_study(plan, out=tmp, quiet=True, **kwargs)
         wall = time.perf_counter() - t0
         assert summary.stored == len(plan.cases) and summary.failed == 0, summary
         conn = sqlite3.connect(Path(tmp) / DATABASE_NAME)
@@ -113,19 +145,29 @@ def main() -> None:
     print(f"  bare solves, one process        {t_bare:7.2f} s  {n / t_bare:7.1f} cases/s   statuses {statuses}")
     t_worker = best(worker_code, plan)
     print(f"  worker code in-process          {t_worker:7.2f} s  {n / t_worker:7.1f} cases/s   "
-          f"(+{100 * (t_worker / t_bare - 1):.1f} % for the result's JSON)")
-    walls = {}
+          f"(+{100 * (t_worker / t_bare - 1):.1f} % for the row and the result's JSON)")
+    batch_run(plan, workers=2)  # starts the fork server (it imports graspopt once per process)
+    walls, runs = {}, {1: [], 2: []}
+    pools = []
+    for _ in range(args.repeat):  # interleaved: the machine's load changes during the run
+        pools.append(bare_pool(plan))
+        runs[2].append(batch_run(plan, workers=2))
+        runs[1].append(batch_run(plan, workers=1))
+    t_pool, pool_statuses = min(pools, key=lambda r: r[0])
+    print(f"  bare multiprocessing.Pool(2)    {t_pool:7.2f} s  {n / t_pool:7.1f} cases/s   (every run: "
+          f"{', '.join(f'{n / r[0]:.0f}' for r in pools)} cases/s; statuses {pool_statuses})")
     for workers in (1, 2):
-        runs = [batch_run(plan, workers=workers) for _ in range(args.repeat)]
-        wall, span, backend = min(runs)
+        wall, span, backend = min(runs[workers])
         walls[workers] = wall
-        every = ", ".join(f"{n / r[0]:.0f}" for r in runs)
+        every = ", ".join(f"{n / r[0]:.0f}" for r in runs[workers])
         print(f"  run_study, local pool, {workers} worker{'s' if workers > 1 else ' '} {wall:7.2f} s  "
               f"{n / wall:7.1f} cases/s   (every run: {every} cases/s; first start to last end: {n / span:.1f} "
               f"cases/s; {backend})")
-    print("  (the first local-pool run of this process also starts the fork server, which imports graspopt once)")
     print(f"  overhead of store + scheduling, 1 worker vs bare: {100 * (walls[1] / t_bare - 1):+.1f} %; "
           f"speed-up 2 workers vs 1: {walls[1] / walls[2]:.2f}x, vs bare: {t_bare / walls[2]:.2f}x")
+    ratios = [p[0] / r[0] for p, r in zip(pools, runs[2], strict=True)]
+    print(f"  run_study (2 workers) vs bare Pool(2): {100 * t_pool / walls[2]:.1f} % of its throughput, best vs best "
+          f"(pairwise: {', '.join(f'{100 * x:.0f}' for x in ratios)} %; target >= 95 %)")
     if args.no_dask:
         return
     try:
@@ -135,9 +177,9 @@ def main() -> None:
         return
     import dask
 
-    from graspopt.batch import _DaskBackend
+    from graspopt.study_backends import DaskBackend
 
-    settings = (("Dask, default settings", {}), ("Dask, graspopt settings", _DaskBackend.LOCAL_CLUSTER_CONFIG))
+    settings = (("Dask, default settings", {}), ("Dask, graspopt settings", DaskBackend.LOCAL_CLUSTER_CONFIG))
     for label, config in settings:
         saved = dict(os.environ)
         with dask.config.set(config), LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

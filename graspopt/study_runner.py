@@ -114,9 +114,9 @@ class _StopFlag:
 
 
 def default_chunk_size(pending: int, workers: int) -> int:
-    """About 4 chunks per worker (load balance at the end of a run), between 1 and 64 cases a chunk (IPC
-    amortized; a killed run loses at most the chunks in flight)."""
-    return max(1, min(64, math.ceil(pending / (4 * workers))))
+    """8 to 16 chunks per worker for short studies (the workers finish together), at most 16 cases a chunk (IPC
+    amortized: a round trip costs ~0.2 ms against ~8 ms a case; a killed run loses at most the chunks in flight)."""
+    return max(1, min(16, math.ceil(pending / (8 * workers))))
 
 
 def _failed_row(case: Case, message: str) -> dict[str, Any]:

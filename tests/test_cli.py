@@ -343,9 +343,12 @@ def test_the_library_imports_no_cli_and_a_broken_study_module_is_an_error():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
-    code = "import sys; sys.modules['graspopt.cli_study'] = None; import graspopt.cli"
+    code = ("import graspopt.cli_study as study\n"
+            "def broken(*args, **kwargs):\n    raise RuntimeError('the study commands are broken')\n"
+            "study.register = broken\nimport graspopt.cli\nprint('imported')")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 1 and "ImportError" in proc.stderr and "graspopt.cli_study" in proc.stderr
+    assert proc.returncode == 1 and "RuntimeError: the study commands are broken" in proc.stderr
+    assert "imported" not in proc.stdout
     assert {"batch", "export"} <= set(cli.COMMANDS)
 
 
