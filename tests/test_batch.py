@@ -806,3 +806,51 @@ def test_cli_draws_the_sweep_figures_from_the_stored_rows(study_file, reference,
         expected = [max(r["min_eigenvalue"] for r in ref_rows.values() if r["mode"] == mode
                         and json.loads(r["params"])["finger_defaults.friction"] == x) for x in xs]
         assert list(line.get_xdata()) == xs and list(line.get_ydata()) == expected
+
+
+def test_a_version_1_database_gets_the_new_columns(reference, tmp_path):
+    """A store written before the stable/eigenvalues/design columns resumes: the columns are added (NULL for the
+    old rows) and the new cases fill them."""
+    plan, _, ref_rows, ref_dir = reference
+    database = tmp_path / DATABASE_NAME
+    shutil.copy(ref_dir / DATABASE_NAME, database)
+    conn = sqlite3.connect(database)
+    for column in ("stable", "eigenvalues", "design"):
+        conn.execute(f"ALTER TABLE cases DROP COLUMN {column}")
+    old = plan.cases[:3]
+    conn.execute(f"DELETE FROM cases WHERE id NOT IN ({', '.join('?' for _ in old)})", [c.id for c in old])
+    conn.commit()
+    conn.close()
+    summary = run_study(plan, out=tmp_path, workers=2, quiet=True)
+    assert (summary.skipped, summary.stored, summary.exit_status) == (3, N_CASES - 3, 0)
+    rows = db_rows(tmp_path)
+    assert_same_rows(rows, ref_rows)
+    for case in plan.cases:
+        row = rows[case.id]
+        if case in old:
+            assert row["stable"] is None and row["design"] is None and row["eigenvalues"] is None
+        else:
+            assert row["stable"] == ref_rows[case.id]["stable"] and row["design"] == ref_rows[case.id]["design"]
+    with ResultStore(database, readonly=True) as store:
+        assert store.meta()["schema_version"] == 2
+
+
+def test_study_modules_import_only_downwards():
+    """The study layer's modules (read with ast, imports anywhere in the module, also inside functions) never import
+    the CLI or the figures, and import each other in one order only (no cycles)."""
+    import ast
+
+    order = ["study_store", "study_worker", "study_progress", "study_backends", "study_runner", "study_export",
+             "batch"]
+    root = Path(__file__).parents[1] / "graspopt"
+    for position, name in enumerate(order):
+        tree = ast.parse((root / f"{name}.py").read_text(encoding="utf-8"))
+        imported = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                imported |= {node.module} if node.module else {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("graspopt"):
+                imported.add(node.module.removeprefix("graspopt").lstrip("."))
+        imported = {m.split(".")[0] for m in imported}
+        assert not imported & {"cli", "cli_study", "plot", "shape_plots", "__main__"}, (name, imported)
+        assert not imported & set(order[position:]), (name, imported & set(order[position:]))
