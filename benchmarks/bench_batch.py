@@ -183,7 +183,7 @@ def main() -> None:
     for label, config in settings:
         saved = dict(os.environ)
         with dask.config.set(config), LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                                    host="127.0.0.1", dashboard_address=None) as cluster:
+                                                    host="127.0.0.1", dashboard_address=":0") as cluster:
             wall, span, backend = best(batch_run, plan, scheduler=cluster.scheduler_address)
         os.environ.clear()
         os.environ.update(saved)  # the nannies export OMP_NUM_THREADS & co. into this process

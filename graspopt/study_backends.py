@@ -164,7 +164,7 @@ class DaskBackend:
         try:
             with dask.config.set(self.LOCAL_CLUSTER_CONFIG):
                 self._cluster = self._distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                               host="127.0.0.1", dashboard_address=None)
+                                                               host="127.0.0.1", dashboard_address=":0")
         finally:
             self._saved_environ = saved
             _restore_environ(saved)  # the nannies set OMP_NUM_THREADS & co. in this process's environment

@@ -21,7 +21,7 @@ from typing import Any
 
 from .results_io import atomic_open
 from .study import StudyPlan, _canonical_value
-from .study_store import BatchError, ResultStore, database_path
+from .study_store import BatchError, ResultStore, database_path, unreadable
 
 __all__ = ["export_csv", "export_rows", "sweep_series", "user_float"]
 
@@ -136,7 +136,11 @@ def export_csv(db_or_dir: str | os.PathLike, out: str | os.PathLike | None = Non
         _check_target(target)
     with ResultStore(database, readonly=True) as store:
         meta, rows = store.meta(), store.rows()
-    header, records = export_rows(meta, rows)
+    try:
+        header, records = export_rows(meta, rows)
+    except (KeyError, TypeError, AttributeError) as exc:  # the file's own data, not graspopt's
+        raise unreadable(database, f"the stored study does not have the expected form ({type(exc).__name__}: "
+                                   f"{exc})") from None
     if target is None:
         writer = csv.writer(sys.stdout, lineterminator="\n")
         writer.writerow(header)

@@ -31,6 +31,7 @@ __all__ = [
     "StudyLock",
     "database_path",
     "move_aside",
+    "unreadable",
     "DATABASE_NAME",
     "LOCK_NAME",
     "SCHEMA_VERSION",
@@ -113,7 +114,7 @@ def now_iso() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
-def _unreadable(path: Path, what: str) -> CorruptStoreError:
+def unreadable(path: Path, what: str) -> CorruptStoreError:
     return CorruptStoreError(
         f"{path}: {what}; the study's results cannot be read from it. Move it aside (e.g. mv {path} "
         f"{path}.broken) or run graspopt batch with --fresh (it keeps the file as {path.name}.broken-<time>) to "
@@ -159,14 +160,14 @@ class ResultStore:
                 self.conn.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: a committed case survives a kill
                 self.conn.executescript(_SCHEMA)
                 self._add_columns()
-        except (sqlite3.DatabaseError, CorruptStoreError) as exc:
+        except (sqlite3.DatabaseError, UnicodeDecodeError, CorruptStoreError) as exc:
             self.conn.close()
             for side in created:  # the empty journal files this connection made next to a refused file
                 if side.is_file() and side.stat().st_size == 0 or side.name.endswith("-shm"):
                     side.unlink(missing_ok=True)
             if isinstance(exc, CorruptStoreError):
                 raise
-            raise _unreadable(self.path, f"the database is damaged ({exc})") from None
+            raise unreadable(self.path, f"the database is damaged ({exc})") from None
         except BaseException:
             self.conn.close()
             raise
@@ -178,18 +179,18 @@ class ResultStore:
         except OSError as exc:
             raise BatchError(f"{self.path}: cannot read the results database: {exc.strerror}") from None
         if size == 0:
-            raise _unreadable(self.path, "the file is empty (0 bytes), not a results database")
+            raise unreadable(self.path, "the file is empty (0 bytes), not a results database")
         if not header:
-            raise _unreadable(self.path, "not an SQLite database (its header is not 'SQLite format 3')")
+            raise unreadable(self.path, "not an SQLite database (its header is not 'SQLite format 3')")
 
     def _check_contents(self) -> None:
         """Every page readable (``PRAGMA quick_check``) and the study's tables present."""
         problems = [r[0] for r in self.conn.execute("PRAGMA quick_check")]
         if problems != ["ok"]:
-            raise _unreadable(self.path, f"the database is damaged ({'; '.join(problems[:3])})")
+            raise unreadable(self.path, f"the database is damaged ({'; '.join(problems[:3])})")
         tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         if not _TABLES <= tables:
-            raise _unreadable(self.path, "an SQLite database without the tables of a graspopt study "
+            raise unreadable(self.path, "an SQLite database without the tables of a graspopt study "
                                          f"(missing: {', '.join(sorted(_TABLES - tables))})")
 
     def _add_columns(self) -> None:
@@ -210,7 +211,16 @@ class ResultStore:
     # ---- meta
     def meta(self) -> dict[str, Any]:
         """The ``meta`` table, values decoded from JSON."""
-        return {k: json.loads(v) for k, v in self.conn.execute("SELECT key, value FROM meta")}
+        with self._reading():
+            return {k: json.loads(v) for k, v in self.conn.execute("SELECT key, value FROM meta")}
+
+    @contextlib.contextmanager
+    def _reading(self):
+        """Damage that ``quick_check`` does not see (a record's bytes) surfaces when a value is read or decoded."""
+        try:
+            yield
+        except (sqlite3.DatabaseError, ValueError, TypeError) as exc:  # JSONDecodeError, UnicodeDecodeError
+            raise unreadable(self.path, f"a stored value cannot be read ({type(exc).__name__}: {exc})") from None
 
     def set_meta(self, values: Mapping[str, Any]) -> None:
         """Insert or replace ``meta`` entries (JSON values), in one transaction."""
@@ -239,7 +249,8 @@ class ResultStore:
     # ---- cases
     def statuses(self) -> dict[str, str]:
         """Case id -> stored status."""
-        return dict(self.conn.execute("SELECT id, status FROM cases"))
+        with self._reading():
+            return dict(self.conn.execute("SELECT id, status FROM cases"))
 
     def write(self, rows: Sequence[Mapping[str, Any]]) -> None:
         """Insert or replace (a re-run failed case: attempts + 1) case rows, in one transaction."""
@@ -258,18 +269,18 @@ class ResultStore:
         ``design`` (key path of each free design variable -> value) and ``eigenvalues`` decoded from JSON;
         ``result`` (the solve's JSON text) only with ``with_result``."""
         columns = [c for c in (*CASE_COLUMNS, "attempts") if with_result or c != "result"]
-        try:
-            cursor = self.conn.execute(f"SELECT {', '.join(columns)} FROM cases ORDER BY case_index, id")
-            values_list = cursor.fetchall()
-        except sqlite3.DatabaseError as exc:
-            raise _unreadable(self.path, f"the database is damaged ({exc})") from None
         out = []
-        for values in values_list:
-            row = dict(zip(columns, values, strict=True))
-            for name in _JSON_COLUMNS:
-                if row[name] is not None:
-                    row[name] = json.loads(row[name])
-            out.append(row)
+        with self._reading():
+            for values in self.conn.execute(f"SELECT {', '.join(columns)} FROM cases ORDER BY case_index, id"):
+                row = dict(zip(columns, values, strict=True))
+                for name in _JSON_COLUMNS:
+                    if row[name] is not None:
+                        row[name] = json.loads(row[name])
+                kinds = {"params": (dict,), "design": (dict, type(None)), "eigenvalues": (list, type(None))}
+                for name, allowed in kinds.items():
+                    if not isinstance(row[name], allowed):
+                        raise ValueError(f"case {row['id']!r}: {name} is not a JSON {allowed[0].__name__}")
+                out.append(row)
         return out
 
     # ---- runs

@@ -239,7 +239,7 @@ def test_dask_cluster_gives_identical_rows(reference, tmp_path):
 
     plan, _, ref_rows, _ = reference
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
+                      dashboard_address=":0") as cluster:
         summary = run_study(plan, out=tmp_path, scheduler=cluster.scheduler_address, quiet=True)
     assert summary.exit_status == 0 and summary.stored == N_CASES and not summary.warnings
     assert summary.backend.startswith(f"Dask scheduler {cluster.scheduler_address}, 2 worker threads")
@@ -854,3 +854,37 @@ def test_study_modules_import_only_downwards():
         imported = {m.split(".")[0] for m in imported}
         assert not imported & {"cli", "cli_study", "plot", "shape_plots", "__main__"}, (name, imported)
         assert not imported & set(order[position:]), (name, imported & set(order[position:]))
+
+
+def test_fuzzed_databases_are_exported_or_refused_never_an_internal_error(reference, tmp_path, capsys):
+    """A seeded generator of damaged copies of a real store (bytes flipped anywhere, runs of zeros, truncation at
+    any length): `export` either works (the damage hit a value: exit 0) or refuses with exit 2 naming the file."""
+    import random
+
+    _, _, _, ref_dir = reference
+    data = (ref_dir / DATABASE_NAME).read_bytes()
+    rng = random.Random(20261215)
+    outcomes = {0: 0, 2: 0}
+    for trial in range(60):
+        damaged = bytearray(data)
+        kind = trial % 3
+        if kind == 0:
+            for _ in range(rng.randint(1, 64)):
+                damaged[rng.randrange(len(damaged))] = rng.randrange(256)
+        elif kind == 1:
+            start = rng.randrange(len(damaged))
+            end = min(len(damaged), start + rng.randint(1, 4096))
+            damaged[start:end] = bytes(end - start)  # a run of zeros
+        else:
+            damaged = damaged[:rng.randrange(len(damaged))]
+        folder = tmp_path / f"t{trial}"
+        folder.mkdir()
+        (folder / DATABASE_NAME).write_bytes(bytes(damaged))
+        status = cli.main(["export", str(folder), "--out", str(folder / "out.csv"), "--quiet"])
+        err = capsys.readouterr().err
+        assert status in (0, 2), (trial, err)
+        assert "internal error" not in err and "Traceback" not in err, (trial, err)
+        if status == 2:
+            assert str(folder / DATABASE_NAME) in err and not (folder / "out.csv").exists()
+        outcomes[status] += 1
+    assert outcomes[2] >= 20, outcomes  # most damage is found
