@@ -261,8 +261,14 @@ class ResultStore:
         updates = ", ".join(f"{c} = excluded.{c}" for c in CASE_COLUMNS if c != "id")
         sql = (f"INSERT INTO cases ({columns}) VALUES ({marks}) ON CONFLICT (id) DO UPDATE SET {updates}, "
                "attempts = cases.attempts + 1")
-        with self._transaction():
-            self.conn.executemany(sql, [tuple(row.get(c) for c in CASE_COLUMNS) for row in rows])
+        try:
+            with self._transaction():
+                self.conn.executemany(sql, [tuple(row.get(c) for c in CASE_COLUMNS) for row in rows])
+        except sqlite3.DatabaseError as exc:  # damage found only now, a full disk, an I/O error: the run stops
+            if isinstance(exc, sqlite3.OperationalError):
+                raise BatchError(f"{self.path}: cannot store results: {exc} (the cases stored so far are kept)",
+                                 exit_status=1) from None
+            raise unreadable(self.path, f"the database is damaged ({exc})") from None
 
     def rows(self, *, with_result: bool = False) -> list[dict[str, Any]]:
         """Every stored case in plan order: the ``cases`` columns, with ``params`` (key path -> value),
