@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from .mechanics import contact_terms, sliding_margin_terms
+from .conventions import scaling_diagonal
+from .mechanics import ContactParameters, contact_terms, load_terms, sliding_margin_terms
 from .model import SLIDING_FY_TOLERANCE, Contact, GraspInputError, Load
 
 __all__ = [
@@ -73,8 +74,8 @@ class BatchEvaluation:
     @property
     def scaled_H(self) -> np.ndarray:
         """D H D (N/m), (*B, 3, 3)."""
-        L = np.asarray(self.characteristic_length)[..., None]
-        d = np.concatenate([np.ones(L.shape[:-1] + (2,)), 1.0 / L], axis=-1)
+        d = np.stack(np.broadcast_arrays(*scaling_diagonal(np.asarray(self.characteristic_length, dtype=float))),
+                     axis=-1)
         return self.H * d[..., :, None] * d[..., None, :]
 
 
@@ -133,7 +134,8 @@ def _assemble(a, b, c, d, e, f) -> np.ndarray:
 
 
 def _contact_chunk(cols: np.ndarray, sliding: np.ndarray, out: np.ndarray) -> None:
-    """(11, m) inputs -> ``out`` (10, m): G (3), H upper triangle (00, 01, 02, 11, 12, 22), s'22."""
+    """(11, m) inputs (the :class:`ContactParameters` rows, then the mode) -> ``out`` (10, m): G (3), H upper
+    triangle (00, 01, 02, 11, 12, 22), s'22."""
     mode: bool | np.ndarray
     if sliding.all():
         mode = True
@@ -153,14 +155,16 @@ def _contact_chunk(cols: np.ndarray, sliding: np.ndarray, out: np.ndarray) -> No
                 G, H = contact_terms(*cols[:10, redo], sliding=False)
                 for i, v in enumerate((*G, H[0][0], H[0][1], H[0][2], H[1][1], H[1][2], H[2][2])):
                     out[i, redo] = v
-        px, py, th, ko, kf, sx, sy, phi, fx, fy = cols[:10]
-        out[9] = sliding_margin_terms(ko, kf, sx, sy, phi, fx)
+        v = ContactParameters(*cols[:10])
+        out[9] = sliding_margin_terms(v.object_curvature, v.finger_curvature, v.stiffness_x, v.stiffness_y,
+                                      v.stiffness_angle, v.force_x)
 
 
 def _valid(cols: np.ndarray, sliding: np.ndarray, margin: np.ndarray) -> np.ndarray:
-    px, py, th, ko, kf, sx, sy, phi, fx, fy = cols[:10]
-    ok = np.all(np.isfinite(cols[:10]), axis=0) & (ko + kf > 0) & (sx > 0) & (sy > 0) & (fx < 0)
-    slide_ok = (np.abs(fy) <= SLIDING_FY_TOLERANCE * np.maximum(1.0, np.abs(fx))) & (margin > 0)
+    v = ContactParameters(*cols[:10])
+    ok = (np.all(np.isfinite(cols[:10]), axis=0) & (v.object_curvature + v.finger_curvature > 0)
+          & (v.stiffness_x > 0) & (v.stiffness_y > 0) & (v.force_x < 0))
+    slide_ok = (np.abs(v.force_y) <= SLIDING_FY_TOLERANCE * np.maximum(1.0, np.abs(v.force_x))) & (margin > 0)
     return ok & (~sliding | slide_ok)
 
 
@@ -193,8 +197,9 @@ def _contact_columns(position, angle, object_curvature, finger_curvature, stiffn
     sliding = np.asarray(sliding)
     if sliding.dtype.kind not in "bif":
         raise GraspInputError("sliding", sliding, "expected booleans (True = sliding contact)")
-    fields = [position[..., 0], position[..., 1], scalars[0], scalars[1], scalars[2], stiffness[..., 0],
-              stiffness[..., 1], scalars[3], force[..., 0], force[..., 1], sliding.astype(float)]
+    fields = [*ContactParameters(position[..., 0], position[..., 1], scalars[0], scalars[1], scalars[2],
+                                 stiffness[..., 0], stiffness[..., 1], scalars[3], force[..., 0], force[..., 1]),
+              sliding.astype(float)]
     try:
         fields = np.broadcast_arrays(*fields)
     except ValueError:
@@ -317,11 +322,10 @@ def evaluate_grasps(position, angle, object_curvature, finger_curvature, stiffne
     except ValueError:
         raise GraspInputError("load", {"load_force": lf.shape, "load_point": lp.shape, "load_moment": lm.shape},
                               f"does not broadcast to the batch shape {batch}") from None
-    # G_e = -(F_x, F_y, q x F + M), H_e = (F . q) v_z v_z^T (graspopt.mechanics.load_terms)
-    sums[0] -= Fx
-    sums[1] -= Fy
-    sums[2] -= qx * Fy - qy * Fx + M
-    sums[8] += Fx * qx + Fy * qy
+    G_e, H_e = load_terms(Fx, Fy, qx, qy, M)  # one implementation of the load's G and H, on arrays
+    for i in range(3):
+        sums[i] += G_e[i]
+    sums[8] += H_e[2][2]
     valid &= np.isfinite(Fx) & np.isfinite(Fy) & np.isfinite(qx) & np.isfinite(qy) & np.isfinite(M)
     r2 = (cols[0] ** 2 + cols[1] ** 2).reshape(m, n).mean(axis=1)
     rms = np.sqrt(r2)

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from .conventions import Status
+from .keypaths import parse_path
 from .problem_file import ProblemFileError
 from .results_io import results_dir, save_figure_atomic
-from .study import StudyPlan, load_study, parse_key_path
+from .study import MAX_CASES, StudyPlan, load_study
 from .study_export import export_csv, sweep_series
 from .study_runner import run_study
 from .study_store import DATABASE_NAME, BatchError, ResultStore
@@ -33,7 +34,7 @@ _UNITS = {"friction": "-", "semi_axes": "m", "radius": "m", "half_size": "m", "c
 
 
 def _axis_label(label: str, path: str) -> str:
-    names = [t for t in parse_key_path(path) if isinstance(t, str)]
+    names = [t for t in parse_path(path) if isinstance(t, str)]
     for name in reversed(names):
         if name in _UNITS:
             return f"{label} ({_UNITS[name]})"
@@ -83,6 +84,8 @@ def _configure_batch(parser, *, positive_int: Callable[[str], int]) -> None:
                              "the study afresh: for a damaged database or one of another problem")
     parser.add_argument("--no-plots", action="store_true", help="do not draw the sweep_<parameter>.png figures")
     parser.add_argument("--dry-run", action="store_true", help="plan and count the cases, run nothing")
+    parser.add_argument("--max-cases", type=positive_int, metavar="N", default=MAX_CASES,
+                        help=f"largest [study] plan accepted (default {MAX_CASES})")
     helps = {"out": "the study's folder (default: results/<study name>)",
              "multistart": "starts per case (overrides [study] multistart)",
              "seed": "multi-start seed of every case ([solver] seed)"}
@@ -142,7 +145,8 @@ def _run_batch(args) -> int:
     if getattr(args, "seed", None) is not None:
         overrides["solver.seed"] = args.seed
     try:
-        plan = load_study(args.file, overrides=overrides or None, multistart=getattr(args, "multistart", None))
+        plan = load_study(args.file, overrides=overrides or None, multistart=getattr(args, "multistart", None),
+                          max_cases=args.max_cases)
     except ProblemFileError as exc:
         print(f"graspopt: error: {exc}", file=sys.stderr)
         _emit(args, {"ok": False, "command": "batch", **exc.to_dict()})

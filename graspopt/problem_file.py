@@ -23,6 +23,7 @@ key path (``fingers[2].stiffness``, 0-based like Python) and what was expected.
 from __future__ import annotations
 
 import copy
+import datetime
 import difflib
 import json
 import math
@@ -36,8 +37,18 @@ from typing import Any
 
 import numpy as np
 
+from .keypaths import KeyPathError, format_path, set_path
 from .model import MODES, GraspInputError, Load
-from .problem import Constraints, FingerSpec, Problem, SolverOptions, Variable, finger_contact
+from .problem import (
+    MAX_ITER_LIMIT,
+    NAME_PATTERN,
+    Constraints,
+    FingerSpec,
+    Problem,
+    SolverOptions,
+    Variable,
+    finger_contact,
+)
 
 __all__ = [
     "FileIssue",
@@ -48,14 +59,14 @@ __all__ = [
     "problem_from_dict",
     "problem_file_from_dict",
     "problem_from_toml",
+    "problem_to_dict",
     "problem_to_file_dict",
     "problem_to_toml",
     "with_overrides",
     "NAME_PATTERN",
 ]
 
-#: Allowed problem names (they name a folder): letters, digits, ``.``, ``_``, ``-``; starting with a letter/digit.
-NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+
 
 _TOP_KEYS = ("name", "description", "object", "load", "finger_defaults", "fingers", "constraints", "solver", "study")
 _LOAD_KEYS = ("force", "point", "moment")
@@ -189,6 +200,56 @@ def _fmt(value: float, unit: str = "") -> str:
     return f"{text} {unit}" if unit and not unit.startswith("(") else text
 
 
+#: Deepest nesting of tables and arrays accepted (a real problem file nests at most about 6 levels).
+MAX_DEPTH = 24
+#: Largest magnitude of any number (integers included): products and squares of such values stay finite.
+MAX_MAGNITUDE = 1e50
+#: Smallest non-zero magnitude of a number in [object] (lengths whose reciprocals are curvatures).
+MIN_OBJECT_MAGNITUDE = 1e-50
+_MAX_SCAN_ISSUES = 20
+
+
+def _scan(data: Any, root: tuple[str | int, ...] = ()) -> list[FileIssue]:
+    """Structural checks of raw file data before it is read, without recursion: nesting depth, TOML dates and
+    times (never valid in a problem file), numbers beyond :data:`MAX_MAGNITUDE` (integers beyond the float range
+    included), and tiny non-zero numbers in [object]. Each issue names the key path."""
+    issues: list[FileIssue] = []
+    stack: list[tuple[tuple[str | int, ...], Any]] = [(root, data)]
+    while stack and len(issues) < _MAX_SCAN_ISSUES:
+        path, value = stack.pop()
+        if len(path) > MAX_DEPTH:
+            issues.append(FileIssue(format_path(*path[:4]), f"nested too deeply (more than {MAX_DEPTH} levels of "
+                                                            "tables and arrays)"))
+            break
+        if isinstance(value, Mapping):
+            stack.extend((path + (str(k),), v) for k, v in reversed(list(value.items())))
+        elif isinstance(value, (list, tuple)):
+            stack.extend((path + (i,), v) for i, v in reversed(list(enumerate(value))))
+        elif isinstance(value, (datetime.date, datetime.time)):
+            issues.append(FileIssue(format_path(*path), f"expected a number (or a string or table where the "
+                                                        f"schema says so), got the TOML date/time {value}"))
+        elif value is None or isinstance(value, (bool, str, np.ndarray)):
+            continue
+        elif not isinstance(value, numbers.Real):
+            issues.append(FileIssue(format_path(*path), f"expected a TOML value (number, string, boolean, array or "
+                                                        f"table), got {_describe(value)}"))
+        elif isinstance(value, numbers.Integral):
+            if abs(int(value)) > MAX_MAGNITUDE:
+                digits = len(str(abs(int(value))))
+                issues.append(FileIssue(format_path(*path), f"out of range: an integer of {digits} digits; numbers "
+                                                            f"must be at most {MAX_MAGNITUDE:g} in magnitude"))
+        else:
+            number = float(value)
+            if math.isfinite(number) and abs(number) > MAX_MAGNITUDE:
+                issues.append(FileIssue(format_path(*path), f"out of range: {number!r}; numbers must be at most "
+                                                            f"{MAX_MAGNITUDE:g} in magnitude"))
+            elif path[:1] == ("object",) and number != 0.0 and abs(number) < MIN_OBJECT_MAGNITUDE:
+                issues.append(FileIssue(format_path(*path), f"out of range: {number!r} is too small to describe "
+                                                            f"the object (non-zero magnitudes in [object] must be at "
+                                                            f"least {MIN_OBJECT_MAGNITUDE:g})"))
+    return issues
+
+
 class _Reader:
     """Collects issues while converting a raw dict into a Problem."""
 
@@ -213,7 +274,7 @@ class _Reader:
         if field_name:
             field_name = {"t": "location", "load.force": "force", "load.point": "point",
                           "load.moment": "moment"}.get(field_name, field_name)
-            key = field_name if field_name.startswith("fingers[") or not prefix else f"{prefix}.{field_name}"
+            key = field_name if field_name.startswith("fingers[") or not prefix else format_path(prefix, field_name)
             text = repr(getattr(exc, "value", None))
             text = text if len(text) <= 80 else text[:77] + "..."
             message = f"{reason} (got {text})" if reason else str(exc)
@@ -236,7 +297,7 @@ class _Reader:
         for name in data:
             if name in allowed:
                 continue
-            key = f"{prefix}.{name}" if prefix else str(name)
+            key = format_path(prefix, name) if prefix else str(name)
             message = f"unknown key in {what}"
             close = difflib.get_close_matches(str(name), list(allowed), n=1, cutoff=0.6)
             if close:
@@ -260,12 +321,15 @@ class _Reader:
             return self.error(key, f"must be {op} {_fmt(minimum, unit) if unit else minimum}, got {_fmt(value, unit)}")
         return value
 
-    def integer(self, value: Any, key: str, *, minimum: int | None = None) -> int | _Bad:
+    def integer(self, value: Any, key: str, *, minimum: int | None = None,
+                maximum: int | None = None) -> int | _Bad:
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             return self.error(key, f"expected an integer, got {_describe(value)}")
         value = int(value)
         if minimum is not None and value < minimum:
             return self.error(key, f"must be an integer >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            return self.error(key, f"must be an integer <= {maximum}, got {value}")
         return value
 
     def string(self, value: Any, key: str, *, choices: Sequence[str] | None = None) -> str | _Bad:
@@ -297,7 +361,7 @@ class _Reader:
         out = []
         ok = True
         for i, item in enumerate(value):
-            number = self.number(item, f"{key}[{i}]", unit)
+            number = self.number(item, format_path(key, i), unit)
             ok = ok and number is not _BAD
             out.append(number)
         return tuple(out) if ok else _BAD
@@ -311,9 +375,9 @@ class _Reader:
             if missing:
                 return self.error(key, f"a free variable needs both min and max ({' and '.join(missing)} missing); "
                                        "give a plain value to fix it")
-            lo = self.vector(value["min"], f"{key}.min", size, unit, names, broadcast=True)
-            hi = self.vector(value["max"], f"{key}.max", size, unit, names, broadcast=True)
-            init = (self.vector(value["init"], f"{key}.init", size, unit, names, broadcast=True)
+            lo = self.vector(value["min"], format_path(key, "min"), size, unit, names, broadcast=True)
+            hi = self.vector(value["max"], format_path(key, "max"), size, unit, names, broadcast=True)
+            init = (self.vector(value["init"], format_path(key, "init"), size, unit, names, broadcast=True)
                     if "init" in value else None)
             if _BAD in (lo, hi, init):
                 return _BAD
@@ -321,11 +385,11 @@ class _Reader:
             for i in range(size):
                 name = names[i] if size > 1 else quantity
                 if lo[i] > hi[i]:
-                    self.error(f"{key}.min", f"min {name} = {_fmt(lo[i], unit)} is above max {name} = "
+                    self.error(format_path(key, "min"), f"min {name} = {_fmt(lo[i], unit)} is above max {name} = "
                                              f"{_fmt(hi[i], unit)}")
                     ok = False
                 elif init is not None and not lo[i] <= init[i] <= hi[i]:
-                    self.error(f"{key}.init", f"init {name} = {_fmt(init[i], unit)} is outside "
+                    self.error(format_path(key, "init"), f"init {name} = {_fmt(init[i], unit)} is outside "
                                               f"[min, max] = [{_fmt(lo[i])}, {_fmt(hi[i], unit)}]")
                     ok = False
             if not ok:
@@ -348,7 +412,7 @@ def _read_shared(reader: _Reader, data: Mapping[str, Any], prefix: str) -> dict[
     out: dict[str, tuple[Any, str]] = {}
 
     def key(name: str) -> str:
-        return f"{prefix}.{name}"
+        return format_path(prefix, name)
 
     if "mode" in data:
         out["mode"] = (reader.string(data["mode"], key("mode"), choices=MODES), key("mode"))
@@ -363,6 +427,9 @@ def _read_shared(reader: _Reader, data: Mapping[str, Any], prefix: str) -> dict[
                                 key("tip_curvature"))
     elif "tip_radius" in data:
         r = reader.number(data["tip_radius"], key("tip_radius"), "m", minimum=0.0, strict_minimum=True)
+        if r is not _BAD and not 1.0 / r <= MAX_MAGNITUDE:
+            r = reader.error(key("tip_radius"), f"out of range: {r!r} m is too small (its curvature 1/r must be at "
+                                                f"most {MAX_MAGNITUDE:g} 1/m)")
         out["tip_curvature"] = (_BAD if r is _BAD else 1.0 / r, key("tip_radius"))
     if "stiffness_angle" in data:
         out["stiffness_angle"] = (reader.variable(data["stiffness_angle"], key("stiffness_angle"),
@@ -462,11 +529,11 @@ def _read_constraints(reader: _Reader, data: Mapping[str, Any] | None) -> Constr
         return Constraints()
     reader.check_keys(data, _CONSTRAINT_KEYS, "constraints", "[constraints]")
     units = {"min_normal_force": "N", "stiffness_budget": "N/m", "force_budget": "N", "sliding_margin": "N/m",
-             "min_contact_distance": "m"}
+             "min_contact_distance": "m", "max_normal_force": "N"}
     values: dict[str, Any] = {}
     for name, unit in units.items():
         if name in data:
-            strict = name in ("stiffness_budget", "force_budget", "min_contact_distance")
+            strict = name in ("stiffness_budget", "force_budget", "min_contact_distance", "max_normal_force")
             values[name] = reader.number(data[name], f"constraints.{name}", unit, minimum=0.0, strict_minimum=strict)
     if _BAD in values.values():
         return _BAD
@@ -484,9 +551,10 @@ def _read_solver(reader: _Reader, data: Mapping[str, Any] | None) -> SolverOptio
     if "multistart" in data:
         values["multistart"] = reader.integer(data["multistart"], "solver.multistart", minimum=1)
     if "seed" in data:
-        values["seed"] = reader.integer(data["seed"], "solver.seed")
+        values["seed"] = reader.integer(data["seed"], "solver.seed", minimum=0)
     if "max_iter" in data:
-        values["max_iter"] = reader.integer(data["max_iter"], "solver.max_iter", minimum=1)
+        values["max_iter"] = reader.integer(data["max_iter"], "solver.max_iter", minimum=1,
+                                            maximum=MAX_ITER_LIMIT)
     if "tol" in data:
         values["tol"] = reader.number(data["tol"], "solver.tol", minimum=0.0, strict_minimum=True)
     if _BAD in values.values():
@@ -507,7 +575,7 @@ _DEFAULT_SHARED = {
 
 def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[Any, str]], has_shape: bool):
     """One [[fingers]] entry -> (FingerSpec kwargs with their key paths) or _BAD."""
-    prefix = f"fingers[{i}]"
+    prefix = format_path("fingers", i)
     if not isinstance(data, Mapping):
         return reader.error(prefix, f"expected a table ([[fingers]]), got {_describe(data)}")
     reader.check_keys(data, _FINGER_KEYS, prefix, "[[fingers]]")
@@ -518,7 +586,7 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     ok = True
     for name in ("stiffness", "force"):
         if name not in merged:
-            reader.error(f"{prefix}.{name}", f"missing: give {name} here or in [finger_defaults] "
+            reader.error(format_path(prefix, name), f"missing: give {name} here or in [finger_defaults] "
                                              f"({_QUANTITY[name][0]})")
             ok = False
     if any(value is _BAD for value, _ in merged.values()):
@@ -532,33 +600,35 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     location = frame = None
     frame_keys = [k for k in ("position", "angle", "object_curvature") if k in data]
     if "location" in data and frame_keys:
-        reader.error(f"{prefix}.location", f"give either location (on the shape) or a contact frame "
+        reader.error(format_path(prefix, "location"), f"give either location (on the shape) or a contact frame "
                                            f"({', '.join(frame_keys)}), not both")
         ok = False
     elif "location" in data:
         if not has_shape:
-            reader.error(f"{prefix}.location", "a location needs an object shape ([object] shape = ...); without "
+            reader.error(format_path(prefix, "location"),
+                         "a location needs an object shape ([object] shape = ...); without "
                                                "a shape give the contact frame: position, angle, object_curvature")
             ok = False
         else:
-            location = reader.variable(data["location"], f"{prefix}.location", "location", 1)
+            location = reader.variable(data["location"], format_path(prefix, "location"), "location", 1)
             ok = ok and location is not _BAD
     elif frame_keys:
         missing = [k for k in ("position", "angle") if k not in data]
         if missing:
-            reader.error(f"{prefix}.{missing[0]}", "missing: a contact frame needs position (m) and angle (rad) "
+            reader.error(format_path(prefix, missing[0]), "missing: a contact frame needs position (m) and angle (rad) "
                                                    "(and optionally object_curvature, 1/m, default 0)")
             ok = False
         else:
-            position = reader.vector(data["position"], f"{prefix}.position", 2, "m", ("x", "y"))
-            angle = reader.number(data["angle"], f"{prefix}.angle", "rad")
-            kappa_o = reader.number(data.get("object_curvature", 0.0), f"{prefix}.object_curvature", "1/m")
+            position = reader.vector(data["position"], format_path(prefix, "position"), 2, "m", ("x", "y"))
+            angle = reader.number(data["angle"], format_path(prefix, "angle"), "rad")
+            kappa_o = reader.number(data.get("object_curvature", 0.0), format_path(prefix, "object_curvature"), "1/m")
             if _BAD in (position, angle, kappa_o):
                 ok = False
             else:
                 frame = (position, angle, kappa_o)
     else:
-        reader.error(f"{prefix}.location", "missing: give location (a parameter on the object's shape) or the "
+        reader.error(format_path(prefix, "location"),
+                     "missing: give location (a parameter on the object's shape) or the "
                                            "contact frame (position, angle, object_curvature)")
         ok = False
     if not ok:
@@ -569,9 +639,9 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     # A sliding (frictionless) contact carries no tangential force (eq. (19)).
     force: Variable = values["force"]
     if values["mode"] == "sliding":
-        where = paths["force"] if paths["force"].startswith(prefix) else f"{prefix}.force"
-        inherited = "" if paths["force"].startswith(prefix) else f" (inherited from {paths['force']})"
-        mode_from = "" if paths["mode"].startswith(prefix) else f" (mode from {paths['mode']})"
+        where = paths["force"] if _within(paths["force"], prefix) else format_path(prefix, "force")
+        inherited = "" if _within(paths["force"], prefix) else f" (inherited from {paths['force']})"
+        mode_from = "" if _within(paths["mode"], prefix) else f" (mode from {paths['mode']})"
         if not force.is_free and force.value[1] != 0.0:
             reader.error(where, f"a sliding (frictionless) finger{mode_from} cannot carry a tangential force: "
                                 f"f_y = {_fmt(force.value[1], 'N')}{inherited}; set f_y = 0 (eq. (19))")
@@ -597,9 +667,15 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
 def _finger_key(prefix: str, paths: dict[str, str], name: str) -> str:
     """Key path of a finger's value: where the finger sets it, else ``fingers[i].<key>`` even when inherited."""
     path = paths.get(name, "<default>")
-    if path.startswith(prefix):
+    if _within(path, prefix):
         return path
-    return f"{prefix}.{path.rsplit('.', 1)[-1] if path != '<default>' else name}"
+    return format_path(prefix, path.rsplit('.', 1)[-1] if path != '<default>' else name)
+
+
+def _within(path: str, prefix: str) -> bool:
+    """Whether key path ``path`` is ``prefix`` or below it (``fingers[1].x`` is below ``fingers[1]``,
+    ``fingers[10].x`` is not)."""
+    return path == prefix or path.startswith(prefix + ".") or path.startswith(prefix + "[")
 
 
 def _check_consistency(reader: _Reader, problem: Problem, paths: list[dict[str, str]]) -> None:
@@ -607,7 +683,7 @@ def _check_consistency(reader: _Reader, problem: Problem, paths: list[dict[str, 
     cons = problem.constraints
     contacts: list[Any] = []
     for i, finger in enumerate(problem.fingers):
-        prefix = f"fingers[{i}]"
+        prefix = format_path("fingers", i)
         try:
             contact = finger_contact(problem, i)
         except (GraspInputError, ValueError, ArithmeticError) as exc:
@@ -623,11 +699,15 @@ def _check_consistency(reader: _Reader, problem: Problem, paths: list[dict[str, 
                         message += f" (a tip radius below {_fmt(1 / -kappa_o, 'm')})"
                 reader.error(_finger_key(prefix, paths[i], "tip_curvature"), message)
             else:
-                key = f"{prefix}.location" if finger.location is not None else prefix
+                key = format_path(prefix, "location") if finger.location is not None else prefix
                 reader.from_exception(prefix, exc, default_key=key)
             contacts.append(None)
             continue
         contacts.append(contact)
+        if contact.total_curvature * MAX_MAGNITUDE < 1.0:
+            reader.error(_finger_key(prefix, paths[i], "tip_curvature"),
+                         f"out of range: kappa_o + kappa_f = {contact.total_curvature!r} 1/m is too small (the "
+                         f"relative radius 1/(kappa_o + kappa_f) must be at most {MAX_MAGNITUDE:g} m)")
         _check_location_range(reader, problem, i, paths[i])
 
         if finger.mode == "sliding" and cons.sliding_margin > 0 and _all_fixed(finger):
@@ -658,7 +738,7 @@ def _check_budgets(reader: _Reader, cons: Constraints, n_fingers: int) -> None:
         fmin = cons.min_normal_force
         strongest = -(f.lower or f.value)[0]
         if fmin > 0 and strongest < fmin:
-            where = _finger_key(f"fingers[{i}]", paths, "force") + (".min" if f.is_free else "")
+            where = _finger_key(format_path("fingers", i), paths, "force") + (".min" if f.is_free else "")
             reader.error(where, f"the normal force -f_x can be at most {_fmt(strongest, 'N')}, below "
                                 f"constraints.min_normal_force = {_fmt(fmin, 'N')}")
     if len(values) != n_fingers:
@@ -688,7 +768,7 @@ def _initial_kappa_o(problem: Problem, i: int) -> float | None:
         return finger.frame[2]
     try:
         return float(problem.shape.curvature(finger.location.value[0]))
-    except Exception:  # noqa: BLE001 - only used to improve a message
+    except (GraspInputError, ValueError, ArithmeticError):  # only used to improve a message
         return None
 
 
@@ -704,7 +784,7 @@ def _check_location_range(reader: _Reader, problem: Problem, i: int, paths: dict
         start = shape.wrap(lo)
         if start + (hi - lo) > t1 + 1e-12 * shape.period:
             pieces = ", ".join(f"[{_fmt(a)}, {_fmt(b)}] {kind}" for a, b, kind in shape.pieces)
-            reader.error(f"fingers[{i}].location.max",
+            reader.error(format_path("fingers", i, "location.max"),
                          f"the free location range [{_fmt(lo)}, {_fmt(hi)}] crosses a joint of the shape's pieces "
                          f"(min lies in [{_fmt(t0)}, {_fmt(t1)}]); the curvature jumps at a joint, so keep [min, max] "
                          f"inside one piece: {pieces}")
@@ -712,14 +792,14 @@ def _check_location_range(reader: _Reader, problem: Problem, i: int, paths: dict
     t = np.linspace(lo, hi, 201)
     try:
         kappa = np.asarray(problem.shape.curvature(t), dtype=float).reshape(-1)
-    except Exception:  # noqa: BLE001 - shapes that cannot evaluate arrays are checked at the initial value only
-        return
+    except (TypeError, ValueError):  # a shape that evaluates one parameter at a time
+        kappa = np.array([float(problem.shape.curvature(float(v))) for v in t])
     if kappa.shape != t.shape:
-        return
+        kappa = np.array([float(problem.shape.curvature(float(v))) for v in t])
     K = kappa + finger.tip_curvature
     if np.any(K <= 0):
         j = int(np.argmin(K))
-        reader.error(f"fingers[{i}].location",
+        reader.error(format_path("fingers", i, "location"),
                      f"over [min, max] = [{_fmt(lo)}, {_fmt(hi)}] the object curvature reaches "
                      f"{_fmt(kappa[j], '1/m')} (at t = {_fmt(t[j])}), where kappa_o + kappa_f = {_fmt(K[j], '1/m')} "
                      f"<= 0: the fingertip (curvature {_fmt(finger.tip_curvature, '1/m')}) would not touch at one "
@@ -727,7 +807,7 @@ def _check_location_range(reader: _Reader, problem: Problem, i: int, paths: dict
 
 
 def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None,
-                           default_name: str = "problem") -> ProblemFile:
+                           default_name: str = "problem", consistency: bool = True) -> ProblemFile:
     """Validate a problem given as a dict (the TOML schema) and build a :class:`ProblemFile`.
 
     Raises :class:`ProblemFileError` listing every problem found.
@@ -735,10 +815,19 @@ def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None
     reader = _Reader(source)
     if not isinstance(data, Mapping):
         raise ProblemFileError(source, [FileIssue("", f"expected a table of keys, got {_describe(data)}")])
+    issues = _scan(data)
+    if issues:
+        raise ProblemFileError(source, issues)
     raw = copy.deepcopy(dict(data))
     reader.check_keys(data, _TOP_KEYS, "", "the top level")
 
     name = default_name
+    if "name" not in data and not (isinstance(default_name, str) and NAME_PATTERN.match(default_name)):
+        reader.error("name", f"missing, and the default {str(default_name)[:40]!r}"
+                             f"{'...' if len(str(default_name)) > 40 else ''} (from the file name) cannot name a "
+                             "results folder: give name = \"...\" (letters, digits, '.', '_' and '-', starting "
+                             "with a letter or digit, at most 100 characters)")
+        name = _BAD
     if "name" in data:
         name = reader.string(data["name"], "name")
         if name is not _BAD and not NAME_PATTERN.match(name):
@@ -785,7 +874,7 @@ def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None
     if study is not None and not isinstance(study, Mapping):
         reader.error("study", f"expected a table ([study]), got {_describe(study)}")
 
-    if isinstance(constraints, Constraints) and isinstance(fingers_raw, (list, tuple)):
+    if consistency and isinstance(constraints, Constraints) and isinstance(fingers_raw, (list, tuple)):
         _check_budgets(reader, constraints, len(fingers_raw))
 
     parts = [name, description, shape, lc, load, constraints, solver, *fingers]
@@ -798,19 +887,25 @@ def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None
     except GraspInputError as exc:
         reader.from_exception("", exc)
         raise ProblemFileError(source, reader.issues) from None
-    _check_consistency(reader, problem, paths)
+    if consistency:
+        _check_consistency(reader, problem, paths)
     if reader.issues:
         raise ProblemFileError(source, reader.issues)
     return ProblemFile(problem=problem, study=None if study is None else copy.deepcopy(dict(study)), raw=raw,
                        source=source)
 
 
-def problem_from_dict(data: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem") -> Problem:
-    """A :class:`Problem` from a dict in the problem-file schema (e.g. ``tomllib.loads(text)``).
+def problem_from_dict(data: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem",
+                      consistency: bool = True) -> Problem:
+    """A :class:`Problem` from a dict in the problem-file schema (e.g. ``tomllib.loads(text)``); the inverse of
+    :func:`problem_to_dict`.
 
+    ``consistency=False`` skips the checks that relate values to each other (budgets, minimum normal force and
+    contact distance against the fixed values and bounds, a fixed sliding finger's s'22, the tip curvature along
+    the shape): a stored result may be of a problem that is infeasible by them. Every value is still validated.
     Raises :class:`ProblemFileError` (a ``ValueError``) listing every problem found.
     """
-    return problem_file_from_dict(data, source=source, default_name=default_name).problem
+    return problem_file_from_dict(data, source=source, default_name=default_name, consistency=consistency).problem
 
 
 _TOML_POSITION = re.compile(r"\(at line (\d+), column (\d+)\)")
@@ -819,6 +914,10 @@ _TOML_POSITION = re.compile(r"\(at line (\d+), column (\d+)\)")
 def _read_toml_text(text: str, source: str | None) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
+    except RecursionError:
+        raise ProblemFileError(source, [FileIssue("", "not valid TOML here: arrays or inline tables nested too "
+                                                      f"deeply (more than {MAX_DEPTH} levels are never needed)")]) \
+            from None
     except tomllib.TOMLDecodeError as exc:
         message = str(exc)
         match = _TOML_POSITION.search(message)
@@ -867,13 +966,15 @@ def load_problem_file(path: str | Path, *, overrides: Mapping[str, Any] | None =
     every problem.
     """
     data, source = _read_file(path)
+    issues = _scan(data)  # before anything copies the data (nesting)
+    if issues:
+        raise ProblemFileError(source, issues)
     if overrides:
         try:
             data = with_overrides(data, overrides)
-        except KeyError as exc:
-            message = str(exc.args[0])
-            raise ProblemFileError(source, [FileIssue(message.split(":")[0].strip("'"), f"override: {message}")]) \
-                from None
+        except KeyPathError as exc:
+            key = exc.path if isinstance(exc.path, str) else ""
+            raise ProblemFileError(source, [FileIssue(key, f"override: {exc.reason}")]) from None
     stem = re.sub(r"[^A-Za-z0-9._-]", "_", Path(path).stem).lstrip("._-") or "problem"
     return problem_file_from_dict(data, source=source, default_name=stem)
 
@@ -885,44 +986,16 @@ def load_problem(path: str | Path) -> Problem:
 
 # ----------------------------------------------------------------------------------------------------- overrides
 
-_PATH_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
-
-
 def with_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """A deep copy of a raw problem dict with values set at key paths, e.g.
+    """A deep copy of a raw problem dict with values set at key paths (:mod:`graspopt.keypaths`), e.g.
     ``{"constraints.stiffness_budget": 3000.0, "fingers[1].friction": 0.3}``.
 
-    Missing tables on the way are created (a finger index must exist). Raises ``KeyError`` naming a bad path.
+    Missing tables on the way are created (a finger index must exist). Raises
+    :class:`graspopt.keypaths.KeyPathError` (a ``KeyError`` and a ``ValueError``) naming a bad path.
     """
     out = copy.deepcopy(dict(data))
     for path, value in overrides.items():
-        parts = path.split(".")
-        node: Any = out
-        for n, part in enumerate(parts):
-            match = _PATH_PART.fullmatch(part)
-            if not match:
-                raise KeyError(f"{path!r}: {part!r} is not a key (expected name or name[index])")
-            name, index_text = match.group(1), match.group(2)
-            indices = [int(k) for k in re.findall(r"\d+", index_text)]
-            last = n == len(parts) - 1
-            if not isinstance(node, dict):
-                raise KeyError(f"{path!r}: {'.'.join(parts[:n])!r} is not a table")
-            if not indices:
-                if last:
-                    node[name] = copy.deepcopy(value)
-                else:
-                    node = node.setdefault(name, {})
-                continue
-            if name not in node or not isinstance(node[name], list):
-                raise KeyError(f"{path!r}: {name!r} is not an array")
-            node = node[name]
-            for m, k in enumerate(indices):
-                if k >= len(node):
-                    raise KeyError(f"{path!r}: {name}[{k}] does not exist ({len(node)} entries)")
-                if last and m == len(indices) - 1:
-                    node[k] = copy.deepcopy(value)
-                else:
-                    node = node[k]
+        set_path(out, path, value)
     return out
 
 
@@ -937,9 +1010,12 @@ def _variable_to_toml(var: Variable, scalar: bool) -> Any:
     return {"init": simplify(var.value), "min": simplify(var.lower), "max": simplify(var.upper)}
 
 
-def problem_to_file_dict(problem: Problem) -> dict[str, Any]:
-    """The problem in the problem-file schema (plain dicts, lists and numbers): the inverse of
-    :func:`problem_from_dict`. Needs ``shape.to_dict()`` for a problem with a shape."""
+def problem_to_dict(problem: Problem) -> dict[str, Any]:
+    """The problem in the problem-file schema (plain dicts, lists and numbers, as ``tomllib`` reads the file):
+    the inverse of :func:`problem_from_dict` (``problem_from_dict(problem_to_dict(p)) == p``; ``source`` is not
+    part of the schema). Needs ``shape.to_dict()`` for a problem with a shape."""
+    if not isinstance(problem, Problem):
+        raise TypeError(f"problem_to_dict: expected a graspopt Problem, got {type(problem).__name__}")
     data: dict[str, Any] = {"name": problem.name}
     if problem.description:
         data["description"] = problem.description
@@ -973,6 +1049,10 @@ def problem_to_file_dict(problem: Problem) -> dict[str, Any]:
     data["constraints"] = {k: v for k, v in problem.constraints.to_dict().items() if v is not None}
     data["solver"] = problem.solver.to_dict()
     return data
+
+
+#: The former name of :func:`problem_to_dict`.
+problem_to_file_dict = problem_to_dict
 
 
 def _plain(value: Any) -> Any:
@@ -1033,7 +1113,7 @@ def _dump_table(lines: list[str], data: Mapping[str, Any]) -> None:
 
 def problem_to_toml(problem: Problem, *, study: Mapping[str, Any] | None = None) -> str:
     """The problem as TOML text in the problem-file schema (read back by :func:`problem_from_toml`)."""
-    data = problem_to_file_dict(problem)
+    data = problem_to_dict(problem)
     lines = ["# graspopt problem file, written by graspopt.problem_file.problem_to_toml"]
     scalars = {k: v for k, v in data.items() if not isinstance(v, (Mapping, list))}
     _dump_table(lines, scalars)

@@ -18,49 +18,65 @@ from typing import Any
 
 import numpy as np
 
-from .conventions import EQUILIBRIUM_RTOL, force_scale, is_positive_definite
-from .model import Contact, Load
-from .problem import Constraints, FingerSpec, Problem, SolverOptions
+from . import problem_file as _problem_file
+from .conventions import EQUILIBRIUM_RTOL, Status, force_scale, is_positive_definite, is_success
+from .model import Contact
+from .problem import Problem
 
 __all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "STATUSES"]
 
-#: The status vocabulary of :class:`SolveResult` (mapped from IPOPT by ``graspopt.optimize.STATUS_TABLE``).
-STATUSES = ("optimal", "acceptable", "infeasible", "iteration_limit", "error")
+#: The status vocabulary of :class:`SolveResult` (mapped from IPOPT by ``graspopt.optimize.STATUS_TABLE``): the
+#: solver outcomes of :class:`graspopt.conventions.Status` (the study-only "invalid"/"failed" excluded).
+STATUSES = tuple(s.value for s in (Status.OPTIMAL, Status.ACCEPTABLE, Status.INFEASIBLE, Status.ITERATION_LIMIT,
+                                   Status.ERROR))
 
 
-def problem_to_dict(problem: Problem) -> dict[str, Any]:
-    """A JSON-compatible dict of a :class:`Problem` (inverse: :func:`problem_from_dict`)."""
-    return {
-        "name": problem.name,
-        "description": problem.description,
-        "source": problem.source,
-        "fingers": [finger.to_dict() for finger in problem.fingers],
-        "shape": None if problem.shape is None else problem.shape.to_dict(),
-        "load": problem.load.to_dict(),
-        "characteristic_length": problem.characteristic_length,
-        "constraints": problem.constraints.to_dict(),
-        "solver": problem.solver.to_dict(),
-    }
+#: The problem in the problem-file schema (re-exported from :mod:`graspopt.problem_file`).
+problem_to_dict = _problem_file.problem_to_dict
 
 
 def problem_from_dict(data: dict[str, Any]) -> Problem:
-    """Rebuild a :class:`Problem` from :func:`problem_to_dict` output (validated again)."""
-    shape = data.get("shape")
-    if shape is not None:
-        from .shapes import shape_from_dict
+    """Rebuild a :class:`Problem` from :func:`problem_to_dict` output, validated again
+    (:func:`graspopt.problem_file.problem_from_dict`; a result may be of an infeasible problem, so the checks
+    between values are not repeated). The dataclass-field layout of results written before the file schema (a
+    top-level ``shape``, fingers with ``frame`` and ``{value, lower, upper}`` variables) is read too."""
+    fingers = data.get("fingers") if isinstance(data, dict) else None
+    legacy = isinstance(data, dict) and ("shape" in data or (
+        isinstance(fingers, list) and any(isinstance(f, dict) and "frame" in f for f in fingers)))
+    if not legacy:
+        return _problem_file.problem_from_dict(data, consistency=False)
 
-        shape = shape_from_dict(shape)
-    return Problem(
-        fingers=tuple(FingerSpec.from_dict(f) for f in data["fingers"]),
-        shape=shape,
-        load=Load.from_dict(data["load"]) if data.get("load") is not None else Load(),
-        characteristic_length=data.get("characteristic_length"),
-        constraints=Constraints(**data.get("constraints", {})),
-        solver=SolverOptions(**data.get("solver", {})),
-        name=data.get("name", "problem"),
-        description=data.get("description", ""),
-        source=data.get("source"),
-    )
+    def variable(v: dict[str, Any], scalar: bool) -> Any:
+        def simplify(values):
+            return values[0] if scalar else list(values)
+
+        if v.get("lower") is None:
+            return simplify(v["value"])
+        return {"init": simplify(v["value"]), "min": simplify(v["lower"]), "max": simplify(v["upper"])}
+
+    out: dict[str, Any] = {"name": data.get("name", "problem"), "description": data.get("description", "")}
+    obj = dict(data["shape"]) if data.get("shape") else {}
+    if data.get("characteristic_length") is not None:
+        obj["characteristic_length"] = data["characteristic_length"]
+    if obj:
+        out["object"] = obj
+    if data.get("load") is not None:
+        out["load"] = data["load"]
+    out["fingers"] = []
+    for f in fingers or []:
+        entry: dict[str, Any] = {}
+        if f.get("location") is not None:
+            entry["location"] = variable(f["location"], True)
+        else:
+            (px, py), angle, kappa_o = f["frame"]
+            entry.update(position=[px, py], angle=angle, object_curvature=kappa_o)
+        entry.update(mode=f["mode"], friction=f["friction"], tip_curvature=f["tip_curvature"],
+                     stiffness_angle=variable(f["stiffness_angle"], True), stiffness=variable(f["stiffness"], False),
+                     force=variable(f["force"], False))
+        out["fingers"].append(entry)
+    out["constraints"] = {k: v for k, v in (data.get("constraints") or {}).items() if v is not None}
+    out["solver"] = dict(data.get("solver") or {})
+    return _problem_file.problem_from_dict(out, source=data.get("source"), consistency=False)
 
 
 def _float_or_none(value: float) -> float | None:
@@ -161,7 +177,6 @@ class SolveResult:
 
     Attributes:
         status: one of :data:`STATUSES` ("optimal", "acceptable", "infeasible", "iteration_limit", "error").
-        success: ``status in ("optimal", "acceptable")`` and every constraint satisfied at the returned point.
         min_eigenvalue: lambda_min of the scaled stiffness matrix ``D H D`` (N/m) at the returned contacts,
             computed from the contacts (not the NLP's epigraph variable); NaN when there is no point.
         contacts: the optimal contacts (:class:`graspopt.model.Contact`), one per finger; empty when no contact
@@ -195,7 +210,6 @@ class SolveResult:
     """
 
     status: str
-    success: bool
     min_eigenvalue: float
     contacts: tuple[Contact, ...]
     locations: tuple[float | None, ...]
@@ -225,10 +239,17 @@ class SolveResult:
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
             raise ValueError(f"status = {self.status!r}: must be one of {STATUSES}")
+        object.__setattr__(self, "status", Status(self.status))
         for name in _ARRAY_FIELDS:
             value = np.array(getattr(self, name), dtype=float)
             value.setflags(write=False)
             object.__setattr__(self, name, value)
+
+    @property
+    def success(self) -> bool:
+        """``status`` is optimal or acceptable (the optimizer downgrades a point that violates a constraint to
+        "infeasible", so success also means every constraint holds at the returned point)."""
+        return is_success(self.status)
 
     @property
     def stable(self) -> bool:
@@ -270,10 +291,12 @@ class SolveResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible dict (numpy arrays -> nested lists, NaN -> None, inf -> "inf")."""
-        data: dict[str, Any] = {}
+        data: dict[str, Any] = {"success": self.success}
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in _ARRAY_FIELDS:
+            if f.name == "status":
+                value = str(value.value)
+            elif f.name in _ARRAY_FIELDS:
                 value = _array_to_json(value)
             elif f.name == "contacts":
                 value = [c.to_dict() for c in value]

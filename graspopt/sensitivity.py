@@ -19,7 +19,7 @@ Parameters of one finger (names exactly as below; the parameter's unit in bracke
 * ``location_object``: a_o [m], arc length along the object's local circle (eqs. (3), (80))
 * ``location_finger``: a_f [m], arc length along the fingertip's local circle (eq. (81); sign: see below)
 
-What is held fixed (NOTES.md): the contact force is held fixed in L_f (``f_L``), so the spring preload x_f0
+What is held fixed (docs/conventions.md): the contact force is held fixed in L_f (``f_L``), so the spring preload x_f0
 changes with the stiffness. For the frame deviations and the locations, phi, f_L and S are held: the finger's
 stiffness frame and its force turn with the deviated contact frame. The curvatures stay those of the local
 circles (the paper's local model), also when the contact moves along them.
@@ -38,7 +38,7 @@ object) and the frames turn by kappa_o a_o. At a_o = 0: ``d/da_o = d/dy_Lo + kap
 Location along the finger (81), SIGN CONVENTION: a_f is measured *forward* along the fingertip surface,
 ``^oA_{Lf}' = ^oA_{Lf} ^{Lf}A_{Cf}(a_f)``: the contact point moves along the tip's local circle in the direction
 of L_f's y axis (counter-clockwise around the fingertip) and the frames turn by kappa_f a_f. Then
-``d/da_f = -d/dy_Lo + kappa_f d/dzeta_Lo``, the NEGATIVE of the printed (81) (NOTES.md). The printed form is
+``d/da_f = -d/dy_Lo + kappa_f d/dzeta_Lo``, the NEGATIVE of the printed (81) (docs/conventions.md). The printed form is
 the derivative with respect to a shift that enters inverted, as ``A_Cf^-1`` does in (5); negate
 ``location_finger`` results to obtain it.
 
@@ -63,6 +63,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .conventions import default_characteristic_length, scaling_matrix
 from .mechanics import contact_terms, is_symbolic, load_terms, sliding_margin_terms, to_casadi
 from .model import Contact, GraspInputError, Load
 
@@ -356,19 +357,6 @@ def _eigen_clusters(eigenvalues: np.ndarray, tolerance: float) -> list[list[int]
     return clusters
 
 
-def scaling_matrix(characteristic_length: float) -> np.ndarray:
-    """D = diag(1, 1, 1/L_c) (L_c in m): ``D H D`` has all entries (and eigenvalues) in N/m."""
-    return np.diag([1.0, 1.0, 1.0 / characteristic_length])
-
-
-def rms_contact_distance(contacts: Sequence[Contact]) -> float:
-    """RMS distance (m) of the contact points from the object origin; 1 m when all are at the origin."""
-    if not contacts:
-        return 1.0
-    rms = math.sqrt(sum(c.position[0] ** 2 + c.position[1] ** 2 for c in contacts) / len(contacts))
-    return rms if rms > 0 else 1.0
-
-
 @dataclass(frozen=True)
 class GraspSensitivity:
     """Sensitivities of a grasp's G, H, each finger's s'22 and the eigenvalues of ``D H D``.
@@ -478,7 +466,7 @@ def grasp_sensitivities(contacts: Sequence[Contact], load: Load | None = None, *
             raise GraspInputError(f"contacts[{i}]", c, "expected a graspopt.Contact")
     if load is not None and not isinstance(load, Load):
         raise GraspInputError("load", load, "expected a graspopt.Load or None")
-    L = rms_contact_distance(contacts) if characteristic_length is None else float(characteristic_length)
+    L = default_characteristic_length(characteristic_length, None, [c.position for c in contacts])
     if not (math.isfinite(L) and L > 0):
         raise GraspInputError("characteristic_length", characteristic_length, "must be > 0 (m)")
     load = Load() if load is None else load

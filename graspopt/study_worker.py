@@ -23,6 +23,7 @@ from typing import Any
 import orjson
 
 from .conventions import Status, is_success
+from .keypaths import format_path
 from .problem_file import ProblemFileError
 from .study import Case, case_problem
 
@@ -76,11 +77,11 @@ def worker_name() -> str:
 
 def worker_probe() -> dict[str, Any]:
     """Run on a Dask worker before a study: can it import graspopt's optimizer, and which versions does it have."""
-    import casadi
+    from . import optimize  # noqa: F401 - the import is the check
+    from .results_io import versions
 
-    from . import __version__, optimize  # noqa: F401 - the import is the check
-
-    return {"graspopt": __version__, "casadi": casadi.__version__, "worker": worker_name(),
+    found = versions()
+    return {"graspopt": found.get("graspopt"), "casadi": found.get("casadi"), "worker": worker_name(),
             "python": sys.version.split()[0]}
 
 
@@ -106,9 +107,9 @@ def solve_case_problem(problem, multistart: int | None):
 
 
 def design_key_path(finger: int, name: str, component: int | None = None) -> str:
-    """``fingers[k].name`` or ``fingers[k].name[i]`` (0-based), the spelling of the problem files."""
-    # TODO(keypaths): use graspopt.keypaths once it lands; this is the only place the spelling is written.
-    return f"fingers[{finger}].{name}" + ("" if component is None else f"[{component}]")
+    """``fingers[k].name`` or ``fingers[k].name[i]`` (0-based), the spelling of the problem files
+    (:func:`graspopt.keypaths.format_path`)."""
+    return format_path("fingers", finger, name, *(() if component is None else (component,)))
 
 
 def design_values(result) -> dict[str, float]:

@@ -259,7 +259,7 @@ def test_analyze_writes_the_report(tmp_path):
     assert_clean(proc)
     data = read_json(out / "analysis.json")
     assert data["analysis"]["stable"] is True and data["metadata"]["command"] == "analyze"
-    # block (NOTES.md worked check): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w)), from the file's numbers
+    # block (docs/conventions.md): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w)), from the file's numbers
     s_x, s_y, w, f_n, r = 1000.0, 400.0, 0.03, 5.0, 0.01
     np.testing.assert_allclose(data["analysis"]["H"], np.diag([2 * s_x, 2 * s_y, 2 * s_y * w**2 + 2 * f_n * (r - w)]),
                                rtol=0, atol=1e-10)
@@ -420,3 +420,173 @@ def test_analyze_and_compare_write_their_figures(tmp_path):
         assert (out / f"analysis_{name}.png").stat().st_size > 5_000, name
     assert cli.main(["compare", str(PROBLEMS / "block.toml"), "--out", str(out), "--quiet", "--multistart", "2"]) == 0
     assert (out / "compare.json").exists() and (out / "compare_designs.png").stat().st_size > 5_000
+
+
+# ------------------------------------------------------------------- hardening: check = solve/batch, --out, signals
+
+def in_process(capsys, *args) -> tuple[int, str, str]:
+    status = cli.main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err, err
+    return status, out, err
+
+
+def test_check_validates_the_study_as_batch_does(tmp_path, capsys):
+    study = GOOD + '\n[study]\ncombin = "grid"\n[[study.parameters]]\npath = "constraints.stiffness_budget"\n' \
+                   'values = [3000.0, 5000.0]\n'
+    status, _, err = in_process(capsys, "check", write(tmp_path, study))
+    assert status == 2 and "study.combin" in err and "did you mean 'combine'" in err
+    big = GOOD + '\n[study]\n[[study.parameters]]\npath = "constraints.stiffness_budget"\n' \
+                 'linspace = [3000.0, 5000.0, 1000000000]\n'
+    status, _, err = in_process(capsys, "check", write(tmp_path, big))
+    assert status == 2 and "study.parameters[0].linspace" in err and "1000000000 values" in err
+    ok = big.replace("1000000000", "300")
+    assert in_process(capsys, "check", write(tmp_path, ok), "--max-cases", "299")[0] == 2
+    assert in_process(capsys, "check", write(tmp_path, ok), "--max-cases", "300")[0] == 0
+    bad_value = GOOD + '\n[study]\n[[study.parameters]]\npath = "constraints.stiffness_budget"\n' \
+                       'values = [3000.0, -1.0]\n'
+    status, _, err = in_process(capsys, "check", write(tmp_path, bad_value))
+    assert status == 2 and "study.parameters[0]" in err
+
+
+def test_check_refuses_what_solve_cannot_take(tmp_path, capsys):
+    for old, new, key in (("multistart = 2", "multistart = 2\nseed = -1", "solver.seed"),
+                          ("multistart = 2", "multistart = 2\nmax_iter = 2147483648", "solver.max_iter")):
+        status, _, err = in_process(capsys, "check", write(tmp_path, GOOD.replace(old, new)))
+        assert status == 2 and key in err, err
+    status, _, err = in_process(capsys, "check", write(tmp_path, GOOD), "--set", "fingers[9].friction=0.3")
+    assert status == 2 and "fingers[9]" in err
+    status, _, err = in_process(capsys, "check", write(tmp_path, GOOD), "--set", "fingers.0=1")
+    assert status == 2 and "is not a key" in err
+    deep = "[" * 2000 + "]" * 2000
+    status, _, err = in_process(capsys, "check", write(tmp_path, GOOD), "--set", f"load.force={deep}")
+    assert status == 2 and "nested too deeply" in err
+
+
+@pytest.fixture
+def no_solving(monkeypatch):
+    """--out must be refused before anything is solved or analyzed."""
+    import graspopt.analysis
+    import graspopt.optimize
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("solved before --out was validated")
+
+    monkeypatch.setattr(graspopt.optimize, "solve", forbidden)
+    monkeypatch.setattr(graspopt.analysis, "analyze", forbidden)
+
+
+def test_out_is_validated_before_solving(tmp_path, capsys, no_solving):
+    good = write(tmp_path, GOOD, "good.toml")
+    a_file = tmp_path / "a_file"
+    a_file.write_text("keep me\n")
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "nowhere")
+    cases = {
+        str(a_file): "exists and is not a folder",
+        str(a_file / "below"): "is a file, not a folder",
+        str(dangling): "which does not exist",
+        str(dangling / "below"): "which does not exist",
+        str(tmp_path / ("x" * 300)): "more than a file system allows",
+    }
+    for command in ("solve", "analyze"):
+        for out, fragment in cases.items():
+            status, stdout, err = in_process(capsys, command, good, "--out", out)
+            assert status == 2, (command, out, err)
+            assert f"--out {out}" in err and fragment in err, err
+    status, _, err = in_process(capsys, "solve", good, "--out", "")
+    assert status == 2 and "--out" in err
+    assert a_file.read_text() == "keep me\n" and not (tmp_path / "nowhere").exists()
+
+
+def test_out_not_writable_is_refused(tmp_path, capsys, no_solving, monkeypatch):
+    """A read-only file system (or a folder without write permission) answers no to creating anything."""
+    good = write(tmp_path, GOOD, "good.toml")
+    folder = tmp_path / "ro"
+    folder.mkdir()
+
+    def read_only(*args, **kwargs):
+        raise OSError(30, "Read-only file system")
+
+    monkeypatch.setattr(cli.tempfile, "mkdtemp", read_only)
+    status, _, err = in_process(capsys, "solve", good, "--out", folder / "sub")
+    assert status == 2 and f"--out {folder / 'sub'}" in err and "Read-only file system" in err
+    monkeypatch.setattr(cli.os, "access", lambda *args, **kwargs: False)
+    status, _, err = in_process(capsys, "solve", good, "--out", folder)
+    assert status == 2 and "not writable" in err
+    assert list(folder.iterdir()) == []
+
+
+def test_sigterm_during_solve_exits_143_and_removes_temporary_files(tmp_path):
+    import signal
+    import time
+
+    good = write(tmp_path, GOOD.replace("multistart = 2", "multistart = 100000"), "good.toml")
+    out = tmp_path / "o"
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, "-m", "graspopt", "solve", str(good), "--out", str(out), "--no-plot"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env)
+    try:
+        assert proc.stdout.readline().startswith("solving")  # the handler is installed, the solve is running
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, err
+    assert "terminated" in err and "Traceback" not in err
+    assert not out.exists() or not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_nothing_native_code_prints_reaches_stdout(tmp_path, capfd, monkeypatch):
+    """Whatever IPOPT writes on file descriptor 1 during the solve goes to stderr: stdout stays JSON."""
+    import graspopt.optimize
+
+    real = graspopt.optimize.solve
+
+    def noisy(*args, **kwargs):
+        os.write(1, b"This is Ipopt version 3.x, running with linear solver MUMPS\n")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(graspopt.optimize, "solve", noisy)
+    status = cli.main(["solve", str(write(tmp_path, GOOD, "good.toml")), "--out", str(tmp_path / "o"), "--json",
+                       "--no-plot"])
+    out, err = capfd.readouterr()
+    assert status == 0, err
+    assert json.loads(out)["command"] == "solve"
+    assert "This is Ipopt" in err and "This is Ipopt" not in out
+
+
+def test_values_that_are_not_toml_are_refused_in_the_dict_api():
+    from graspopt.problem_file import problem_file_from_dict
+
+    data = load_problem_file(PROBLEMS / "block.toml").raw
+    for value in (b"0.5", 1 + 2j, object()):
+        bad = {**data, "finger_defaults": {**data["finger_defaults"], "friction": value}}
+        with pytest.raises(cli.ProblemFileError) as info:
+            problem_file_from_dict(bad, source="d")
+        assert [e.key for e in info.value.errors] == ["finger_defaults.friction"]
+        assert "expected a TOML value" in str(info.value)
+
+
+def test_sigterm_while_a_file_is_written_removes_the_temporary_file(tmp_path, capsys, monkeypatch):
+    """SIGTERM arrives in the middle of writing result.json: exit 143, no temporary file, no result.json."""
+    import signal
+
+    from graspopt.results_io import atomic_open
+
+    def interrupted_write(path, data, **kwargs):
+        with atomic_open(path) as handle:
+            handle.write('{"partial": ')
+            os.kill(os.getpid(), signal.SIGTERM)
+            handle.write("true}\n")  # pragma: no cover - the handler raised before this line
+        return Path(path)  # pragma: no cover
+
+    monkeypatch.setattr(cli, "write_json_atomic", interrupted_write)
+    out = tmp_path / "o"
+    before = signal.getsignal(signal.SIGTERM)
+    status, _, err = in_process(capsys, "solve", write(tmp_path, GOOD, "good.toml"), "--out", out, "--no-plot")
+    assert status == 143 and "terminated" in err
+    assert sorted(p.name for p in out.iterdir()) == []  # neither result.json nor its temporary file
+    assert signal.getsignal(signal.SIGTERM) is before  # the handler is restored after the command

@@ -53,7 +53,7 @@ def test_sliding_closed_form_equals_energy_schur_complement(contact):
 @settings(max_examples=250)
 @given(contact=contacts())
 def test_sliding_margin_is_energy_curvature_along_slide(contact):
-    # NOTES: d2U/ds2 at 0 = K^2 s'22 for every curvature, kappa_f = 0 included.
+    # docs/conventions.md: d2U/ds2 at 0 = K^2 s'22 for every curvature, kappa_f = 0 included.
     _, _, U_ss = energy_derivatives(contact)
     K = contact.total_curvature
     expected = U_ss / K**2
@@ -63,15 +63,16 @@ def test_sliding_margin_is_energy_curvature_along_slide(contact):
 
 @settings(max_examples=60)
 @given(contact=contacts())
-def test_hessian_is_symmetric_and_friction_difference_is_rank_one(contact):
+def test_friction_difference_is_rank_one_against_the_energy_reference(contact):
+    """(24): H^fr - H^fs of the energy reference (AD Hessian minus its Schur complement) equals X X^T / s'22 from
+    the closed forms X (25) and s'22 (20)."""
     assume(well_conditioned(contact))
-    _, H = graspopt.contact_gradient_hessian(contact)
-    assert np.array_equal(H, H.T)  # exactly: the code mirrors the upper triangle
     rolling = contact.replace(mode="rolling", force=(contact.force[0], 0.0))
     sliding = contact.replace(mode="sliding", force=(contact.force[0], 0.0))
-    H_fd = graspopt.contact_gradient_hessian(rolling)[1] - graspopt.contact_gradient_hessian(sliding)[1]
+    H_r, H_s = energy_derivatives(rolling)[1], energy_derivatives(sliding)[1]
     X = graspopt.friction_direction(contact)
-    assert relative_error(H_fd, np.outer(X, X) / graspopt.sliding_margin(contact)) <= 1e-9
+    error = np.max(np.abs(H_r - H_s - np.outer(X, X) / graspopt.sliding_margin(contact)))
+    assert error <= 1e-9 * np.max(np.abs(H_r))
 
 
 def central_hessian(f, h):
@@ -121,7 +122,7 @@ def paper_two_finger(kappa_o, kappa_f, sx, sy, fx, lx, mode):
 
 @pytest.mark.parametrize("kappa_o, kappa_f", [(20.0, 50.0), (0.0, 100.0), (-10.0, 60.0), (30.0, 0.0)])
 def test_paper_two_finger_example(kappa_o, kappa_f):
-    """Eqs. (30)-(31) as corrected in NOTES, derived by hand:
+    """Eqs. (30)-(31) as corrected in docs/conventions.md, derived by hand:
     with R_1 = -I, p_1 = (l_x, 0), R_2 = I, p_2 = (-l_x, 0) and S_L = S (phi = pi):
     X_1 = (0, -s_y, -s_y l_x - kappa_f f_x / K), X_2 = (0, s_y, -s_y l_x - kappa_f f_x / K), so
     H^fd = (2 / s'22) diag(0, s_y^2, (kappa_f f_x / K + s_y l_x)^2), null space v_x.
@@ -142,7 +143,7 @@ def test_paper_two_finger_example(kappa_o, kappa_f):
 
 
 def test_paper_two_finger_degenerate_null_space():
-    """When s_y l_x = -kappa_f f_x / K the null space of H^fd is span(v_x, v_z) (NOTES on (31))."""
+    """When s_y l_x = -kappa_f f_x / K the null space of H^fd is span(v_x, v_z) (docs/conventions.md on (31))."""
     kappa_o, kappa_f, sx, sy, fx = 10.0, 50.0, 900.0, 400.0, -3.0
     lx = -kappa_f * fx / (kappa_o + kappa_f) / sy
     H_r = graspopt.grasp_gradient_hessian(paper_two_finger(kappa_o, kappa_f, sx, sy, fx, lx, "rolling"))[1]
@@ -154,7 +155,7 @@ def test_paper_two_finger_degenerate_null_space():
 
 @pytest.mark.parametrize("w, r", [(0.03, 0.01), (0.02, 0.05)])
 def test_block_between_hemispherical_tips(w, r):
-    """NOTES worked check (Cutkosky and Kao 1989): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w))."""
+    """docs/conventions.md worked check (Cutkosky and Kao 1989): H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 f_n (r - w))."""
     sx, sy, fn = 1200.0, 300.0, 4.0
     common = dict(object_curvature=0.0, finger_curvature=1 / r, stiffness=(sx, sy), force=(-fn, 0.0))
     fingers = [Contact(position=(w, 0.0), angle=math.pi, **common), Contact(position=(-w, 0.0), angle=0.0, **common)]
@@ -229,3 +230,23 @@ def test_batched_numpy_evaluation_matches_single_contacts():
                     force=(args[8][k], 0.0), mode="sliding" if sliding[k] else "rolling")
         Gk, Hk = graspopt.contact_gradient_hessian(c)
         assert relative_error(G[k], Gk) <= 1e-14 and relative_error(H[k], Hk) <= 1e-14
+
+
+def test_contact_parameters_define_the_call_order_of_contact_terms():
+    """The positional order of contact_terms is ContactParameters' field order, and contact_parameters(c) feeds
+    it: the result equals the call with every argument by its own name from the Contact."""
+    import inspect
+
+    from graspopt.mechanics import ContactParameters, contact_parameters
+
+    names = list(inspect.signature(contact_terms).parameters)[:10]
+    assert names == ["px", "py", "theta", "kappa_o", "kappa_f", "sx", "sy", "phi", "fx", "fy"]
+    assert len(ContactParameters._fields) == 10
+    c = Contact(position=(0.02, -0.01), angle=1.0, object_curvature=12.0, finger_curvature=45.0,
+                stiffness=(700.0, 250.0), stiffness_angle=2.5, force=(-3.0, 0.7))
+    v = contact_parameters(c)
+    assert (v.px, v.py, v.angle, v.object_curvature, v.finger_curvature) == (0.02, -0.01, 1.0, 12.0, 45.0)
+    assert (v.stiffness_x, v.stiffness_y, v.stiffness_angle, v.force_x, v.force_y) == (700.0, 250.0, 2.5, -3.0, 0.7)
+    by_name = contact_terms(px=0.02, py=-0.01, theta=1.0, kappa_o=12.0, kappa_f=45.0, sx=700.0, sy=250.0, phi=2.5,
+                            fx=-3.0, fy=0.7)
+    assert contact_terms(*v) == by_name
