@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
         "parameters": [{"path": "load.force[1]", "label": "weight_force_y", "values": [-0.5, -1.962, -4.0]}],
     }  # rows carry the varied values by key path; the label names the CSV column (graspopt export)
     plan = graspopt.plan_study(raw, study=study, source=str(ROOT / "problems" / "flagship.toml"))
-    summary = graspopt.run_study(plan, out=args.out, workers=args.workers, quiet=True, plots=False)
+    summary = graspopt.run_study(plan, out=args.out, workers=args.workers, quiet=True)
     print(f"{len(plan.cases)} cases planned, {summary.stored} stored now, {summary.failed} failed")
 
     store = graspopt.ResultStore(Path(args.out) / "study.sqlite", readonly=True)
