@@ -66,7 +66,7 @@ def bare(plan) -> tuple[float, dict]:
         key = structure_key(problem)
         opt = cache.get(key) or cache.setdefault(key, GraspOptimizer(problem))
         result = opt.solve(problem, multistart=plan.study.multistart)
-        statuses[result.status] = statuses.get(result.status, 0) + 1
+        statuses[str(result.status)] = statuses.get(str(result.status), 0) + 1
     return time.perf_counter() - t0, statuses
 
 
@@ -145,7 +145,7 @@ def main() -> None:
     print(f"  bare solves, one process        {t_bare:7.2f} s  {n / t_bare:7.1f} cases/s   statuses {statuses}")
     t_worker = best(worker_code, plan)
     print(f"  worker code in-process          {t_worker:7.2f} s  {n / t_worker:7.1f} cases/s   "
-          f"(+{100 * (t_worker / t_bare - 1):.1f} % for the row and the result's JSON)")
+          f"({100 * (t_worker / t_bare - 1):+.1f} % for the row and the result's JSON)")
     batch_run(plan, workers=2)  # starts the fork server (it imports graspopt once per process)
     walls, runs = {}, {1: [], 2: []}
     pools = []
