@@ -1,8 +1,8 @@
 """The ``graspopt`` command line (also ``python -m graspopt``).
 
 Subcommands live in a registry (:data:`COMMANDS`); :func:`build_parser` turns it into an argparse parser. To add
-one (e.g. ``batch`` or ``export``), write a ``run(args) -> int`` function and register it, here or from another
-module imported by :func:`build_parser`::
+one, write a ``run(args) -> int`` function and register it here (the study commands ``batch`` and ``export`` come
+from :mod:`graspopt.cli_study`, registered at the end of this module)::
 
     from graspopt.cli import register_command
 
@@ -18,11 +18,11 @@ module imported by :func:`build_parser`::
 
 Common options (``--out``, ``--json``, ``--quiet``; ``--seed``, ``--multistart``, ``--set`` for commands that read a
 problem file) are added by the registry, see :func:`register_command`. Helpers for commands: :func:`load_problem_args`
-(reads the file, applies ``--set``/``--seed``/``--multistart``), :func:`require` (an optional module, else a clear
-"not available yet" exit 1), :func:`emit`/:func:`info` (output honouring ``--json``/``--quiet``).
+(reads the file, applies ``--set``/``--seed``/``--multistart``), :func:`emit`/:func:`info` (output honouring
+``--json``/``--quiet``).
 
-Exit status: 0 success; 1 the command ran but did not succeed (e.g. the solve failed: results are still written) or a
-feature is not available; 2 invalid input (a rejected problem file, bad arguments): nothing is written.
+Exit status: 0 success; 1 the command ran but did not succeed (e.g. the solve failed: results are still written);
+2 invalid input (a rejected problem file, bad arguments): nothing is written.
 """
 
 from __future__ import annotations
@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
-import importlib.util
 import json
 import math
 import os
@@ -44,6 +43,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from . import cli_study
 from .keypaths import KeyPathError, parse_path
 from .model import GraspInputError
 from .problem_file import ProblemFile, ProblemFileError, load_problem_file, problem_to_toml
@@ -63,8 +63,6 @@ __all__ = [
     "Command",
     "COMMANDS",
     "CommandError",
-    "FeatureUnavailable",
-    "require",
     "load_problem_args",
     "emit",
     "info",
@@ -86,29 +84,6 @@ class CommandError(Exception):
     def __init__(self, message: str, status: int = EXIT_FAILURE):
         super().__init__(message)
         self.status = status
-
-
-class FeatureUnavailable(CommandError):
-    """An optional part of graspopt (module) is not there yet: exit 1 with a clear message."""
-
-
-def require(module: str, what: str):
-    """Import an optional graspopt module, or raise :class:`FeatureUnavailable` ("... is not available yet")."""
-    try:
-        spec = importlib.util.find_spec(module)
-    except ModuleNotFoundError:
-        spec = None
-    if spec is None:
-        raise FeatureUnavailable(f"{what} is not available yet: this graspopt has no {module} module")
-    return importlib.import_module(module)
-
-
-def optional(module: str):
-    """An optional module, or None when it does not exist."""
-    try:
-        return require(module, module)
-    except FeatureUnavailable:
-        return None
 
 
 # --------------------------------------------------------------------------------------------------- registry
@@ -152,11 +127,6 @@ def register_command(name: str, *, help: str, run: Callable[[argparse.Namespace]
                       examples=examples, problem_options=problem_options)
     COMMANDS[name] = command
     return command
-
-
-#: Modules that register more subcommands when imported (``register_command`` at import; missing ones are skipped):
-#: ``graspopt.batch`` adds ``batch`` and ``export``.
-PLUGIN_MODULES: list[str] = ["graspopt.batch"]
 
 
 def _positive_int(text: str) -> int:
@@ -285,13 +255,7 @@ def _common_parent(problem_options: bool) -> argparse.ArgumentParser:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argparse parser of every registered subcommand (plugins in :data:`PLUGIN_MODULES` imported first)."""
-    for module in PLUGIN_MODULES:
-        try:
-            optional(module)
-        except Exception as exc:  # noqa: BLE001 - a broken plugin must not take the other commands down
-            print(f"{PROG}: warning: the commands of {module} are unavailable: {type(exc).__name__}: {exc}",
-                  file=sys.stderr)
+    """The argparse parser of every registered subcommand."""
     from . import __version__
 
     parser = argparse.ArgumentParser(
@@ -305,7 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
                "  graspopt analyze problems/block.toml       stability of the grasp as given\n"
                "  graspopt plot results/flagship/result.json redraw the figures of a result\n"
                "  graspopt COMMAND --help                    options of a command\n"
-               "\nexit status: 0 success, 1 failure (solve not successful, feature unavailable), 2 invalid input",
+               "\nexit status: 0 success, 1 failure (solve not successful), 2 invalid input",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -688,7 +652,8 @@ def _report_md(title: str, pf: ProblemFile, body: str, files: Sequence[Path], me
 
 def _run_solve(args) -> int:
     pf = load_problem_args(args)
-    optimize = require("graspopt.optimize", "the optimizer (graspopt solve)")
+    from . import optimize
+
     problem = pf.problem
     directory = results_dir(problem, args.out)
     check_out_dir(directory)
@@ -748,7 +713,7 @@ def _run_report_command(args, *, command: str, module: str, what: str, stem: str
     """Shared body of analyze/compare: ``call(module, problem) -> report`` with ``to_dict``/``to_text``; writes
     ``<stem>.json``, ``<stem>.md``, ``problem.toml`` and ``figures(plot, module, report, problem)``."""
     pf = load_problem_args(args)
-    mod = require(module, what)
+    mod = importlib.import_module(module)
     problem = pf.problem
     directory = results_dir(problem, args.out)
     check_out_dir(directory)
@@ -898,6 +863,9 @@ register_command(
         graspopt plot results/flagship/result.json
         graspopt plot results/flagship/result.json --format pdf --out /tmp/figs
     """)
+
+
+cli_study.register(register_command, positive_int=_positive_int)
 
 
 if __name__ == "__main__":  # pragma: no cover
