@@ -46,8 +46,7 @@ from .shapes import (
     shape_from_dict,
 )
 from .study import Case, Study, StudyError, StudyPlan, case_id, load_study, plan_study
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "Contact", "Load", "GraspInputError",

@@ -256,7 +256,7 @@ def _common_parent(problem_options: bool) -> argparse.ArgumentParser:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of every registered subcommand."""
-    from . import __version__
+    from .version import __version__
 
     parser = argparse.ArgumentParser(
         prog=PROG,

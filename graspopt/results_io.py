@@ -168,7 +168,7 @@ def versions() -> dict[str, str | None]:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = None
-    from . import __version__  # the one definition (installed metadata can be stale in an editable install)
+    from .version import __version__  # the one definition (installed metadata can be stale in an editable install)
 
     out["graspopt"] = __version__
     return out

@@ -158,7 +158,7 @@ def test_version_is_defined_once():
     """pyproject reads the version from graspopt.__version__; CITATION.cff and CHANGELOG.md agree with it."""
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     assert "version" not in pyproject["project"] and "version" in pyproject["project"]["dynamic"]
-    assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "graspopt.__version__"}
+    assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "graspopt.version.__version__"}
     assert re.fullmatch(r"\d+\.\d+\.\d+", graspopt.__version__)
     citation = (ROOT / "CITATION.cff").read_text(encoding="utf-8")
     assert re.search(r"^version: (.+)$", citation, re.M).group(1).strip() == graspopt.__version__
