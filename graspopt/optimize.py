@@ -1257,7 +1257,14 @@ def solve(problem: Problem, *, multistart: int | None = None, seed: int | None =
         problem: the :class:`graspopt.problem.Problem`.
         multistart: number of seeded starts (default ``problem.solver.multistart``).
         seed: start-generator seed (default ``problem.solver.seed``).
+
+    With ``problem.robust`` set, the worst-case lambda_min over the tolerance box is maximized instead
+    (:func:`graspopt.robust.solve_robust`; ``result.robust`` holds the guarantee and its verification).
     """
     if not isinstance(problem, Problem):
         raise TypeError(f"solve needs a graspopt.problem.Problem, got {type(problem).__name__}")
+    if problem.robust is not None:  # worst case over the tolerance box (docs/robust.md)
+        from .robust import solve_robust
+
+        return solve_robust(problem, multistart=multistart, seed=seed)
     return _CACHE.get(problem).solve(problem, multistart=multistart, seed=seed)

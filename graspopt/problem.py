@@ -282,6 +282,8 @@ class Problem:
         name: names the results folder.
         description: free text.
         source: the problem file it was read from, if any (for messages).
+        robust: a :class:`graspopt.tolerances.RobustSpec` (or a dict of its fields): :func:`graspopt.solve`
+            then maximizes the worst-case lambda_min over the tolerance box (docs/robust.md); None: nominal design.
     """
 
     fingers: tuple[FingerSpec, ...]
@@ -293,6 +295,7 @@ class Problem:
     name: str = "problem"
     description: str = ""
     source: str | None = None
+    robust: Any = None
 
     def __post_init__(self) -> None:
         fingers = tuple(self.fingers)
@@ -310,6 +313,16 @@ class Problem:
             if value <= 0:
                 raise GraspInputError("characteristic_length", value, "must be > 0 (m)")
             object.__setattr__(self, "characteristic_length", value)
+        if self.robust is not None:
+            from .tolerances import RobustSpec
+
+            robust = self.robust
+            if isinstance(robust, dict):
+                robust = RobustSpec(**robust)
+            if not isinstance(robust, RobustSpec):
+                raise GraspInputError("robust", robust, "expected a graspopt.tolerances.RobustSpec or None")
+            robust.check_fingers(len(fingers))
+            object.__setattr__(self, "robust", robust)
 
     def with_modes(self, mode: str | tuple[str, ...]) -> Problem:
         """The same problem with every finger in ``mode`` (or one mode per finger)."""

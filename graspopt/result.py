@@ -42,6 +42,7 @@ def problem_to_dict(problem: Problem) -> dict[str, Any]:
         "characteristic_length": problem.characteristic_length,
         "constraints": problem.constraints.to_dict(),
         "solver": problem.solver.to_dict(),
+        "robust": None if problem.robust is None else problem.robust.to_dict(),
     }
 
 
@@ -62,6 +63,7 @@ def problem_from_dict(data: dict[str, Any]) -> Problem:
         name=data.get("name", "problem"),
         description=data.get("description", ""),
         source=data.get("source"),
+        robust=data.get("robust"),
     )
 
 
@@ -193,6 +195,7 @@ class SolveResult:
         versions: {"graspopt", "casadi", "ipopt", "numpy"} versions.
         seed: the multi-start seed.
         timestamp: ISO 8601 UTC time of the solve.
+        robust: a :class:`graspopt.robust.RobustResult` when the problem has a ``robust`` spec, else None.
     """
 
     status: str
@@ -221,6 +224,7 @@ class SolveResult:
     versions: dict[str, str | None] = field(default_factory=dict)
     seed: int | None = None
     timestamp: str = ""
+    robust: Any = None
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
@@ -302,6 +306,8 @@ class SolveResult:
                 value = list(value)
             elif f.name == "versions":
                 value = dict(value)
+            elif f.name == "robust":
+                value = None if value is None else value.to_dict()
             data[f.name] = value
         return data
 
@@ -331,5 +337,9 @@ class SolveResult:
                 value = tuple(_to_float(v) for v in value)
             elif f.name == "active_constraints":
                 value = tuple(value)
+            elif f.name == "robust" and value is not None:
+                from .robust import RobustResult
+
+                value = RobustResult.from_dict(value)
             values[f.name] = value
         return cls(**values)
