@@ -281,7 +281,7 @@ def compare(problem: Problem, *, multistart: int | None = None, seed: int | None
     notes = []
     for name in DESIGNS:
         modes = runs[name]
-        variant = problem.with_modes(modes)
+        variant = problem.with_modes(modes).replace(robust=None)  # nominal designs (compare_robust: robust ones)
         if modes not in solved:
             solved[modes] = solve(variant, multistart=multistart, seed=seed)
         elif name == "as_given":

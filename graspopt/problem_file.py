@@ -10,6 +10,7 @@ In short (SI units throughout: m, rad, N, N/m, 1/m)::
     [[fingers]]                               # location (shape parameter) or position/angle/object_curvature
     [constraints]                             # min_normal_force, budgets, sliding_margin, min_contact_distance
     [solver]                                  # multistart, seed, tol, max_iter
+    [robust]                                  # tolerances = { stiffness_x = "10%", ... }: robust design
     [study]                                   # reserved for batch studies: kept raw, not validated here
 
 A number (or an array of numbers) is a fixed value; a table ``{ init = ..., min = ..., max = ... }`` is a free
@@ -57,7 +58,8 @@ __all__ = [
 #: Allowed problem names (they name a folder): letters, digits, ``.``, ``_``, ``-``; starting with a letter/digit.
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
 
-_TOP_KEYS = ("name", "description", "object", "load", "finger_defaults", "fingers", "constraints", "solver", "study")
+_TOP_KEYS = ("name", "description", "object", "load", "finger_defaults", "fingers", "constraints", "solver", "study",
+             "robust")
 _LOAD_KEYS = ("force", "point", "moment")
 _FINGER_SHARED_KEYS = ("mode", "friction", "tip_curvature", "tip_radius", "stiffness_angle", "stiffness", "force")
 _FINGER_KEYS = ("location", "position", "angle", "object_curvature", *_FINGER_SHARED_KEYS)
@@ -497,6 +499,43 @@ def _read_solver(reader: _Reader, data: Mapping[str, Any] | None) -> SolverOptio
         return reader.from_exception("solver", exc)
 
 
+def _read_robust(reader: _Reader, data: Mapping[str, Any] | None):
+    """The ``[robust]`` table (docs/robust.md): ``tolerances = { name or "fingers[k].name" = number | "p%" }`` and
+    the search settings of :class:`graspopt.tolerances.RobustSpec`; None without the table."""
+    if data is None:
+        return None
+    from .tolerances import RobustSpec, _split_key, parse_tolerance
+
+    settings = tuple(k for k in RobustSpec.__dataclass_fields__ if k != "tolerances")
+    reader.check_keys(data, ("tolerances", *settings), "robust", "[robust]")
+    values: dict[str, Any] = {}
+    tolerances = reader.table(data.get("tolerances"), "robust.tolerances", required=True)
+    if isinstance(tolerances, Mapping):
+        ok = True
+        for key, value in tolerances.items():
+            try:
+                _split_key(str(key))
+                parse_tolerance(str(key), value)
+            except GraspInputError as exc:
+                reader.error(f"robust.tolerances.{key}", f"{exc.reason} (got {value!r})")
+                ok = False
+        if ok:
+            values["tolerances"] = dict(tolerances)
+    for name in settings:
+        if name in data:
+            if name == "rtol":
+                values[name] = reader.number(data[name], "robust.rtol", minimum=0.0, strict_minimum=True)
+            else:
+                values[name] = reader.integer(data[name], f"robust.{name}",
+                                              minimum=None if name == "seed" else (1 if name == "max_rounds" else 0))
+    if _BAD in values.values() or tolerances is _BAD or "tolerances" not in values:
+        return _BAD
+    try:
+        return RobustSpec(**values)
+    except GraspInputError as exc:
+        return reader.from_exception("", exc)
+
+
 _DEFAULT_SHARED = {
     "mode": "rolling",
     "friction": 0.5,
@@ -781,6 +820,8 @@ def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None
     constraints = constraints if constraints is _BAD else _read_constraints(reader, constraints)
     solver = reader.table(data.get("solver"), "solver")
     solver = solver if solver is _BAD else _read_solver(reader, solver)
+    robust = reader.table(data.get("robust"), "robust")
+    robust = robust if robust is _BAD else _read_robust(reader, robust)
     study = data.get("study")
     if study is not None and not isinstance(study, Mapping):
         reader.error("study", f"expected a table ([study]), got {_describe(study)}")
@@ -788,13 +829,13 @@ def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None
     if isinstance(constraints, Constraints) and isinstance(fingers_raw, (list, tuple)):
         _check_budgets(reader, constraints, len(fingers_raw))
 
-    parts = [name, description, shape, lc, load, constraints, solver, *fingers]
+    parts = [name, description, shape, lc, load, constraints, solver, robust, *fingers]
     if reader.issues or any(p is _BAD for p in parts) or not fingers:
         raise ProblemFileError(source, reader.issues or [FileIssue("", "invalid problem")])
     try:
         problem = Problem(fingers=tuple(fingers), shape=shape, load=load, characteristic_length=lc,
                           constraints=constraints, solver=solver, name=name, description=description,
-                          source=source)
+                          source=source, robust=robust)
     except GraspInputError as exc:
         reader.from_exception("", exc)
         raise ProblemFileError(source, reader.issues) from None
@@ -972,6 +1013,8 @@ def problem_to_file_dict(problem: Problem) -> dict[str, Any]:
     data["fingers"] = fingers
     data["constraints"] = {k: v for k, v in problem.constraints.to_dict().items() if v is not None}
     data["solver"] = problem.solver.to_dict()
+    if problem.robust is not None:
+        data["robust"] = problem.robust.to_dict()
     return data
 
 

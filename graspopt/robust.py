@@ -602,6 +602,12 @@ def solve_robust(problem: Problem, *, multistart: int | None = None, seed: int |
     # first scenarios: the worst points of the nominal optimum's search (its vertices, samples, local minima)
     scenarios = [nominal_wc.u] + [np.array(u) for _, u in nominal_wc.refined[1:4]]
     starts = [_x_from_result(opt, nominal_problem, nominal, lo_n, hi_n, p)]
+    # round 1 also starts from the problem's own seeded starts (start 0: its initial guess)
+    for z in opt._start_designs(nominal_problem, lo_n, hi_n, spec.starts, spec.seed, None):
+        try:
+            starts.append(opt._complete_start(z, p, lo_n))
+        except (np.linalg.LinAlgError, ValueError):
+            continue
     history = []
     best = None  # (verified worst, epigraph, x, contacts, locations, run, WorstCase, n_scenarios)
     build_time = solve_time = search_time = 0.0

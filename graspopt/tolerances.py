@@ -88,6 +88,8 @@ class RobustSpec:
         max_rounds: most scenario-exchange rounds (each adds the worst deviations found to the scenarios).
         vertex_limit: the box's 2^P vertices are all enumerated when P <= vertex_limit (else 1024 random ones).
         rtol: a round stops when the worst case found is within rtol (relative) of the scenario epigraph value.
+        starts: starts of the first round's scenario NLP besides the nominal optimum: the problem's initial guess
+            and seeded starts spread over the bounds (as the nominal multistart).
     """
 
     tolerances: Mapping[str, float | str] = field(default_factory=dict)
@@ -96,6 +98,7 @@ class RobustSpec:
     max_rounds: int = 8
     vertex_limit: int = 10
     rtol: float = 1e-6
+    starts: int = 4
 
     def __post_init__(self) -> None:
         if not isinstance(self.tolerances, Mapping):
@@ -108,7 +111,7 @@ class RobustSpec:
             parse_tolerance(key, spec)
             clean[key] = spec.strip() if isinstance(spec, str) else float(spec)
         object.__setattr__(self, "tolerances", MappingProxyType(clean))
-        for name, minimum in (("n_samples", 0), ("max_rounds", 1), ("vertex_limit", 0)):
+        for name, minimum in (("n_samples", 0), ("max_rounds", 1), ("vertex_limit", 0), ("starts", 0)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
                 raise GraspInputError(f"robust.{name}", value, f"must be an integer >= {minimum}")
@@ -129,7 +132,8 @@ class RobustSpec:
 
     def to_dict(self) -> dict[str, Any]:
         return {"tolerances": dict(self.tolerances), "n_samples": self.n_samples, "seed": self.seed,
-                "max_rounds": self.max_rounds, "vertex_limit": self.vertex_limit, "rtol": self.rtol}
+                "max_rounds": self.max_rounds, "vertex_limit": self.vertex_limit, "rtol": self.rtol,
+                "starts": self.starts}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RobustSpec:
