@@ -367,6 +367,45 @@ def _deviation(box, values, load, u) -> dict[str, float]:
 
 # -------------------------------------------------------------------------------------------- scenario NLP
 
+_SCENARIO_FUNCTIONS: dict[tuple, ca.Function] = {}
+
+
+def _scenario_function(modes: tuple[str, ...], box: tuple[BoxRow, ...]) -> ca.Function:
+    """One scenario's rows as a CasADi function (built once per (modes, box), inlined into every round's NLP):
+    inputs the nominal contact values V (n x 10), the load (5), L_c, s_ref, u (P), the s'22 slacks m (scaled by
+    s_ref), the Cholesky slack L (6) and t; outputs the equality rows ``(m s_ref - s'22(u)) / s_ref`` and
+    ``D H(u) D / s_ref - t I - L L^T`` (lower triangle), the deviated s'22 (N/m) and D H(u) D / s_ref (9)."""
+    key = (tuple(modes), tuple(box))
+    fun = _SCENARIO_FUNCTIONS.get(key)
+    if fun is not None:
+        return fun
+    n, P = len(modes), len(box)
+    n_sl = sum(1 for m in modes if m == "sliding")
+    V, load = ca.SX.sym("V", n, 10), ca.SX.sym("load", 5)
+    L_c, s_ref, u, t = ca.SX.sym("L_c"), ca.SX.sym("s_ref"), ca.SX.sym("u", P), ca.SX.sym("t")
+    m, Lv = ca.SX.sym("m", n_sl), ca.SX.sym("L", 6)
+    values = [ContactParameters(*(V[k, j] for j in range(10))) for k in range(n)]
+    H, sliding_parts, _ = _grasp_parts(values, modes, [load[i] for i in range(5)], box, [u[i] for i in range(P)])
+    rows, margins = [], []
+    for q, (X, s22) in enumerate(sliding_parts):
+        rows.append((m[q] * s_ref - s22) / s_ref)
+        margins.append(s22)
+        H = [[H[i][j] - X[i] * X[j] / (m[q] * s_ref) for j in range(3)] for i in range(3)]
+    D = scaling_diagonal(L_c)
+    M = [[H[i][j] * D[i] * D[j] / s_ref for j in range(3)] for i in range(3)]
+    L = dict(zip(_TRI, (Lv[i] for i in range(6)), strict=True))
+    for i, j in _TRI:
+        llt = sum(L[i, k] * L[j, k] for k in range(j + 1))
+        rows.append(M[i][j] - (t if i == j else 0) - llt)
+    Mv = ca.vertcat(*[M[i][j] for i in range(3) for j in range(3)])
+    fun = ca.Function("scenario", [V, load, L_c, s_ref, u, m, Lv, t],
+                      [ca.vertcat(*rows), ca.vertcat(*margins) if margins else ca.SX(0, 1), Mv])
+    if len(_SCENARIO_FUNCTIONS) > 32:
+        _SCENARIO_FUNCTIONS.clear()
+    _SCENARIO_FUNCTIONS[key] = fun
+    return fun
+
+
 class _ScenarioNLP:
     """The nominal NLP of a :class:`GraspOptimizer` plus the exact epigraph and constraints of each scenario."""
 
@@ -379,30 +418,24 @@ class _ScenarioNLP:
         load = [pv[idx[n]] for n in ("load.force_x", "load.force_y", "load.point_x", "load.point_y", "load.moment")]
         vals = opt._unpack(xv, pv)
         values = [ContactParameters(*(vals[k, j] for j in range(10))) for k in range(len(modes))]
-        D = scaling_diagonal(L_c)
         c = problem.constraints
         extra, rows, kinds = [], [], []  # kinds: (kind, bounds info)
         self._slack_floor = []
         margin_spec = cons.BY_NAME["sliding_margin"]
-        M_out = []
+        fun = _scenario_function(modes, box)
+        Vmat = ca.vertcat(*[ca.horzcat(*v) for v in values])
+        n_sl = sum(1 for m in modes if m == "sliding")
+        M_out, margins = [], []
         for s, u in enumerate(scenarios):
-            H, sliding_parts, _ = _grasp_parts(values, modes, load, box, [float(x) for x in u])
-            for m, (X, s22) in enumerate(sliding_parts):
-                sym = ca.SX.sym(f"s{s}.margin{m}")
-                extra.append(sym)
-                kinds.append(("margin", None))
-                rows.append(((sym * s_ref - s22) / s_ref, "eq"))
-                H = [[H[i][j] - X[i] * X[j] / (sym * s_ref) for j in range(3)] for i in range(3)]
-            M = [[H[i][j] * D[i] * D[j] / s_ref for j in range(3)] for i in range(3)]
+            m_syms = [ca.SX.sym(f"s{s}.margin{m}") for m in range(n_sl)]
+            L_syms = [ca.SX.sym(f"s{s}.L{i}{j}") for i, j in _TRI]
+            extra += m_syms + L_syms
+            kinds += [("margin", None)] * n_sl + [("L", i == j) for i, j in _TRI]
+            m_vec = ca.vertcat(*m_syms) if m_syms else ca.SX(0, 1)
+            eq, s22, M = fun(Vmat, ca.vertcat(*load), L_c, s_ref, ca.DM(u), m_vec, ca.vertcat(*L_syms), t)
+            rows += [(eq[i], "eq") for i in range(eq.numel())]
+            margins.append(s22)
             M_out.append(M)
-            L = {}
-            for i, j in _TRI:
-                L[i, j] = ca.SX.sym(f"s{s}.L{i}{j}")
-                extra.append(L[i, j])
-                kinds.append(("L", i == j))
-            for i, j in _TRI:
-                llt = sum(L[i, k] * L[j, k] for k in range(j + 1))
-                rows.append((M[i][j] - (t if i == j else 0) - llt, "eq"))
         # force constraints of the table at the corners of every finger's force deviations (exact: linear)
         force_rows = []
         for k, (v, finger) in enumerate(zip(values, problem.fingers, strict=True)):
@@ -428,16 +461,13 @@ class _ScenarioNLP:
         self._force_specs = [spec for _, spec in force_rows]
         self._n_eq = len(rows)
         epi = opt._epigraph_rows(_opt._IDENTITY_ORDER)
-        gv = ca.cse(ca.vertcat(*g, *epi, *gr))
+        gv = ca.vertcat(*g, *epi, *gr)
         self.solver = ca.nlpsol("graspopt_robust", "ipopt", {"x": self.x, "p": pv, "f": -t, "g": gv}, opt._opts)
         self._kinds = kinds
         self._n_nom_x = xv.numel()
         self._n_nom_g = len(g) + len(epi)
-        margins = [s22 for s, u in enumerate(scenarios)
-                   for _, s22 in _grasp_parts(values, modes, load, box, [float(x) for x in u])[1]]
-        self._margins = ca.Function("margins", [xv, pv], [ca.vertcat(*margins) if margins else ca.SX(0, 1)])
-        Ms = [M[i][j] for M in M_out for i in range(3) for j in range(3)]
-        self._M = ca.Function("M", [self.x, pv], [ca.vertcat(*Ms) if Ms else ca.SX(0, 1)])
+        self._margins = ca.Function("margins", [xv, pv], [ca.vertcat(*margins)])
+        self._M = ca.Function("M", [self.x, pv], [ca.vertcat(*M_out)])
         self.build_time = time.perf_counter() - start
 
     def bounds(self, problem: Problem, opt: _opt.GraspOptimizer, sc):
