@@ -678,7 +678,22 @@ def _comparison_figures(plot, mod, report, problem) -> list[tuple[str, Callable[
     return []
 
 
+def _configure_compare(parser: argparse.ArgumentParser) -> None:
+    _configure_analyze(parser)
+    parser.add_argument("--robust", action="store_true",
+                        help="compare the nominal and the robust optimum under the problem's [robust] tolerances "
+                             "(writes robust.json, robust.md, robust_distributions.png)")
+
+
 def _run_compare(args) -> int:
+    if getattr(args, "robust", False):
+        return _run_report_command(
+            args, command="compare", module="graspopt.compare", what="the comparison (graspopt compare)",
+            stem="robust", title="Robust design",
+            call=lambda mod, problem: mod.compare_robust(problem, multistart=problem.solver.multistart,
+                                                         seed=problem.solver.seed),
+            figures=lambda plot, mod, report, problem: [("distributions", lambda: __import__(
+                "graspopt.robust_plots", fromlist=["x"]).plot_robust_distributions(report))])
     return _run_report_command(
         args, command="compare", module="graspopt.compare", what="the comparison (graspopt compare)",
         stem="compare", title="Comparison",
@@ -760,12 +775,13 @@ register_command(
     """)
 register_command(
     "compare", help="compare rolling and sliding versions of a problem", run=_run_compare,
-    configure=_configure_analyze,
+    configure=_configure_compare,
     description="Optimize the problem with every finger rolling, every finger sliding and with its own modes, and "
                 "evaluate each design under the other contact model (paper Section III.A, eq. (24)). Writes "
                 "comparison.json, comparison.md and comparison_designs.png.",
     examples="""
         graspopt compare problems/flagship.toml
+        graspopt compare problems/robust_top_heavy.toml --robust
     """)
 register_command(
     "plot", help="draw the figures of a result.json", run=_run_plot, configure=_configure_plot,

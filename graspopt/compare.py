@@ -24,7 +24,7 @@ from .problem import Problem, characteristic_length
 from .results_io import json_ready
 
 __all__ = ["ModelEvaluation", "DesignComparison", "Comparison", "compare", "evaluate_design_modes",
-           "friction_loss"]
+           "friction_loss", "RobustComparison", "compare_robust"]
 
 #: The three designs of a comparison, in report order.
 DESIGNS = ("rolling", "sliding", "as_given")
@@ -327,3 +327,101 @@ def plot_comparison(comparison: Comparison):
                    axes=[ax])
         ax.set_title(f"{d.design} design, weakest mode\n{ax.get_title()}", fontsize=9)
     return fig
+
+
+# ------------------------------------------------------------------------------------------- robust design
+
+@dataclass(frozen=True, eq=False)
+class RobustComparison:
+    """The nominal optimum and the robust optimum of one problem under the same tolerance box (docs/robust.md).
+
+    Attributes:
+        problem: the problem (with its ``robust`` spec). nominal, robust: the two :class:`SolveResult`.
+        nominal_worst, robust_worst: :class:`graspopt.robust.WorstCase` of each design, searched the same way
+            (vertices, samples with seed + 1, local minimizations).
+        samples: {"nominal", "robust"}: lambda_min of D H D (N/m) of each design at the same ``n_samples``
+            independent uniform deviations (seed + 2; invalid deviated contacts left out).
+        n_invalid: {"nominal", "robust"}: sampled deviations where a contact of that design became invalid.
+        n_samples, seed: the sampling.
+    """
+
+    problem: Problem
+    nominal: Any
+    robust: Any
+    nominal_worst: Any
+    robust_worst: Any
+    samples: dict[str, np.ndarray]
+    n_invalid: dict[str, int]
+    n_samples: int
+    seed: int
+
+    def rows(self) -> dict[str, dict[str, float]]:
+        """Per design: nominal lambda_min, worst case, sample quantiles (N/m)."""
+        out = {}
+        for name, result, worst in (("nominal", self.nominal, self.nominal_worst),
+                                    ("robust", self.robust, self.robust_worst)):
+            lam = self.samples[name]
+            row = {"min_eigenvalue": float(result.min_eigenvalue), "worst_case_min_eigenvalue": worst.min_eigenvalue}
+            if lam.size:
+                row.update({"sample_min": float(lam.min()), "sample_5%": float(np.quantile(lam, 0.05)),
+                            "sample_median": float(np.median(lam)), "sample_mean": float(lam.mean())})
+            out[name] = row
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return json_ready({"designs": self.rows(), "n_samples": self.n_samples, "seed": self.seed,
+                      "n_invalid": dict(self.n_invalid),
+                      "worst_deviation": {"nominal": self.nominal_worst.deviation,
+                                          "robust": self.robust_worst.deviation},
+                      "robust": None if self.robust.robust is None else self.robust.robust.to_dict()})
+
+    def to_text(self) -> str:
+        rows = self.rows()
+        lines = [f"Nominal against robust optimum under the tolerance box ({self.n_samples} samples, seed "
+                 f"{self.seed}; lambda_min of D H D in N/m):"]
+        for name, row in rows.items():
+            lines.append(f"  {name:8s} nominal {row['min_eigenvalue']:.6g}, worst case "
+                         f"{row['worst_case_min_eigenvalue']:.6g}, samples: min {row.get('sample_min', np.nan):.6g},"
+                         f" 5 % {row.get('sample_5%', np.nan):.6g}, median {row.get('sample_median', np.nan):.6g}"
+                         f" ({self.n_invalid[name]} invalid)")
+        if self.robust.robust is not None:
+            lines.append("  " + self.robust.robust.to_text())
+        return "\n".join(lines)
+
+
+def compare_robust(problem: Problem, *, multistart: int | None = None, seed: int | None = None,
+                   n_samples: int | None = None) -> RobustComparison:
+    """Solve ``problem`` nominally and robustly (its ``robust`` spec) and evaluate both optima over the same box."""
+    from .model import GraspInputError
+    from .optimize import solve
+    from .robust import design_values, deviated_stiffness, worst_case
+    from .tolerances import tolerance_box
+
+    spec = problem.robust
+    if spec is None:
+        raise GraspInputError("robust", None, "the problem has no [robust] table (tolerances) to compare under")
+    nominal = solve(problem.replace(robust=None), multistart=multistart, seed=seed)
+    robust = solve(problem, multistart=multistart, seed=seed)
+    modes = tuple(f.mode for f in problem.fingers)
+    box = tolerance_box(spec, modes)
+    n = spec.n_samples if n_samples is None else n_samples
+    rng = np.random.default_rng(spec.seed + 2)
+    U = rng.uniform(-1.0, 1.0, size=(n, len(box)))
+    load = (*problem.load.force, *problem.load.point, problem.load.moment)
+    samples, invalid, worst = {}, {}, {}
+    for name, result in (("nominal", nominal), ("robust", robust)):
+        if not result.contacts:
+            samples[name], invalid[name] = np.zeros(0), n
+            worst[name] = None
+            continue
+        M, _, valid = deviated_stiffness(design_values(result.contacts), modes, load, result.characteristic_length,
+                                         box, U)
+        samples[name] = np.linalg.eigvalsh(M[valid])[:, 0] if np.any(valid) else np.zeros(0)
+        invalid[name] = int(np.count_nonzero(~valid))
+        if name == "robust" and result.robust is not None:
+            worst[name] = result.robust.verification
+        else:
+            worst[name] = worst_case(problem, result.contacts, box, seed=spec.seed + 1)
+    return RobustComparison(problem=problem, nominal=nominal, robust=robust, nominal_worst=worst["nominal"],
+                            robust_worst=worst["robust"], samples=samples, n_invalid=invalid, n_samples=n,
+                            seed=spec.seed + 2)
