@@ -1087,9 +1087,10 @@ def problem_to_toml(problem: Problem, *, study: Mapping[str, Any] | None = None)
     for finger in data["fingers"]:
         lines += ["", "[[fingers]]"]
         _dump_table(lines, finger)
-    for section in ("constraints", "solver"):
-        lines += ["", f"[{section}]"]
-        _dump_table(lines, data[section])
+    for section in ("constraints", "solver", "robust"):
+        if section in data:
+            lines += ["", f"[{section}]"]
+            _dump_table(lines, data[section])
     if study:
         _dump_nested(lines, "study", _plain(study))
     return "\n".join(lines) + "\n"

@@ -144,7 +144,9 @@ def deviated_stiffness(values: Sequence[ContactParameters], modes: Sequence[str]
 
 
 def box_vertices(P: int) -> np.ndarray:
-    """All 2^P vertices of [-1, 1]^P, (2^P, P)."""
+    """All 2^P vertices of [-1, 1]^P, (2^P, P) (one empty row for P = 0)."""
+    if P == 0:
+        return np.zeros((1, 0))
     return np.array(list(itertools.product((-1.0, 1.0), repeat=P))).reshape(-1, P)
 
 

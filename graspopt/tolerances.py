@@ -9,7 +9,8 @@ relative ("10%" of the nominal value, which for a design variable is the design'
 
 :func:`tolerance_box` resolves a spec against a problem's fingers into :class:`BoxRow` entries: the deviation of
 row i is ``delta_i = (absolute_i + relative_i * p_i) u_i`` with ``u_i`` in [-1, 1] and ``p_i`` the nominal value
-(the set of deviations is the interval ``p_i +- (absolute_i + relative_i |p_i|)``).
+(the set of deviations is the interval ``p_i +- (absolute_i + relative_i |p_i|)``; for a negative nominal value a
+relative row's u_i points the other way, which keeps the expression smooth in a design variable that changes sign).
 """
 
 from __future__ import annotations
