@@ -536,6 +536,8 @@ def _solve_text(result, *, markdown: bool = False) -> str:
         lines.append(f"equilibrium residual max|G|: {_g(result.equilibrium_residual, 3)} N")
     if getattr(result, "diagnosis", None):
         lines.append(f"diagnosis: {result.diagnosis}")
+    if getattr(result, "robust", None) is not None:
+        lines.append(result.robust.to_text())
     if markdown:
         lines = [f"- {line}" for line in lines]
     lines.append("")
