@@ -15,6 +15,9 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import contacts
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 import graspopt
 from graspopt import energy
@@ -59,7 +62,7 @@ def half_widths(tolerances: dict, contacts) -> list[tuple[int, str, float]]:
                 continue
             spec = tolerances[name]
             width = float(spec[:-1]) / 100 * nominal_value(c, name) if isinstance(spec, str) else float(spec)
-            if width != 0:
+            if (float(spec[:-1]) if isinstance(spec, str) else width) > 0:  # a relative row stays at nominal 0
                 rows.append((k, name, width))
     return rows
 
@@ -210,10 +213,39 @@ def test_batched_reference_is_the_one_by_one_reference(catalog):
     grasps = [robust.contacts, [deviated_contact(c, {"location_object": 0.002, "stiffness_angle": -0.01})
                                 for c in robust.contacts]]
     lam = batched_energy_min_eigenvalues(grasps, problem.load, robust.characteristic_length)
-    for value, contacts in zip(lam, grasps, strict=True):
-        assert value == pytest.approx(energy_min_eigenvalue(contacts, problem.load, robust.characteristic_length),
+    for value, grasp in zip(lam, grasps, strict=True):
+        assert value == pytest.approx(energy_min_eigenvalue(grasp, problem.load, robust.characteristic_length),
                                       rel=1e-12)
     assert lam[0] == pytest.approx(robust.min_eigenvalue, rel=1e-9)
+
+
+@given(st.lists(contacts(), min_size=1, max_size=3),
+       st.lists(st.floats(-1.0, 1.0), min_size=24, max_size=24))
+@settings(max_examples=40)
+def test_deviated_stiffness_property(grasp, u):
+    """Any grasp, any deviation in the box: the code's D H D = the energy reference at hand-deviated contacts."""
+    tolerances = {"stiffness_x": "10%", "stiffness_y": 20.0, "finger_curvature": "5%", "stiffness_angle": 0.03,
+                  "force_x": "10%", "force_y": 0.1, "location_object": 0.001}
+    modes = tuple(c.mode for c in grasp)
+    box = tolerance_box(RobustSpec(tolerances=tolerances), modes)
+    rows = half_widths(tolerances, grasp)
+    U = np.array(u[:len(box)])[None, :]
+    load = Load(force=(0.0, -2.0), point=(0.0, 0.01))
+    M, margins, valid = deviated_stiffness(design_values(grasp), modes, (*load.force, *load.point, load.moment),
+                                           0.05, box, U)
+    deltas = [dict() for _ in grasp]
+    for (k, name, width), x in zip(rows, U[0], strict=True):
+        deltas[k][name] = width * x
+    dev = [deviated_contact(c, d) for c, d in zip(grasp, deltas, strict=True)]
+    assume(all(c.object_curvature + c.finger_curvature > 0.5 and c.force[0] < 0 for c in dev))
+    assume(all(m > 1e-6 * max(c.stiffness) for m, c in zip(margins[0], [c for c in dev if c.mode == "sliding"],
+                                                             strict=True)))
+    assert valid[0]
+    _, H = grasp_energy_derivatives(dev, load)
+    D = np.diag([1.0, 1.0, 1.0 / 0.05])
+    ref = D @ H @ D
+    scale = np.max(np.abs(ref)) + max(max(c.stiffness) for c in dev)
+    assert np.max(np.abs(M[0] - ref)) <= 1e-8 * scale
 
 
 # ------------------------------------------------------------------------------------------- the catalog case
@@ -437,3 +469,35 @@ def test_robust_table_reads_writes_and_overrides(tmp_path):
     path = tmp_path / "p.toml"
     path.write_text(problem_to_toml(pf.problem))
     assert load_problem_file(path).problem.robust == spec
+
+
+def test_cli_compare_robust_and_solve(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    problem = random_problem(7)
+    problem = problem.replace(robust=replace(problem.robust, n_samples=200),
+                              solver=replace(problem.solver, multistart=2))
+    path = tmp_path / "robust-case.toml"
+    path.write_text(problem_to_toml(problem))
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "graspopt", *map(str, args)], capture_output=True, text=True,
+                              env=env, timeout=300, cwd=tmp_path)
+
+    proc = run("compare", path, "--robust", "--out", tmp_path / "cmp", "--json")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert {p.split("/")[-1] for p in summary["files"]} == {"robust.json", "robust.md", "problem.toml",
+                                                              "robust_distributions.png"}
+    designs = summary["robust"]["designs"]
+    assert designs["robust"]["worst_case_min_eigenvalue"] >= designs["nominal"]["worst_case_min_eigenvalue"]
+    proc = run("solve", path, "--out", tmp_path / "solve", "--no-plot", "--set", "robust.tolerances.stiffness_x=5%")
+    assert proc.returncode == 0, proc.stderr
+    assert "robust: worst-case lambda_min" in proc.stdout
+    saved = graspopt.SolveResult.from_dict(json.loads((tmp_path / "solve" / "result.json").read_text()))
+    assert saved.robust is not None and saved.problem.robust.tolerances["stiffness_x"] == "5%"
+    proc = run("check", path, "--set", "robust.tolerances.stiffness_q=5%")
+    assert proc.returncode == 2 and "robust.tolerances.stiffness_q" in proc.stderr and "Traceback" not in proc.stderr
