@@ -318,6 +318,10 @@ class Problem:
 
             robust = self.robust
             if isinstance(robust, dict):
+                unknown = sorted(set(robust) - set(RobustSpec.__dataclass_fields__))
+                if unknown:
+                    raise GraspInputError(f"robust.{unknown[0]}", robust[unknown[0]], "unknown key of the robust spec; "
+                                          f"allowed: {', '.join(RobustSpec.__dataclass_fields__)}")
                 robust = RobustSpec(**robust)
             if not isinstance(robust, RobustSpec):
                 raise GraspInputError("robust", robust, "expected a graspopt.tolerances.RobustSpec or None")

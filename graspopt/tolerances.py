@@ -123,6 +123,10 @@ class RobustSpec:
             raise GraspInputError("robust.rtol", self.rtol, "must be a finite number > 0")
         object.__setattr__(self, "rtol", float(self.rtol))
 
+    def __hash__(self) -> int:
+        return hash((tuple(sorted(self.tolerances.items())), self.n_samples, self.seed, self.max_rounds,
+                     self.vertex_limit, self.rtol, self.starts))
+
     def check_fingers(self, n_fingers: int) -> None:
         """Raise if a row label names a finger that does not exist (0-based)."""
         for key in self.tolerances:
