@@ -693,6 +693,9 @@ def solve_robust(problem: Problem, *, multistart: int | None = None, seed: int |
         if not new:
             converged = True
             break
+        new = [u for u in new if not any(np.max(np.abs(u - v)) <= 1e-9 for v in U)]
+        if not new:  # the worst points are scenarios already (e.g. deviations no design can keep valid)
+            break
         scenarios = list(U) + new[:4]
 
     if best is None:
@@ -716,10 +719,18 @@ def solve_robust(problem: Problem, *, multistart: int | None = None, seed: int |
                    verification=time.perf_counter() - t1)
     guaranteed = min(value, check.min_eigenvalue)
     message = "robust optimum"
-    if nominal_wc.min_eigenvalue > guaranteed and nominal_wc.min_force_slack >= 0 and (
-            math.isnan(nominal_wc.min_sliding_margin) or nominal_wc.min_sliding_margin > 0):
+    margin = problem.constraints.sliding_margin
+
+    def holds_over_box(wc: WorstCase) -> bool:
+        return wc.min_force_slack >= -1e-9 * sc.f_ref and (
+            math.isnan(wc.min_sliding_margin) or wc.min_sliding_margin >= margin * (1 - spec.rtol))
+
+    if nominal_wc.min_eigenvalue > guaranteed and holds_over_box(nominal_wc):
         message = "the nominal optimum has the better verified worst case: returned"
         result, check, guaranteed = nominal, nominal_wc, nominal_wc.min_eigenvalue
+    if not holds_over_box(check):
+        message += (f"; NOT every deviation keeps the constraints: smallest force slack {check.min_force_slack:.3g} N,"
+                    f" smallest s'22 {check.min_sliding_margin:.3g} N/m (sliding_margin {margin:g} N/m)")
     robust = RobustResult(
         worst_case_min_eigenvalue=guaranteed, nominal_min_eigenvalue=result.min_eigenvalue, epigraph=value,
         worst_deviation=check.deviation, verification=check, n_scenarios=n_scen, rounds=rounds,
