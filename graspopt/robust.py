@@ -587,7 +587,9 @@ class RobustResult:
                 f"{self.nominal_design.get('worst_case_min_eigenvalue', math.nan):.6g} N/m worst case); "
                 f"{self.n_scenarios} scenarios, {self.rounds} rounds, {self.solve_time:.3g} s; verified by "
                 f"{v.n_samples} samples + {v.n_vertices} vertices + {v.n_refined} local searches: smallest "
-                f"{v.min_eigenvalue:.6g} N/m")
+                f"{v.min_eigenvalue:.6g} N/m" + (f" ({v.n_invalid} points with an invalid contact: -inf)"
+                                                  if v.n_invalid else "")
+                + ("" if self.message == "robust optimum" else f"; {self.message}"))
 
 
 # -------------------------------------------------------------------------------------------------- solve

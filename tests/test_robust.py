@@ -236,7 +236,11 @@ def test_deviated_stiffness_property(grasp, u):
     deltas = [dict() for _ in grasp]
     for (k, name, width), x in zip(rows, U[0], strict=True):
         deltas[k][name] = width * x
-    dev = [deviated_contact(c, d) for c, d in zip(grasp, deltas, strict=True)]
+    try:
+        dev = [deviated_contact(c, d) for c, d in zip(grasp, deltas, strict=True)]
+    except GraspInputError:  # the deviation leaves the contact model (K <= 0 or f_x >= 0): the code says invalid
+        assert not valid[0]
+        return
     assume(all(c.object_curvature + c.finger_curvature > 0.5 and c.force[0] < 0 for c in dev))
     assume(all(m > 1e-6 * max(c.stiffness) for m, c in zip(margins[0], [c for c in dev if c.mode == "sliding"],
                                                              strict=True)))
