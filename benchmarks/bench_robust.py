@@ -3,8 +3,8 @@
 Prints, for the catalog problem ``problems/robust_top_heavy.toml`` and for the flagship under the issue's example
 tolerances:
 
-* the whole robust solve (``graspopt.solve`` with ``[robust]``; the nominal optimizer cache cleared before each
-  run, the per-(modes, box) scenario and search functions kept after the first): wall time, its parts (nominal
+* the whole robust solve (``graspopt.solve`` with ``[robust]``; first call, then the best of ``--repeat`` calls,
+  which reuse the scenario NLPs built by the first): wall time, its parts (nominal
   solve, NLP builds, IPOPT solves of the scenario NLPs, worst-case searches, verification), rounds and scenarios,
   the guaranteed worst case and the ordinary optimum's worst case;
 * one scenario NLP at fixed scenario counts (1, 4, 16, 64 random vertices of the box): build time and IPOPT time
@@ -42,7 +42,6 @@ def problems():
 def whole_solve(name, problem, repeat):
     best, times = None, []
     for _ in range(repeat):
-        opt_module.clear_cache()
         start = time.perf_counter()
         result = graspopt.solve(problem)
         elapsed = time.perf_counter() - start
@@ -53,7 +52,7 @@ def whole_solve(name, problem, repeat):
     r = result.robust
     parts = ", ".join(f"{k} {v:.3f}" for k, v in r.timings.items())
     print(f"{name}: {len(tolerance_box(problem.robust, [f.mode for f in problem.fingers]))} toleranced parameters")
-    print(f"  robust solve {elapsed:.2f} s (best of {repeat}; first call, scenario functions built: {times[0]:.2f} s):"
+    print(f"  robust solve: first call {times[0]:.2f} s, then {elapsed:.2f} s (best of {repeat}, NLPs reused):"
           f" {r.rounds} rounds, {r.n_scenarios} "
           f"scenarios; parts (s): {parts}")
     print(f"  worst case {r.worst_case_min_eigenvalue:.1f} N/m (nominal {r.nominal_min_eigenvalue:.1f}); ordinary "
@@ -76,12 +75,13 @@ def fixed_scenarios(name, problem, counts, repeat):
         U = rng.choice((-1.0, 1.0), size=(n, len(box)))
         builds, solves, value = [], [], np.nan
         for _ in range(repeat):
-            nlp = robust._ScenarioNLP(opt, nominal_problem, box, U)
+            nlp = robust._ScenarioNLP(opt, nominal_problem, box, n)
             builds.append(nlp.build_time)
             lo, hi, lbg, ubg, _ = nlp.bounds(nominal_problem, opt, sc)
-            x0 = nlp.start(opt, robust._x_from_result(opt, nominal_problem, nominal, lo_n, hi_n, p), p, lo)
+            p_full = nlp.parameters(p, U)
+            x0 = nlp.start(opt, robust._x_from_result(opt, nominal_problem, nominal, lo_n, hi_n, p), p_full, lo)
             start = time.perf_counter()
-            sol = nlp.solver(x0=x0, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
+            sol = nlp.solver(x0=x0, p=p_full, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
             solves.append(time.perf_counter() - start)
             value = float(np.asarray(sol["x"]).ravel()[opt._x_index["t"]] * sc.s_ref)
         stats = nlp.solver.stats()

@@ -409,11 +409,17 @@ def _scenario_function(modes: tuple[str, ...], box: tuple[BoxRow, ...]) -> ca.Fu
 
 
 class _ScenarioNLP:
-    """The nominal NLP of a :class:`GraspOptimizer` plus the exact epigraph and constraints of each scenario."""
+    """The nominal NLP of a :class:`GraspOptimizer` plus the exact epigraph and constraints of ``capacity``
+    scenarios whose deviations u_s are NLP parameters (appended to the optimizer's p; unused slots are u = 0, the
+    nominal point again), so the NLP is built once per capacity and re-solved with new scenarios."""
 
-    def __init__(self, opt: _opt.GraspOptimizer, problem: Problem, box: tuple[BoxRow, ...], scenarios: np.ndarray):
+    def __init__(self, opt: _opt.GraspOptimizer, problem: Problem, box: tuple[BoxRow, ...], capacity: int):
         start = time.perf_counter()
         xv, pv, t, g, _, _ = opt._nlp_parts
+        self.capacity = capacity
+        self._n_p = pv.numel()
+        U_sym = ca.SX.sym("U", len(box), capacity)
+        scenarios = [U_sym[:, s] for s in range(capacity)]
         idx = opt._p_index
         modes = _modes(problem)
         s_ref, f_ref, L_c = pv[idx["s_ref"]], pv[idx["f_ref"]], pv[idx["L_c"]]
@@ -434,7 +440,7 @@ class _ScenarioNLP:
             extra += m_syms + L_syms
             kinds += [("margin", None)] * n_sl + [("L", i == j) for i, j in _TRI]
             m_vec = ca.vertcat(*m_syms) if m_syms else ca.SX(0, 1)
-            eq, s22, M = fun(Vmat, ca.vertcat(*load), L_c, s_ref, ca.DM(u), m_vec, ca.vertcat(*L_syms), t)
+            eq, s22, M = fun(Vmat, ca.vertcat(*load), L_c, s_ref, u, m_vec, ca.vertcat(*L_syms), t)
             rows += [(eq[i], "eq") for i in range(eq.numel())]
             margins.append(s22)
             M_out.append(M)
@@ -464,12 +470,13 @@ class _ScenarioNLP:
         self._n_eq = len(rows)
         epi = opt._epigraph_rows(_opt._IDENTITY_ORDER)
         gv = ca.vertcat(*g, *epi, *gr)
-        self.solver = ca.nlpsol("graspopt_robust", "ipopt", {"x": self.x, "p": pv, "f": -t, "g": gv}, opt._opts)
+        self.p = ca.vertcat(pv, ca.vec(U_sym))
+        self.solver = ca.nlpsol("graspopt_robust", "ipopt", {"x": self.x, "p": self.p, "f": -t, "g": gv}, opt._opts)
         self._kinds = kinds
         self._n_nom_x = xv.numel()
         self._n_nom_g = len(g) + len(epi)
-        self._margins = ca.Function("margins", [xv, pv], [ca.vertcat(*margins)])
-        self._M = ca.Function("M", [self.x, pv], [ca.vertcat(*M_out)])
+        self._margins = ca.Function("margins", [xv, self.p], [ca.vertcat(*margins)])
+        self._M = ca.Function("M", [self.x, self.p], [ca.vertcat(*M_out)])
         self.build_time = time.perf_counter() - start
 
     def bounds(self, problem: Problem, opt: _opt.GraspOptimizer, sc):
@@ -487,6 +494,12 @@ class _ScenarioNLP:
         return (np.concatenate([lo, elo]), np.concatenate([hi, ehi]), np.concatenate([lbg, glo]),
                 np.concatenate([ubg, ghi]), conflicts)
 
+    def parameters(self, p: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """The NLP's parameters: the optimizer's p, then the scenarios U (S <= capacity rows) padded with u = 0."""
+        full = np.zeros((self.capacity, U.shape[1] if U.ndim == 2 else 0))
+        full[:len(U)] = U
+        return np.concatenate([p, full.ravel()])
+
     def start(self, opt, x_nom0: np.ndarray, p: np.ndarray, lo: np.ndarray) -> np.ndarray:
         """x0: the nominal start (slacks, t, L filled by the optimizer) and, for the scenarios, the deviated s'22
         slacks, a common t0 = min lambda_min - 5 % and the Cholesky factors of M_s - t0 I."""
@@ -499,7 +512,7 @@ class _ScenarioNLP:
             value = value / s_ref
             x0[self._n_nom_x + i] = value if math.isfinite(value) and value > floor else floor
         Ms = np.asarray(self._M(x0, p), dtype=float).reshape(-1, 3, 3)
-        M0 = np.asarray(opt._aux(x_nom0, p)[0], dtype=float)
+        M0 = np.asarray(opt._aux(x_nom0, p[:self._n_p])[0], dtype=float)
         allM = np.concatenate([M0[None], Ms])
         allM = 0.5 * (allM + np.swapaxes(allM, 1, 2))
         allM = np.where(np.isfinite(allM), allM, 0.0)
@@ -516,6 +529,25 @@ class _ScenarioNLP:
             for (i, j), slot in zip(_TRI, L_slots[6 * s:6 * s + 6], strict=True):
                 x0[self._n_nom_x + slot] = Lc[i, j]
         return x0
+
+
+_NLPS: dict[tuple, tuple[_opt.GraspOptimizer, _ScenarioNLP]] = {}
+
+
+def _scenario_nlp(opt: _opt.GraspOptimizer, problem: Problem, box, n_scenarios: int) -> tuple[_ScenarioNLP, float]:
+    """The scenario NLP of capacity the next power of two >= max(n_scenarios, 4), built on first use; returns it and
+    the build time spent now (s)."""
+    capacity = max(4, 1 << max(n_scenarios - 1, 0).bit_length())
+    present = tuple(spec.present(problem.constraints) for spec in _FORCE_SPECS)
+    key = (id(opt), _modes(problem), tuple(box), capacity, present)
+    entry = _NLPS.get(key)
+    if entry is not None and entry[0] is opt:
+        return entry[1], 0.0
+    nlp = _ScenarioNLP(opt, problem, tuple(box), capacity)
+    if len(_NLPS) > 16:
+        _NLPS.clear()
+    _NLPS[key] = (opt, nlp)
+    return nlp, nlp.build_time
 
 
 # -------------------------------------------------------------------------------------------------- result
@@ -650,17 +682,18 @@ def solve_robust(problem: Problem, *, multistart: int | None = None, seed: int |
     for round_number in range(1, spec.max_rounds + 1):
         rounds = round_number
         U = _dedupe(scenarios)
-        nlp = _ScenarioNLP(opt, nominal_problem, box, U)
-        build_time += nlp.build_time
+        nlp, built = _scenario_nlp(opt, nominal_problem, box, len(U))
+        build_time += built
         lo, hi, lbg, ubg, conflicts = nlp.bounds(nominal_problem, opt, sc)
+        p_full = nlp.parameters(p, U)
         round_best = None
         for x_nom0 in starts:
             try:
-                x0 = nlp.start(opt, x_nom0, p, lo)
+                x0 = nlp.start(opt, x_nom0, p_full, lo)
             except np.linalg.LinAlgError:
                 continue
             t1 = time.perf_counter()
-            sol = nlp.solver(x0=x0, p=p, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
+            sol = nlp.solver(x0=x0, p=p_full, lbx=lo, ubx=hi, lbg=lbg, ubg=ubg)
             solve_time += time.perf_counter() - t1
             stats = nlp.solver.stats()
             status = _opt.STATUS_TABLE.get(str(stats.get("return_status")), Status.ERROR)
