@@ -13,7 +13,8 @@ Formulation: a scenario epigraph solved in exchange rounds (a cutting-plane oute
    epigraph) plus, for every scenario u_s in [-1, 1]^P, the exact nonlinear ``D H_s D / s_ref - t I = L_s L_s^T``
    (a Cholesky slack per scenario; sliding fingers with a slack for their deviated s'22), the deviated
    ``s'22 >= sliding_margin`` and, at the corners of the force deviations, the force constraints of the table
-   (friction cone, min/max normal force; linear in the force, so the corners are exact);
+   (friction cone, min/max normal force; linear in the force, so the corners are exact); the scenarios' u are NLP
+   parameters, so one NLP per capacity (a power of two) is built and re-solved;
 3. the worst-case search at the returned design: ``lambda_min`` over all vertices of the box (P <=
    ``vertex_limit``) and uniform samples, then a local IPOPT minimization of ``w^T D H(u) D w`` over (u, |w| = 1)
    from the best candidates; the worst deviations found below the epigraph value become new scenarios;
