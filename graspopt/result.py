@@ -76,6 +76,8 @@ def problem_from_dict(data: dict[str, Any]) -> Problem:
         out["fingers"].append(entry)
     out["constraints"] = {k: v for k, v in (data.get("constraints") or {}).items() if v is not None}
     out["solver"] = dict(data.get("solver") or {})
+    if data.get("robust") is not None:
+        out["robust"] = data["robust"]
     return _problem_file.problem_from_dict(out, source=data.get("source"), consistency=False)
 
 
@@ -207,6 +209,7 @@ class SolveResult:
         versions: {"graspopt", "casadi", "ipopt", "numpy"} versions.
         seed: the multi-start seed.
         timestamp: ISO 8601 UTC time of the solve.
+        robust: a :class:`graspopt.robust.RobustResult` when the problem has a ``robust`` spec, else None.
     """
 
     status: str
@@ -235,6 +238,7 @@ class SolveResult:
     versions: dict[str, str | None] = field(default_factory=dict)
     seed: int | None = None
     timestamp: str = ""
+    robust: Any = None
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
@@ -316,6 +320,8 @@ class SolveResult:
                 value = list(value)
             elif f.name == "versions":
                 value = dict(value)
+            elif f.name == "robust":
+                value = None if value is None else value.to_dict()
             data[f.name] = value
         return data
 
@@ -345,5 +351,9 @@ class SolveResult:
                 value = tuple(_to_float(v) for v in value)
             elif f.name == "active_constraints":
                 value = tuple(value)
+            elif f.name == "robust" and value is not None:
+                from .robust import RobustResult
+
+                value = RobustResult.from_dict(value)
             values[f.name] = value
         return cls(**values)

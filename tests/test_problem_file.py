@@ -648,4 +648,5 @@ def test_results_written_in_the_old_dataclass_layout_are_still_read():
                   "load": problem.load.to_dict(), "characteristic_length": problem.characteristic_length,
                   "constraints": problem.constraints.to_dict(), "solver": problem.solver.to_dict()}
         back = result.problem_from_dict(json.loads(json.dumps(legacy)))
-        assert back == problem and back.source == problem.source
+        old = problem.replace(robust=None)  # the old layout predates [robust]: it cannot carry one
+        assert back == old and back.source == problem.source
