@@ -9,7 +9,7 @@ from .analysis import DEFAULT_TOLERANCES, ErrorBudget, StabilityReport, analyze,
 from .batch import BatchError, BatchSummary, ResultStore, export_csv, run_study
 from .batch_eval import BatchEvaluation, evaluate_contacts, evaluate_grasps, stack_contacts, stack_grasps
 from .certify import Certificate, FixedLocationSDP, GlobalSearchResult, certify, global_search
-from .compare import Comparison, DesignComparison, compare
+from .compare import Comparison, DesignComparison, RobustComparison, compare, compare_robust
 from .examples import flagship_problem
 from .mechanics import (
     contact_gradient_hessian,
@@ -20,11 +20,12 @@ from .mechanics import (
     sliding_margin,
 )
 from .model import Contact, GraspInputError, Load
-from .optimize import GraspOptimizer, StructureError, clear_cache, solve, structure_key
+from .optimize import GraspOptimizer, StructureError, clear_cache, structure_key
 from .problem import Constraints, FingerSpec, Problem, SolverOptions, Variable
 from .problem_file import FileIssue, ProblemFile, ProblemFileError, load_problem, load_problem_file, problem_from_dict
 from .quality import GraspQuality, grasp_quality
 from .result import STATUSES, MultistartSummary, SolveResult, problem_to_dict
+from .robust_result import RobustResult, WorstCase
 from .sensitivity import PARAMETERS as SENSITIVITY_PARAMETERS
 from .sensitivity import (
     ContactSensitivity,
@@ -45,7 +46,9 @@ from .shapes import (
     curve_through_points,
     shape_from_dict,
 )
+from .solving import solve
 from .study import Case, Study, StudyError, StudyPlan, case_id, load_study, plan_study
+from .tolerances import RobustSpec
 from .version import __version__
 
 __all__ = [
@@ -68,4 +71,9 @@ __all__ = [
     "load_study", "plan_study", "StudyPlan", "Study", "Case", "StudyError", "case_id",
     "run_study", "export_csv", "BatchSummary", "BatchError", "ResultStore",
     "__version__",
+    "RobustComparison",
+    "compare_robust",
+    "RobustResult",
+    "WorstCase",
+    "RobustSpec",
 ]

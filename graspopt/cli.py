@@ -654,7 +654,7 @@ def _report_md(title: str, pf: ProblemFile, body: str, files: Sequence[Path], me
 
 def _run_solve(args) -> int:
     pf = load_problem_args(args)
-    from . import optimize
+    from . import solving
 
     problem = pf.problem
     directory = results_dir(problem, args.out)
@@ -663,7 +663,7 @@ def _run_solve(args) -> int:
                f"{problem.solver.multistart} starts, seed {problem.solver.seed}) ...")
     try:
         with _stdout_to_stderr():
-            result = optimize.solve(problem, multistart=problem.solver.multistart, seed=problem.solver.seed)
+            result = solving.solve(problem, multistart=problem.solver.multistart, seed=problem.solver.seed)
     except GraspInputError as exc:  # the problem file was valid, but the optimizer cannot take it
         raise CommandError(f"{pf.source}: cannot solve: {exc}", EXIT_INPUT) from None
     metadata = run_metadata(command="solve", source=pf.source, seed=problem.solver.seed,

@@ -271,7 +271,7 @@ def compare(problem: Problem, *, multistart: int | None = None, seed: int | None
     A failed or infeasible optimization (e.g. sliding where condition (20) cannot hold: sharp convex object
     and convex fingertips, Figure 7(a)) is reported with its status and diagnosis, never raised.
     """
-    from .optimize import solve
+    from .solving import solve
 
     if not isinstance(problem, Problem):
         raise TypeError(f"problem: expected a graspopt Problem, got {type(problem).__name__}")
@@ -369,8 +369,8 @@ def compare_robust(problem: Problem, *, multistart: int | None = None, seed: int
                    n_samples: int | None = None) -> RobustComparison:
     """Solve ``problem`` nominally and robustly (its ``robust`` spec) and evaluate both optima over the same box."""
     from .model import GraspInputError
-    from .optimize import solve
     from .robust import design_values, deviated_stiffness, worst_case
+    from .solving import solve
     from .tolerances import tolerance_box
 
     spec = problem.robust

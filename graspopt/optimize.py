@@ -54,6 +54,7 @@ from .mechanics import (
 from .model import Contact, GraspInputError
 from .problem import Problem, characteristic_length
 from .result import MultistartSummary, SolveResult
+from .version import __version__
 
 __all__ = [
     "GraspOptimizer",
@@ -941,9 +942,7 @@ class _Context:
 
     # ---- results
     def _common(self):
-        import graspopt
-
-        return {"versions": _versions(graspopt), "seed": self.seed,
+        return {"versions": _versions(), "seed": self.seed,
                 "timestamp": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
                 "characteristic_length": self.sc.L_c, "problem": self.problem}
 
@@ -1202,8 +1201,8 @@ def _ipopt_version() -> str | None:
     return _IPOPT_VERSION[0]
 
 
-def _versions(graspopt_module) -> dict[str, str | None]:
-    return {"graspopt": getattr(graspopt_module, "__version__", None), "casadi": ca.__version__,
+def _versions() -> dict[str, str | None]:
+    return {"graspopt": __version__, "casadi": ca.__version__,
             "ipopt": _ipopt_version(), "numpy": np.__version__}
 
 
@@ -1255,13 +1254,9 @@ def solve(problem: Problem, *, multistart: int | None = None, seed: int | None =
         multistart: number of seeded starts (default ``problem.solver.multistart``).
         seed: start-generator seed (default ``problem.solver.seed``).
 
-    With ``problem.robust`` set, the worst-case lambda_min over the tolerance box is maximized instead
-    (:func:`graspopt.robust.solve_robust`; ``result.robust`` holds the guarantee and its verification).
+    The nominal design: a ``problem.robust`` spec is ignored here; :func:`graspopt.solve`
+    (:mod:`graspopt.solving`) dispatches robust problems to :func:`graspopt.robust.solve_robust`.
     """
     if not isinstance(problem, Problem):
         raise TypeError(f"solve needs a graspopt.problem.Problem, got {type(problem).__name__}")
-    if problem.robust is not None:  # worst case over the tolerance box (docs/robust.md)
-        from .robust import solve_robust
-
-        return solve_robust(problem, multistart=multistart, seed=seed)
     return _CACHE.get(problem).solve(problem, multistart=multistart, seed=seed)

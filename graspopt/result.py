@@ -352,7 +352,7 @@ class SolveResult:
             elif f.name == "active_constraints":
                 value = tuple(value)
             elif f.name == "robust" and value is not None:
-                from .robust import RobustResult
+                from .robust_result import RobustResult
 
                 value = RobustResult.from_dict(value)
             values[f.name] = value
