@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from .keypaths import KeyPathError, format_path, get_path, parse_path, set_path, walk
+from .keypaths import KeyPathError, _kind, format_path, get_path, parse_path, set_path, walk
 from .problem import Problem
 from .problem_file import (
     NAME_PATTERN,
@@ -97,20 +97,6 @@ def parse_key_path(path: str) -> tuple[str | int, ...]:
 def format_key_path(tokens: Sequence[str | int]) -> str:
     """Inverse of :func:`parse_key_path` (:func:`graspopt.keypaths.format_path`)."""
     return format_path(*tokens)
-
-
-def _kind(value: Any) -> str:
-    if isinstance(value, Mapping):
-        return "a table"
-    if isinstance(value, list):
-        return f"an array of {len(value)}"
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, numbers.Real):
-        return "a number"
-    return f"a {type(value).__name__}"
 
 
 get_at_path = get_path
