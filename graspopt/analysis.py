@@ -7,7 +7,10 @@ eigenvectors, and a verdict with reasons. The grasp is reported stable when
 
 1. it is in equilibrium, ``|D G| <= equilibrium_tolerance * force scale`` (G = 0, eq. (13)); the force scale is
    ``sum_k |f_k| + |F| + |M|/L_c`` (N);
-2. H is positive definite: ``lambda_min(D H D) > 1e-9 * max |lambda|`` (the stability margin is lambda_min, N/m);
+2. H is positive definite by the dimensionless rule ``lambda_min(S H S) > 1e-9``, ``S = diag(H_ii)^(-1/2)``
+   (:func:`graspopt.conventions.is_positive_definite`: independent of L_c, of the unit system and of a common
+   scale of stiffnesses and forces); the stability margin reported is lambda_min(D H D) (N/m). H is undefined
+   (reported not stable, naming the finger) where a sliding finger has s'22 = 0;
 3. every finger pushes, ``f_x < 0`` (16);
 4. every sliding finger satisfies ``s'22 > 0`` (20);
 5. every rolling finger with a known friction coefficient mu is inside its friction cone,
@@ -36,6 +39,7 @@ from .conventions import (
     default_characteristic_length,
     definiteness_margin,
     is_positive_definite,
+    scaled_stiffness,
     scaling_matrix,
 )
 from .mechanics import contact_gradient_hessian, load_gradient_hessian, sliding_margin
@@ -661,11 +665,20 @@ def _grasp_checks(contacts, G, H, L, load, equilibrium_tolerance):
                         f"equilibrium: |D G| = {_fmt(residual, 'N')} is {_fmt(rel, '', 3)} of the force scale "
                         f"{_fmt(scale, 'N')} ({'<=' if ok else '>'} tolerance {equilibrium_tolerance:g})"
                         + ("" if ok else f"; G = {_vec(G, _G_UNITS)}"), "(13)"))
-    DHD = D @ H @ D
-    DHD = 0.5 * (DHD + DHD.T)
-    w, V = np.linalg.eigh(DHD)
-    pd = is_positive_definite(H, DEFINITENESS_TOLERANCE)
-    if pd:
+    with np.errstate(invalid="ignore"):  # an undefined H (s'22 = 0) stays non-finite
+        DHD = scaled_stiffness(H, L)
+        DHD = 0.5 * (DHD + DHD.T)
+    singular = [k for k, c in enumerate(contacts) if c.mode == "sliding" and not sliding_margin(c) != 0]
+    if np.all(np.isfinite(DHD)):
+        w, V = np.linalg.eigh(DHD)
+        pd = is_positive_definite(H, DEFINITENESS_TOLERANCE)
+    else:  # H^fs = H^fr - X X^T / s'22 is undefined where s'22 = 0 (eq. (22))
+        w, V, pd = np.full(3, np.nan), np.full((3, 3), np.nan), False
+    if not np.all(np.isfinite(DHD)):
+        where = ", ".join(f"fingers[{k}]" for k in singular) or "a contact"
+        msg = (f"H undefined: s'22 = 0 at {where} (eq. (20)), so H^fs = H^fr - X X^T / s'22 (eq. (22)) has no "
+               "finite value and the grasp has no local energy minimum along the slide")
+    elif pd:
         msg = f"H positive definite: lambda_min(D H D) = {_fmt(w[0], 'N/m')} > 0"
     elif w[0] > 0:
         msg = (f"H numerically singular: lambda_min(D H D) = {_fmt(w[0], 'N/m')}; the scale-free margin "
@@ -686,7 +699,7 @@ def _grasp_checks(contacts, G, H, L, load, equilibrium_tolerance):
         if c.mode == "sliding":
             sliding_ok = bool(margin > 0)
             checks.append(Check(f"sliding_margin[{k}]", sliding_ok,
-                                f"finger {k} (sliding): s'22 = {_fmt(margin, 'N/m')} "
+                                f"fingers[{k}] (sliding): s'22 = {_fmt(margin, 'N/m')} "
                                 + ("> 0" if sliding_ok else "<= 0: no local energy minimum along the slide"),
                                 "(20)"))
         ratio = abs(fy) / -fx if fx < 0 else math.inf
@@ -784,7 +797,8 @@ def analyze(problem_or_contacts, load: Load | None = None, *, characteristic_len
 
     G, H = load_gradient_hessian(load)
     for c in contacts:
-        Gk, Hk = contact_gradient_hessian(c)
+        with np.errstate(divide="ignore", invalid="ignore"):  # s'22 = 0: H is reported undefined below
+            Gk, Hk = contact_gradient_hessian(c)
         G, H = G + Gk, H + Hk
     checks, fingers, residual, scale, rel, w, V, DHD = _grasp_checks(contacts, G, H, L, load,
                                                                       equilibrium_tolerance)
@@ -795,7 +809,7 @@ def analyze(problem_or_contacts, load: Load | None = None, *, characteristic_len
         reasons = tuple(c.message for c in checks if c.passed is False)
 
     sens = budget = None
-    if sensitivities:
+    if sensitivities and np.all(np.isfinite(H)):  # no derivative of an undefined H
         sens = grasp_sensitivities(contacts, load, characteristic_length=L, repeated_tolerance=REPEATED_TOLERANCE)
         samples = 1000 if error_budget_samples is None else error_budget_samples
         budget = error_budget(contacts, load, tolerances=tolerances, n_samples=samples, seed=seed,
