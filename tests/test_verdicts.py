@@ -1,0 +1,244 @@
+"""Verdicts that do not depend on units or L_c, degenerate problems, and errors that are never swallowed.
+
+Every expected value here is derived by hand in the test (or by a second, independent computation), never read
+back from the code under test.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from graspopt import Contact, Load
+from graspopt.analysis import analyze
+from graspopt.conventions import DEFINITENESS_RTOL, definiteness_margin
+from graspopt.mechanics import grasp_gradient_hessian, sliding_margin
+from graspopt.optimize import solve
+from graspopt.problem import Constraints, FingerSpec, Problem, SolverOptions, Variable
+
+# ------------------------------------------------------------------------------------------------- grasps
+
+
+def block(w=0.03, r=0.05, sx=1200.0, sy=300.0, fn=4.0, kappa_o=0.0, mode="rolling", mu=0.5):
+    """Two tips of radius r on the faces x = +-w of a block (docs/conventions.md worked check), no load.
+
+    Finger 1 at (w, 0) with L_f angle pi (R = -I), finger 2 at (-w, 0) with angle 0 (R = I), f = (-fn, 0) each:
+    G = 0 and H = diag(2 s_x, 2 s_y, 2 s_y w^2 + 2 fn (r - w)) for flat faces and phi = pi (eq. (17)).
+    """
+    common = dict(object_curvature=kappa_o, finger_curvature=1 / r, stiffness=(sx, sy), friction=mu, mode=mode)
+    return [Contact(position=(w, 0.0), angle=math.pi, force=(-fn, 0.0), **common),
+            Contact(position=(-w, 0.0), angle=0.0, force=(-fn, 0.0), **common)]
+
+
+def to_millimetres(c: Contact) -> Contact:
+    """The same contact in (mm, N, N/mm): lengths x 1000, curvatures (1/m) / 1000, stiffness (N/m = 1e-3 N/mm)
+    / 1000, forces (N) unchanged, angles unchanged."""
+    return c.replace(position=(1e3 * c.position[0], 1e3 * c.position[1]), object_curvature=c.object_curvature / 1e3,
+                     finger_curvature=c.finger_curvature / 1e3,
+                     stiffness=(c.stiffness[0] / 1e3, c.stiffness[1] / 1e3))
+
+
+def scaled(c: Contact, factor: float) -> Contact:
+    """All stiffnesses and forces times ``factor`` (geometry unchanged)."""
+    return c.replace(stiffness=(factor * c.stiffness[0], factor * c.stiffness[1]),
+                     force=(factor * c.force[0], factor * c.force[1]))
+
+
+@st.composite
+def random_grasps(draw):
+    """Two or three rolling or sliding contacts around the origin (not necessarily in equilibrium)."""
+    n = draw(st.integers(2, 3))
+    contacts = []
+    for k in range(n):
+        angle = 2 * math.pi * k / n + draw(st.floats(-0.4, 0.4))
+        radius = draw(st.floats(0.01, 0.1))
+        position = (radius * math.cos(angle), radius * math.sin(angle))
+        kappa_o = draw(st.floats(0.0, 50.0))
+        kappa_f = draw(st.floats(5.0, 200.0))
+        mode = draw(st.sampled_from(["rolling", "sliding"]))
+        fx = -draw(st.floats(0.1, 10.0))
+        fy = 0.0 if mode == "sliding" else draw(st.floats(-2.0, 2.0))
+        c = Contact(position=position, angle=angle + math.pi, object_curvature=kappa_o, finger_curvature=kappa_f,
+                    stiffness=(draw(st.floats(10.0, 3000.0)), draw(st.floats(10.0, 3000.0))), force=(fx, fy),
+                    stiffness_angle=draw(st.floats(0.0, 2 * math.pi)), mode=mode, friction=1.0)
+        assume(mode == "rolling" or abs(sliding_margin(c)) > 1e-6 * max(c.stiffness))
+        contacts.append(c)
+    return contacts
+
+
+def _pd(report) -> bool:
+    return next(c.passed for c in report.checks if c.name == "positive_definite")
+
+
+# --------------------------------------------------------------------------------- invariance of the verdict
+
+
+def test_block_verdict_and_margin_hand_derived_for_two_characteristic_lengths():
+    """H = diag(2400, 600, 2 * 300 * 0.03^2 + 2 * 4 * 0.02 = 0.7) (N/m, N/m, N m/rad): D H D has the eigenvalue
+    0.7 / L_c^2 = 280 N/m at L_c = 0.05 m and 2.8 N/m at L_c = 0.5 m, the verdict is stable for both."""
+    grasp = block()
+    for L_c, expected in ((0.05, 0.7 / 0.05**2), (0.5, 0.7 / 0.5**2)):
+        report = analyze(grasp, Load(), characteristic_length=L_c)
+        assert report.stable and _pd(report)
+        assert report.min_eigenvalue == pytest.approx(expected, rel=1e-12)
+
+
+def test_weak_rotation_is_stable_for_every_characteristic_length():
+    """A grasp whose rotational stiffness is tiny next to the translational ones: H_zz = 2 s_y w^2 + 2 fn (r - w)
+    with r = w + 1e-6 m, s_y = 1e-3 N/m: H_zz = 1.8e-9 + 8e-6 N m/rad, lambda_min(D H D) / lambda_max ranges over
+    four decades for L_c in [0.05, 5] m. H is diagonal, so S H S = I and the margin is 1 for every L_c."""
+    grasp = block(r=0.03 + 1e-6, sy=1e-3)
+    margins = []
+    for L_c in (0.05, 0.5, 5.0):
+        report = analyze(grasp, Load(), characteristic_length=L_c)
+        assert report.stable
+        expected_zz = 2 * 1e-3 * 0.03**2 + 2 * 4.0 * 1e-6
+        assert report.H[2, 2] == pytest.approx(expected_zz, rel=1e-9)
+        margins.append(definiteness_margin(report.H))
+    assert margins == pytest.approx([1.0] * 3, rel=1e-12)
+
+
+def test_block_with_flat_tips_and_800_N_per_m_is_stable():
+    """Tip curvature 1e-9 1/m (r = 1e9 m): H_zz = 2 s_y w^2 + 2 fn (r - w) = 8e9 N m/rad, so with L_c = w the
+    eigenvalues of D H D are 2 s_y = 800, 2 s_x = 2400 and 8e9 / 9e-4 = 8.9e12 N/m; lambda_min = 800 N/m is a
+    stiff, stable grasp however large lambda_max."""
+    sy, sx, fn, w = 400.0, 1200.0, 4.0, 0.03
+    grasp = block(w=w, r=1e9, sx=sx, sy=sy, fn=fn)
+    report = analyze(grasp, Load())
+    assert report.characteristic_length == pytest.approx(w, rel=1e-15)
+    assert report.min_eigenvalue == pytest.approx(2 * sy, rel=1e-10)
+    assert report.eigenvalues[2] == pytest.approx((2 * sy * w**2 + 2 * fn * (1e9 - w)) / w**2, rel=1e-10)
+    assert report.eigenvalues[2] / report.eigenvalues[0] > 1e10
+    assert report.stable and _pd(report)
+
+
+def test_block_in_millimetres_hand_derived():
+    """m -> mm with N/mm: lengths x 1000, curvatures / 1000, stiffness / 1000, forces unchanged. Then
+    H_xx (N/mm) = H_xx (N/m) / 1000, H_xzeta (N) unchanged, H_zetazeta (N mm/rad) = 1000 H_zetazeta (N m/rad), i.e.
+    H_mm = A H A with A = diag(10^-1.5, 10^-1.5, 10^1.5); D H D with L_c in mm is (D H D in N/m) / 1000."""
+    grasp = block()
+    _, H = grasp_gradient_hessian(grasp)
+    _, H_mm = grasp_gradient_hessian([to_millimetres(c) for c in grasp])
+    a = np.array([10**-1.5, 10**-1.5, 10**1.5])
+    assert np.allclose(H_mm, a[:, None] * H * a[None, :], rtol=1e-12, atol=1e-12 * np.abs(H_mm).max())
+    report = analyze(grasp, Load(), characteristic_length=0.03)
+    report_mm = analyze([to_millimetres(c) for c in grasp], Load(), characteristic_length=30.0)
+    assert report.stable and report_mm.stable
+    assert report_mm.min_eigenvalue == pytest.approx(report.min_eigenvalue / 1e3, rel=1e-12)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(grasp=random_grasps(), factor=st.sampled_from([1e-8, 1e-3, 1e3, 1e6]))
+def test_definiteness_verdict_is_invariant_under_L_c_units_and_common_scale(grasp, factor):
+    """The positive-definiteness check is decided on S H S, S = diag(H_ii)^-1/2, which is the same matrix for H,
+    D H D (any L_c), A H A (m -> mm) and c H (stiffnesses and forces times c, H linear in (s, f))."""
+    _, H = grasp_gradient_hessian(grasp)
+    margin = definiteness_margin(H)
+    assume(math.isfinite(margin) and abs(margin - DEFINITENESS_RTOL) > 1e-6)
+    reference = _pd(analyze(grasp, Load(), characteristic_length=0.05))
+    assert reference == (margin > DEFINITENESS_RTOL)
+    assert _pd(analyze(grasp, Load(), characteristic_length=0.5)) == reference
+    assert _pd(analyze(grasp, Load(), characteristic_length=50.0)) == reference
+    mm = [to_millimetres(c) for c in grasp]
+    assert _pd(analyze(mm, Load(), characteristic_length=50.0)) == reference
+    big = [scaled(c, factor) for c in grasp]
+    assert _pd(analyze(big, Load(), characteristic_length=0.05)) == reference
+    # the margin itself is the same number (S H S is exactly the same matrix up to rounding)
+    _, H_mm = grasp_gradient_hessian(mm)
+    _, H_c = grasp_gradient_hessian(big)
+    assert definiteness_margin(H_mm) == pytest.approx(margin, rel=1e-9, abs=1e-12)
+    assert definiteness_margin(H_c) == pytest.approx(margin, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("factor", [1e-8, 1e6])
+def test_whole_verdict_is_invariant_under_common_scale_and_units(factor):
+    """Equilibrium (relative to the force scale), cones (relative to -f_x), sliding (sign) and definiteness
+    together: a block with tangential forces carrying a load, scaled, and in millimetres, keeps every check."""
+    fy = 1.0
+    grasp = [c.replace(force=(c.force[0], fy if k == 0 else -fy)) for k, c in enumerate(block(mu=0.25 + 1e-7))]
+    load = Load(force=(0.0, -2 * fy))  # G_e = -F balances the contacts' (0, -2 f_y, 0): see test_analysis.block
+    base = analyze(grasp, load)
+    assert base.stable
+    outcomes = [tuple(c.passed for c in base.checks)]
+    big = analyze([scaled(c, factor) for c in grasp], Load(force=(0.0, -2 * fy * factor)))
+    mm = analyze([to_millimetres(c) for c in grasp], load)
+    for report in (big, mm):
+        outcomes.append(tuple(c.passed for c in report.checks))
+        assert report.relative_residual == pytest.approx(base.relative_residual, abs=1e-15)
+    assert outcomes[1:] == [outcomes[0]] * 2
+    # the cone at mu = |f_y| / (-f_x) - 1e-5 fails in every unit system (relative slack 1e-6 of -f_x only)
+    tight = [c.replace(friction=0.25 - 1e-5) for c in grasp]
+    for contacts, ld in ((tight, load), ([scaled(c, factor) for c in tight], Load(force=(0.0, -2 * fy * factor)))):
+        assert not analyze(contacts, ld).stable
+
+
+def _block_problem(L_c: float, sy_max: float = 400.0, r: float = 0.05) -> Problem:
+    """The block of :func:`block` as a problem: free s_y in [5, sy_max] N/m, everything else fixed, no load."""
+    fingers = tuple(FingerSpec(stiffness=Variable.free((1200.0, 0.5 * (5.0 + sy_max)), (1200.0, 5.0),
+                                                       (1200.0, sy_max)),
+                               force=Variable.fixed((-4.0, 0.0)), frame=(position, angle, 0.0), tip_curvature=1 / r)
+                    for position, angle in (((0.03, 0.0), math.pi), ((-0.03, 0.0), 0.0)))
+    return Problem(fingers=fingers, characteristic_length=L_c, constraints=Constraints(min_normal_force=0.1),
+                   solver=SolverOptions(multistart=1, seed=0), name="block_free_sy")
+
+
+def test_solve_result_stable_does_not_depend_on_L_c():
+    """The optimum s_y = 400 N/m (both lambda's grow with s_y) gives H = diag(2400, 800, 0.72 + 0.16 = 0.88): stable
+    with L_c = 0.05 m and with 0.5 m."""
+    for L_c in (0.05, 0.5):
+        result = solve(_block_problem(L_c))
+        assert result.success and result.stable
+        sy = result.contacts[0].stiffness[1]
+        assert sy == pytest.approx(400.0, rel=1e-5)  # IPOPT stops within its tolerance of the active bound
+        assert result.H[2, 2] == pytest.approx(2 * sy * 0.03**2 + 2 * 4.0 * 0.02, rel=1e-12)
+
+
+def test_solve_result_not_stable_when_optimum_has_negative_margin():
+    """r = 10 mm < w = 30 mm and s_y <= 10 N/m: H_zz = 2 s_y w^2 + 2 fn (r - w) <= 0.018 - 0.16 < 0 for every
+    admissible s_y: the optimum is a solution of the NLP (success) but not a stable grasp."""
+    result = solve(_block_problem(0.03, sy_max=10.0, r=0.01))
+    assert result.success and not result.stable
+    sy = result.contacts[0].stiffness[1]
+    assert sy == pytest.approx(10.0, rel=1e-5)
+    assert result.min_eigenvalue == pytest.approx((2 * sy * 0.03**2 + 2 * 4.0 * (0.01 - 0.03)) / 0.03**2, rel=1e-12)
+
+
+# ----------------------------------------------------------------------------------- s'22 = 0 exactly
+
+
+def _zero_margin_grasp():
+    """Finger 0 slides with kappa_o = kappa_f = 10 1/m (K = 20, kappa_o kappa_f / K = 5 1/m), phi = 0 (S_L = S,
+    u2^T S_L u2 = s_y = 20 N/m) and f_x = -4 N: s'22 = 20 + 5 * (-4) = 0 exactly (eq. (20))."""
+    common = dict(object_curvature=10.0, finger_curvature=10.0, stiffness_angle=0.0)
+    return [Contact(position=(0.03, 0.0), angle=math.pi, stiffness=(1000.0, 20.0), force=(-4.0, 0.0),
+                    mode="sliding", **common),
+            Contact(position=(-0.03, 0.0), angle=0.0, stiffness=(1000.0, 300.0), force=(-4.0, 0.0),
+                    mode="rolling", friction=0.5, **common)]
+
+
+def test_zero_sliding_margin_is_not_stable_and_names_the_finger():
+    grasp = _zero_margin_grasp()
+    assert sliding_margin(grasp[0]) == 0.0
+    report = analyze(grasp, Load())
+    assert not report.stable
+    failed = {c.name: c.message for c in report.checks if c.passed is False}
+    assert set(failed) == {"positive_definite", "sliding_margin[0]"}
+    assert "fingers[0]" in failed["positive_definite"] and "(20)" in failed["positive_definite"]
+    assert "fingers[0]" in failed["sliding_margin[0]"]
+    assert any("(20)" in c.equation for c in report.checks if c.name == "sliding_margin[0]")
+    assert math.isnan(report.min_eigenvalue)
+    assert "NOT STABLE" in report.to_text()
+
+
+def test_zero_sliding_margin_problem_analyzes_without_error():
+    grasp = _zero_margin_grasp()
+    fingers = tuple(FingerSpec(stiffness=c.stiffness, force=c.force, frame=(c.position, c.angle, c.object_curvature),
+                               stiffness_angle=c.stiffness_angle, tip_curvature=c.finger_curvature, mode=c.mode)
+                    for c in grasp)
+    report = analyze(Problem(fingers=fingers, name="zero_margin"))
+    assert not report.stable and report.sensitivities is None
+    assert any("fingers[0]" in reason for reason in report.reasons)
