@@ -26,12 +26,15 @@ implementation, :func:`graspopt.mechanics.contact_terms` / ``friction_direction_
 declared constraints of :data:`graspopt.constraints.CONSTRAINTS` for every other row (each is affine in (s, f) at
 fixed geometry; :func:`graspopt.constraints.affine_coefficients` evaluates it at s = f = 0 and unit values).
 
-Force rows (bounds, friction cones, force budget, normal-force limits) are relaxed by ``force_relaxation``
-(default 1e-8 N): with three sliding fingers, fixing the locations fixes the normal forces by equilibrium, and a
-point where the NLP sits on a force bound would otherwise read as infeasible. Measured on random problems, 1e-6 N
-lifts t* by up to 5e-6 relative where |t*| is small (the relaxation is a real one), while 1e-8 N never turned a
-feasible NLP point infeasible: the NLP returns points within 1e-10 relative of its force bounds
-(``bound_relax_factor`` 1e-10) and polishes equilibrium to ~1e-16 N (see docs/optimizer.md).
+Force rows (bounds, friction cones, force budget, normal-force limits) are relaxed by ``force_rtol`` times the
+problem's own force scale F (N, the largest force value, bound, normal-force limit or load component; default
+``force_rtol`` 1e-9): with three sliding fingers, fixing the locations fixes the normal forces by equilibrium, and
+a point where the NLP sits on a force bound would otherwise read as infeasible. The relaxation is relative so that
+scaling all stiffnesses and forces by c scales t* by c exactly (an absolute 1e-8 N certified 2 % above the
+reachable value at c = 1e-8). Measured on random problems with F of 1-10 N, a relaxation of 1e-6 N lifts t* by up
+to 5e-6 relative where |t*| is small (the relaxation is a real one), while 1e-8 N (1e-9 to 1e-8 of F) never turned
+a feasible NLP point infeasible: the NLP returns points within 1e-10 relative of its force bounds
+(``bound_relax_factor`` 1e-10) and polishes equilibrium to ~1e-16 relative (see docs/optimizer.md).
 """
 
 from __future__ import annotations
@@ -47,14 +50,14 @@ from typing import Any
 import numpy as np
 
 from . import constraints as cons
-from .conventions import Status, is_success, scaling_diagonal
+from .conventions import Status, force_scale, is_success, scaling_diagonal
 from .mechanics import ContactParameters, contact_terms, friction_direction_terms, load_gradient_hessian
 from .model import Contact, GraspInputError
 from .problem import Problem, Variable, characteristic_length
 from .result import SolveResult
 
 __all__ = ["Certificate", "FixedLocationSDP", "certify", "global_search", "GlobalSearchResult",
-           "CVXPY_STATUS"]  # noqa: F822 - built on first use by the module __getattr__
+           "CVXPY_STATUS", "FORCE_RTOL", "problem_force_scale"]  # noqa: F822 - built on first use by the module __getattr__
 
 class _LazyCvxpy:
     """cvxpy, imported on first use: it costs ~0.7 s, which every ``import graspopt`` would otherwise pay."""
@@ -86,6 +89,9 @@ def __getattr__(name: str) -> Any:
         return _cvxpy_status()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+
+#: default relaxation of the certificate's force rows, relative to the problem's force scale
+FORCE_RTOL = 1e-9
 
 _CLARABEL = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9, "tol_ktratio": 1e-7,
              "max_iter": 200}
@@ -170,25 +176,26 @@ class FixedLocationSDP:
     budgets, margins and the load are taken from ``problem`` (constants of this object).
     """
 
-    def __init__(self, problem: Problem, *, force_relaxation: float = 1e-8) -> None:
+    def __init__(self, problem: Problem, *, force_rtol: float = FORCE_RTOL) -> None:
         if not isinstance(problem, Problem):
             raise TypeError(f"expected a graspopt.problem.Problem, got {type(problem).__name__}")
-        if not (force_relaxation >= 0 and math.isfinite(force_relaxation)):
-            raise GraspInputError("force_relaxation", force_relaxation, "must be a finite number >= 0 (N)")
+        _check_rtol(force_rtol)
         from .optimize import _scales
 
         self.problem = problem
-        self.force_relaxation = float(force_relaxation)
+        self.force_rtol = float(force_rtol)
         sc = _scales(problem)
         self._s_ref, self._f_ref = sc.s_ref, sc.f_ref
         self.L_c = characteristic_length(problem)
+        #: the relaxation of the force rows (N): force_rtol times the problem's own force scale
+        self.force_relaxation = self.force_rtol * problem_force_scale(problem, self.L_c)
         self._build()
 
     def _build(self) -> None:
         problem, s_ref, f_ref = self.problem, self._s_ref, self._f_ref
         n = len(problem.fingers)
         c = problem.constraints
-        relax = self.force_relaxation / f_ref
+        relax = self.force_relaxation / f_ref  # in units of f_ref
         d = np.array(scaling_diagonal(self.L_c))
         refs = {"force": f_ref, "stiffness": s_ref, "length": self.L_c}
         # physical (s_x, s_y, f_x, f_y) = (s_ref, s_ref, f_ref, f_ref) * (sigma, nu): scales of the coefficients
@@ -351,6 +358,23 @@ class FixedLocationSDP:
                            message=message)
 
 
+def _check_rtol(force_rtol: Any) -> None:
+    if isinstance(force_rtol, bool) or not isinstance(force_rtol, (int, float)) or not (
+            math.isfinite(force_rtol) and 0 <= force_rtol < 1):
+        raise GraspInputError("force_rtol", force_rtol, "must be a finite number in [0, 1) (relative)")
+
+
+def problem_force_scale(problem: Problem, L_c: float) -> float:
+    """F (N): the largest |component| of any finger's force value or bound, of f_min / the normal-force limit, and
+    of the load (F_x, F_y, M / L_c); the scale of the certificate's force relaxation (no absolute floor)."""
+    forces = [f.force.value for f in problem.fingers]
+    forces += [b for f in problem.fingers if f.force.is_free for b in (f.force.lower, f.force.upper)]
+    c = problem.constraints
+    forces.append((c.min_normal_force, c.max_normal_force or 0.0))
+    forces.append((problem.load.moment / L_c, 0.0))
+    return force_scale(forces, problem.load.force)
+
+
 def _bounds(var: Variable, comp: int) -> tuple[float, float]:
     if var.is_free:
         return var.lower[comp], var.upper[comp]
@@ -358,14 +382,15 @@ def _bounds(var: Variable, comp: int) -> tuple[float, float]:
 
 
 def certify(problem_or_result: Problem | SolveResult, *, locations=None, stiffness_angles=None,
-            force_relaxation: float = 1e-8) -> Certificate:
+            force_rtol: float = FORCE_RTOL) -> Certificate:
     """Global optimum of stiffnesses and forces at fixed contact locations and stiffness angles (SDP).
 
     Args:
         problem_or_result: a :class:`SolveResult` (its problem, locations and stiffness angles are used, and the
             gap to its min eigenvalue is reported) or a :class:`Problem` (its initial locations and angles).
         locations, stiffness_angles: override the locations / angles (one per finger).
-        force_relaxation: force bounds are relaxed by this much (N), see the module docstring.
+        force_rtol: force rows are relaxed by this fraction of the problem's force scale
+            (:func:`problem_force_scale`), see the module docstring.
     """
     nlp_value = None
     if isinstance(problem_or_result, SolveResult):
@@ -384,7 +409,7 @@ def certify(problem_or_result: Problem | SolveResult, *, locations=None, stiffne
         problem = problem_or_result
     else:
         raise TypeError(f"certify needs a Problem or a SolveResult, got {type(problem_or_result).__name__}")
-    return FixedLocationSDP(problem, force_relaxation=force_relaxation).solve(
+    return FixedLocationSDP(problem, force_rtol=force_rtol).solve(
         locations, stiffness_angles, nlp_value=nlp_value)
 
 
@@ -410,7 +435,7 @@ class GlobalSearchResult:
 
 
 def global_search(problem: Problem, *, points_per_finger: int = 8, refine: int = 3,
-                  force_relaxation: float = 1e-8) -> GlobalSearchResult:
+                  force_rtol: float = FORCE_RTOL) -> GlobalSearchResult:
     """Grid the free contact locations, solve the fixed-location SDP at each point, refine the best with the NLP.
 
     Each free location takes ``points_per_finger`` evenly spaced values within its bounds (intersected with its
@@ -432,7 +457,7 @@ def global_search(problem: Problem, *, points_per_finger: int = 8, refine: int =
             axes.append(np.array([(lo + hi) / 2]))
         else:
             axes.append(np.linspace(lo, hi, points_per_finger))
-    sdp = FixedLocationSDP(problem, force_relaxation=force_relaxation)
+    sdp = FixedLocationSDP(problem, force_rtol=force_rtol)
     base = [None if f.location is None else f.location.value[0] for f in problem.fingers]
     grid = np.array(list(itertools.product(*axes))) if free else np.zeros((1, 0))
     values = np.full(len(grid), np.nan)

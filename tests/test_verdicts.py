@@ -242,3 +242,67 @@ def test_zero_sliding_margin_problem_analyzes_without_error():
     report = analyze(Problem(fingers=fingers, name="zero_margin"))
     assert not report.stable and report.sensitivities is None
     assert any("fingers[0]" in reason for reason in report.reasons)
+
+
+# --------------------------------------------------------------------------- certify under a common scale
+
+
+def _scaled_variable(v: Variable, c: float) -> Variable:
+    if v.is_free:
+        return Variable(tuple(c * x for x in v.value), tuple(c * x for x in v.lower), tuple(c * x for x in v.upper))
+    return Variable(tuple(c * x for x in v.value))
+
+
+def scaled_problem(problem: Problem, c: float) -> Problem:
+    """Every stiffness (N/m) and force (N, N m) of the problem times c: values, bounds, budgets, f_min, the sliding
+    margin bound (N/m) and the load. Geometry unchanged, so G and H (linear in (s, f)) and t* scale by c."""
+    from dataclasses import replace
+
+    fingers = tuple(replace(f, stiffness=_scaled_variable(f.stiffness, c), force=_scaled_variable(f.force, c))
+                    for f in problem.fingers)
+    k = problem.constraints
+
+    def opt(v):
+        return None if v is None else c * v
+
+    constraints = Constraints(min_normal_force=c * k.min_normal_force, stiffness_budget=opt(k.stiffness_budget),
+                              force_budget=opt(k.force_budget), sliding_margin=c * k.sliding_margin,
+                              min_contact_distance=k.min_contact_distance, max_normal_force=opt(k.max_normal_force))
+    load = Load(force=(c * problem.load.force[0], c * problem.load.force[1]), point=problem.load.point,
+                moment=c * problem.load.moment)
+    return problem.replace(fingers=fingers, constraints=constraints, load=load)
+
+
+@pytest.fixture(scope="module")
+def flagship_solution():
+    from graspopt.examples import flagship_problem
+
+    return solve(flagship_problem(multistart=4))
+
+
+@pytest.mark.parametrize("c", [1e-8, 1e6])
+def test_certificate_scales_with_stiffnesses_and_forces(flagship_solution, c):
+    """t*(c) = c t*(1): the SDP's constraints are homogeneous of degree 1 in (s, f, bounds, load), so with relative
+    tolerances the certified value and the gap to the NLP value (reachable: the NLP attains it at scale 1, and
+    its scaled point attains c times it) do not depend on c."""
+    from graspopt.certify import certify
+
+    res = flagship_solution
+    assert res.success
+    base = certify(res)
+    angles = [ct.stiffness_angle for ct in res.contacts]
+    cert = certify(scaled_problem(res.problem, c), locations=res.locations, stiffness_angles=angles)
+    assert base.success and cert.success
+    assert cert.min_eigenvalue / c == pytest.approx(base.min_eigenvalue, rel=1e-8)
+    gap = (cert.min_eigenvalue - c * res.min_eigenvalue) / abs(cert.min_eigenvalue)
+    assert abs(gap) <= 1e-6 and abs(base.gap) <= 1e-6
+
+
+def test_certify_force_rtol_is_validated():
+    from graspopt.certify import certify
+    from graspopt.examples import flagship_problem
+    from graspopt.model import GraspInputError
+
+    for bad in (-1e-9, 1.0, math.nan, "1e-9", True):
+        with pytest.raises(GraspInputError, match="force_rtol"):
+            certify(flagship_problem(), force_rtol=bad)
