@@ -76,6 +76,8 @@ __all__ = [
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_INPUT = 2
+#: the command ran, but the grasp it reports (the optimum of solve, the grasp of analyze) is not stable
+EXIT_NOT_STABLE = 3
 
 PROG = "graspopt"
 
@@ -305,7 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
                "  graspopt analyze problems/block.toml       stability of the grasp as given\n"
                "  graspopt plot results/flagship/result.json redraw the figures of a result\n"
                "  graspopt COMMAND --help                    options of a command\n"
-               "\nexit status: 0 success, 1 failure (solve not successful, feature unavailable), 2 invalid input",
+               "\nexit status: 0 success, 1 failure (solve not successful, feature unavailable), 2 invalid input, "
+               "3 NOT STABLE (solve's optimum or analyze's grasp is not a stable grasp)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -325,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 1 failure, 2 invalid input)."""
+    """Run the command line; returns the exit status (0 ok, 1 failure, 2 invalid input, 3 not stable)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -652,7 +655,10 @@ _CONTACT_HEADERS = ["fingers[i]", "mode", "location t ({unit})", "position (mm)"
 def _solve_text(result, *, markdown: bool = False) -> str:
     ms = getattr(result, "multistart", None)
     starts = f" ({ms.n_reached_best}/{ms.n_starts} starts reached the best)" if ms is not None else ""
-    lines = [f"status: {result.status}{' (success)' if result.success else ' (NOT successful)'}{starts}",
+    verdict = " (NOT successful)" if not result.success else " (success)" if getattr(result, "stable", True) else (
+        ", NOT STABLE: the NLP converged but its optimum is not a stable grasp (equilibrium, s'22 > 0 and "
+        "H positive definite by the scale-free rule, docs/analysis.md)")
+    lines = [f"status: {result.status}{verdict}{starts}",
              f"min eigenvalue of D H D: {_g(result.min_eigenvalue, 6)} N/m"]
     eig = ", ".join(_g(v, 6) for v in result.eigenvalues)
     lc = getattr(result, "characteristic_length", None)
@@ -715,10 +721,13 @@ def _run_solve(args) -> int:
     info(args, _solve_text(result))
     info(args, "")
     info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
-    emit(args, {"ok": bool(result.success), "command": "solve", "name": problem.name, "status": result.status,
-                "success": bool(result.success), "min_eigenvalue": result.min_eigenvalue,
-                "eigenvalues": result.eigenvalues, "out": str(directory), "files": [str(f) for f in files]})
-    return EXIT_OK if result.success else EXIT_FAILURE
+    emit(args, {"ok": bool(result.success and result.stable), "command": "solve", "name": problem.name,
+                "status": result.status, "success": bool(result.success), "stable": bool(result.stable),
+                "min_eigenvalue": result.min_eigenvalue, "eigenvalues": result.eigenvalues, "out": str(directory),
+                "files": [str(f) for f in files]})
+    if not result.success:
+        return EXIT_FAILURE
+    return EXIT_OK if result.stable else EXIT_NOT_STABLE
 
 
 # ---------------------------------------------------------------------------------------------------- analyze
@@ -774,10 +783,11 @@ def _run_report_command(args, *, command: str, module: str, what: str, stem: str
     info(args, text)
     info(args, "")
     info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
-    summary = {"ok": True, "command": command, "name": problem.name, "out": str(directory),
+    not_stable = command == "analyze" and getattr(report, "stable", None) is False
+    summary = {"ok": not not_stable, "command": command, "name": problem.name, "out": str(directory),
                "files": [str(f) for f in files], stem: _report_dict(report)}
     emit(args, summary)
-    return EXIT_OK
+    return EXIT_NOT_STABLE if not_stable else EXIT_OK
 
 
 def _run_analyze(args) -> int:

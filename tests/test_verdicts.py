@@ -306,3 +306,70 @@ def test_certify_force_rtol_is_validated():
     for bad in (-1e-9, 1.0, math.nan, "1e-9", True):
         with pytest.raises(GraspInputError, match="force_rtol"):
             certify(flagship_problem(), force_rtol=bad)
+
+
+# ------------------------------------------------------------------------------------ the CLI's stable flag
+
+_WEAK_BLOCK = """
+name = "weak_block"
+[object]
+shape = "rounded_rectangle"
+half_size = [0.03, 0.02]
+corner_radius = 0.005
+[finger_defaults]
+mode = "rolling"
+friction = 0.5
+tip_radius = 0.01
+stiffness_angle = 3.141592653589793
+stiffness = {STIFFNESS}
+force = [-5.0, 0.0]
+[[fingers]]
+location = 0.015
+[[fingers]]
+location = 0.11070796326794897
+[solver]
+multistart = 1
+"""
+
+
+def _cli(tmp_path, *argv):
+    import contextlib
+    import io
+    import json
+
+    from graspopt.cli import main
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main([*map(str, argv), "--json", "--no-plot"])
+    return code, json.loads(out.getvalue())
+
+
+def test_cli_solve_exits_3_when_the_optimum_is_not_stable(tmp_path):
+    """Block of problems/block.toml with r = 10 mm < w = 30 mm and s_y <= 10 N/m: H_zz = 2 s_y w^2 + 2 f_n (r - w)
+    <= 0.018 - 0.2 < 0 N m/rad at every admissible design; the solve converges (optimal) to a grasp that is not
+    stable."""
+    path = tmp_path / "weak.toml"
+    path.write_text(_WEAK_BLOCK.replace("{STIFFNESS}", "{ init = [1000.0, 8.0], min = [1000.0, 5.0], "
+                                                     "max = [1000.0, 10.0] }"))
+    code, summary = _cli(tmp_path, "solve", path, "--out", tmp_path / "solve")
+    assert code == 3
+    assert summary["success"] is True and summary["stable"] is False and summary["ok"] is False
+    assert summary["min_eigenvalue"] < 0
+    from graspopt.cli import _solve_text
+    from graspopt.result import SolveResult
+    from graspopt.results_io import read_json
+
+    result = SolveResult.from_dict(read_json(tmp_path / "solve" / "result.json"))
+    assert not result.stable and "NOT STABLE" in _solve_text(result)
+    assert "(success)" not in _solve_text(result)
+
+
+def test_cli_analyze_exits_3_on_not_stable_and_0_on_stable(tmp_path):
+    path = tmp_path / "weak.toml"
+    path.write_text(_WEAK_BLOCK.replace("{STIFFNESS}", "[1000.0, 10.0]"))
+    code, summary = _cli(tmp_path, "analyze", path, "--out", tmp_path / "weak")
+    assert code == 3 and summary["ok"] is False and summary["analysis"]["stable"] is False
+    path.write_text(_WEAK_BLOCK.replace("{STIFFNESS}", "[1000.0, 400.0]"))  # 0.72 - 0.2 > 0: stable
+    code, summary = _cli(tmp_path, "analyze", path, "--out", tmp_path / "strong")
+    assert code == 0 and summary["ok"] is True and summary["analysis"]["stable"] is True
