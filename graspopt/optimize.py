@@ -41,6 +41,7 @@ import casadi as ca
 import numpy as np
 
 from . import constraints as cons
+from . import degeneracy
 from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .mechanics import (
     ContactParameters,
@@ -769,6 +770,11 @@ class GraspOptimizer:
         if pre:
             return context.failed(Status.INFEASIBLE, "a constraint no free variable can change is violated", pre,
                                   x=starts[0])
+        null = degeneracy.null_directions(problem)  # lambda_min <= 0 for every design: nothing to solve
+        if null:
+            failed = context.failed(Status.DEGENERATE, "every admissible design has a zero-stiffness direction",
+                                    "; ".join(d.describe() for d in null), x=starts[0])
+            return dataclasses.replace(failed, null_directions=tuple(d.direction for d in null))
         runs = []
         # Cholesky pivot order: M's own order until a start succeeds (so start 0, warm or not, is solved as
         # before), then the diagonal-pivoting order of M* - t* I at the best point so far (its near-null

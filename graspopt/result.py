@@ -28,7 +28,7 @@ __all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_
 #: The status vocabulary of :class:`SolveResult` (mapped from IPOPT by ``graspopt.optimize.STATUS_TABLE``): the
 #: solver outcomes of :class:`graspopt.conventions.Status` (the study-only "invalid"/"failed" excluded).
 STATUSES = tuple(s.value for s in (Status.OPTIMAL, Status.ACCEPTABLE, Status.INFEASIBLE, Status.ITERATION_LIMIT,
-                                   Status.ERROR))
+                                   Status.DEGENERATE, Status.ERROR))
 
 
 #: The problem in the problem-file schema (re-exported from :mod:`graspopt.problem_file`).
@@ -176,7 +176,8 @@ class SolveResult:
     """Result of :func:`graspopt.solve` / :meth:`graspopt.optimize.GraspOptimizer.solve`.
 
     Attributes:
-        status: one of :data:`STATUSES` ("optimal", "acceptable", "infeasible", "iteration_limit", "error").
+        status: one of :data:`STATUSES` ("optimal", "acceptable", "infeasible", "iteration_limit", "degenerate",
+            "error").
         min_eigenvalue: lambda_min of the scaled stiffness matrix ``D H D`` (N/m) at the returned contacts,
             computed from the contacts (not the NLP's epigraph variable); NaN when there is no point.
         contacts: the optimal contacts (:class:`graspopt.model.Contact`), one per finger; empty when no contact
@@ -207,6 +208,8 @@ class SolveResult:
         versions: {"graspopt", "casadi", "ipopt", "numpy"} versions.
         seed: the multi-start seed.
         timestamp: ISO 8601 UTC time of the solve.
+        null_directions: for status "degenerate", the unit directions in (x, y, L_c zeta) (the coordinates of
+            ``eigenvectors``) of zero stiffness for every admissible design (:mod:`graspopt.degeneracy`); else ().
     """
 
     status: str
@@ -235,8 +238,10 @@ class SolveResult:
     versions: dict[str, str | None] = field(default_factory=dict)
     seed: int | None = None
     timestamp: str = ""
+    null_directions: tuple[tuple[float, float, float], ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "null_directions", tuple(tuple(float(v) for v in d) for d in self.null_directions))
         if self.status not in STATUSES:
             raise ValueError(f"status = {self.status!r}: must be one of {STATUSES}")
         object.__setattr__(self, "status", Status(self.status))
@@ -316,6 +321,8 @@ class SolveResult:
                 value = list(value)
             elif f.name == "versions":
                 value = dict(value)
+            elif f.name == "null_directions":
+                value = [list(d) for d in value]
             data[f.name] = value
         return data
 

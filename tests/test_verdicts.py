@@ -373,3 +373,125 @@ def test_cli_analyze_exits_3_on_not_stable_and_0_on_stable(tmp_path):
     path.write_text(_WEAK_BLOCK.replace("{STIFFNESS}", "[1000.0, 400.0]"))  # 0.72 - 0.2 > 0: stable
     code, summary = _cli(tmp_path, "analyze", path, "--out", tmp_path / "strong")
     assert code == 0 and summary["ok"] is True and summary["analysis"]["stable"] is True
+
+
+# ---------------------------------------------------------------------------------- degenerate problems
+
+
+def _circle_fingers(modes, centre=(0.0, 0.0), R=0.04, free=True):
+    """Fingers on a circle of radius R about ``centre``, given by their frames (p, theta, kappa_o = 1/R)."""
+    fingers = []
+    for k, mode in enumerate(modes):
+        a = 2 * math.pi * k / len(modes) + 0.3
+        p = (centre[0] + R * math.cos(a), centre[1] + R * math.sin(a))
+        stiffness = Variable.free((400.0, 400.0), (50.0, 50.0), (2000.0, 2000.0)) if free else (400.0, 400.0)
+        force = Variable.free((-1.5, 0.0), (-10.0, -1.0), (-0.1, 1.0)) if free else (-1.5, 0.0)
+        fingers.append(FingerSpec(stiffness=stiffness, force=force, frame=(p, a + math.pi, 1 / R), mode=mode,
+                                  tip_curvature=100.0, friction=0.5))
+    return tuple(fingers)
+
+
+def test_three_frictionless_fingers_on_a_circle_cannot_resist_rotation_about_its_centre():
+    """Why (hand derivation): on a circle of radius R about the origin, at angle a, p = R (cos a, sin a) and L_f's
+    x axis points to the centre, theta = a + pi. Then W^T v_z = (p_x sin(theta) - p_y cos(theta),
+    p_x cos(theta) + p_y sin(theta)) = (0, -R), ^{L}p_o = (R, 0) and, with K = 1/R + kappa_f,
+    R - 1/K = R kappa_f / K. Writing a = u2^T S_L u2 and b = kappa_f f_x / K:
+    v_z^T H^fr v_z = R^2 a + f_x (R - 1/K) = R^2 a + R b, X . v_z = -R a - b, s'22 = a + b / R, and
+    v_z^T H^fs v_z = R^2 a + R b - (R a + b)^2 / (a + b / R) = 0 for every s, f, phi and tip. The load is zero,
+    so lambda_min(D H D) <= 0 for every design: the rotation about the centre is a null direction."""
+    problem = Problem(fingers=_circle_fingers(["sliding"] * 3), characteristic_length=0.04,
+                      solver=SolverOptions(multistart=3, seed=0), name="circle_sliding")
+    # the hand derivation, checked on the closed forms at random designs within the bounds
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        contacts = []
+        for f in problem.fingers:
+            (p, theta, kappa_o) = f.frame
+            contacts.append(Contact(position=p, angle=theta, object_curvature=kappa_o, finger_curvature=100.0,
+                                    stiffness=tuple(rng.uniform(50, 2000, 2)), force=(rng.uniform(-10, -0.1), 0.0),
+                                    stiffness_angle=rng.uniform(0, 2 * math.pi), mode="sliding"))
+        _, H = grasp_gradient_hessian(contacts)
+        assert abs(H[2, 2]) <= 1e-12 * np.abs(H).max()
+    result = solve(problem)
+    assert result.status == "degenerate" and not result.success and not result.stable
+    assert len(result.null_directions) == 1
+    assert np.allclose(result.null_directions[0], (0.0, 0.0, 1.0), atol=1e-12)
+    assert "rotation about (0, 0) m" in result.diagnosis
+    assert all(f"fingers[{k}]" in result.diagnosis for k in range(3)) and "(22)" in result.diagnosis
+    assert result.multistart.n_starts == 0  # detected before any IPOPT start
+    # serialized and read back
+    from graspopt.result import SolveResult
+
+    back = SolveResult.from_dict(result.to_dict())
+    assert back.status == "degenerate" and back.null_directions == result.null_directions
+
+
+def test_off_centre_circle_null_direction_is_rotation_about_its_centre():
+    """Rotation about c: the object origin moves by zeta (c_y, -c_x), eps = zeta (c_y, -c_x, 1); in the scaled
+    coordinates (x, y, L_c zeta) the unit vector is (c_y, -c_x, L_c) / |(c_y, -c_x, L_c)|. At an equilibrium
+    design (equal normal forces at 120 degrees: the forces cancel and all pass through c) eps^T H eps = 0."""
+    from graspopt.degeneracy import null_directions
+
+    c, L_c = (0.02, -0.01), 0.05
+    problem = Problem(fingers=_circle_fingers(["sliding"] * 3, centre=c), characteristic_length=L_c)
+    (null,) = null_directions(problem)
+    expected = np.array([c[1], -c[0], L_c]) / math.hypot(c[1], c[0], L_c)
+    assert np.allclose(null.direction, expected, rtol=0, atol=1e-12)
+    assert null.kind == "rotation" and null.centre == pytest.approx(c, abs=1e-12)
+    fixed = Problem(fingers=_circle_fingers(["sliding"] * 3, centre=c, free=False), characteristic_length=L_c)
+    from graspopt.problem import initial_contacts
+
+    G, H = grasp_gradient_hessian(initial_contacts(fixed))
+    assert np.abs(G).max() <= 1e-14
+    eps = np.array([c[1], -c[0], 1.0])
+    assert abs(eps @ H @ eps) <= 1e-12 * np.abs(H).max()
+    # the load's energy along the rotation is F . (q - c) zeta^2 / 2: zero for F perpendicular to q - c
+    arm = Problem(fingers=problem.fingers, characteristic_length=L_c, load=Load(force=(0.0, 1.0), point=(0.02, 0.0)))
+    at_c = Problem(fingers=problem.fingers, characteristic_length=L_c, load=Load(force=(0.0, 1.0), point=c))
+    assert null_directions(arm) == () and len(null_directions(at_c)) == 1
+
+
+def test_two_frictionless_fingers_on_parallel_flat_faces_cannot_resist_sliding_along_them():
+    """Flat faces x = +-w (kappa_o = 0): the candidate direction is the face tangent (0, 1, 0); for a sliding
+    contact on a flat face W S_L W^T (0, 1, 0) = W S_L (u . e_y) and X X^T / s'22 with s'22 = u2^T S_L u2 remove
+    exactly this form, so a translation along y costs no energy: the block of test_analysis without friction."""
+    from graspopt.degeneracy import null_directions
+
+    fingers = tuple(FingerSpec(stiffness=Variable.free((1000.0, 400.0), (100.0, 100.0), (2000.0, 2000.0)),
+                               force=(-5.0, 0.0), frame=(p, a, 0.0), mode="sliding")
+                    for p, a in (((0.03, 0.0), math.pi), ((-0.03, 0.0), 0.0)))
+    problem = Problem(fingers=fingers, characteristic_length=0.03)
+    (null,) = null_directions(problem)
+    assert null.kind == "translation" and np.allclose(null.direction, (0.0, 1.0, 0.0), atol=1e-12)
+    result = solve(problem)
+    assert result.status == "degenerate" and "translation along (+0.0000, +1.0000)" in result.diagnosis
+
+
+def test_friction_or_a_load_moment_of_stiffness_removes_the_degeneracy():
+    """A rolling finger on the circle resists the rotation: W^T v_z = (0, -R) != 0 and S_L is positive definite, so
+    its form R^2 a + ... > 0 at some design. A load at q with F . q != 0 adds (F . q) zeta^2 (H_e)."""
+    from graspopt.degeneracy import null_directions
+
+    assert null_directions(Problem(fingers=_circle_fingers(["sliding", "sliding", "rolling"]))) == ()
+    loaded = Problem(fingers=_circle_fingers(["sliding"] * 3), load=Load(force=(0.5, 0.0), point=(0.01, 0.0)))
+    assert null_directions(loaded) == ()
+    # a load with F . q = 0 adds nothing along the rotation: still degenerate
+    perpendicular = Problem(fingers=_circle_fingers(["sliding"] * 3), load=Load(force=(0.0, 0.5), point=(0.01, 0.0)))
+    assert len(null_directions(perpendicular)) == 1
+
+
+def test_no_catalog_problem_is_degenerate():
+    import glob
+    import os
+
+    import graspopt
+    from graspopt.degeneracy import null_directions
+
+    root = os.path.join(os.path.dirname(__file__), "..", "problems")
+    paths = sorted(glob.glob(os.path.join(root, "*.toml")) + glob.glob(os.path.join(root, "hard", "*.toml")))
+    assert paths
+    for path in paths:
+        assert null_directions(graspopt.load_problem(path)) == (), path
+    from graspopt.examples import flagship_problem
+
+    assert null_directions(flagship_problem()) == ()
