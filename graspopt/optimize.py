@@ -33,6 +33,7 @@ import math
 import os
 import threading
 import time
+import traceback as _tb
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -785,7 +786,8 @@ class GraspOptimizer:
             try:
                 x0 = self._complete_start(z, p, lo, order)
             except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
-                runs.append(_Run(None, None, None, Status.ERROR, f"no start point: {exc}", 0, 0.0, math.nan, math.inf))
+                runs.append(_Run(None, None, None, Status.ERROR, f"no start point: {exc}", 0, 0.0, math.nan, math.inf,
+                                 traceback=_traceback_text(exc)))
                 continue
             run = context.run(x0, self._solver_for(order))
             runs.append(run)
@@ -795,8 +797,14 @@ class GraspOptimizer:
         try:
             return context.finish(runs)
         except (GraspInputError, np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
-            return context.failed(Status.ERROR, f"{type(exc).__name__}: {exc}", "the solution could not be evaluated",
-                                  runs=runs)
+            failed = context.failed(Status.ERROR, f"{type(exc).__name__}: {exc}",
+                                    "the solution could not be evaluated", runs=runs)
+            return dataclasses.replace(failed, traceback=_traceback_text(exc))
+
+
+def _traceback_text(exc: BaseException) -> str:
+    """The formatted traceback of ``exc`` (kept in ``SolveResult.traceback`` when a run ends in status "error")."""
+    return "".join(_tb.format_exception(type(exc), exc, exc.__traceback__))
 
 
 @dataclass
@@ -811,6 +819,7 @@ class _Run:
     value: float  # lambda_min (N/m) of the scaled H at x, NaN if none
     violation: float  # max scaled NLP constraint/bound violation
     M: np.ndarray | None = None  # D H D / s_ref at x
+    traceback: str = ""  # of the exception that ended the run, if any
 
 
 class _Context:
@@ -833,9 +842,9 @@ class _Context:
             sol = solver(x0=x0, **self._dm)
             elapsed = time.perf_counter() - start  # the IPOPT call only (stats and conversions excluded)
             stats = solver.stats()
-        except Exception as exc:  # noqa: BLE001 - any failure inside CasADi/IPOPT becomes status "error"
+        except RuntimeError as exc:  # CasADi's (and IPOPT's) errors; anything else is a bug and propagates
             return _Run(None, None, None, Status.ERROR, f"{type(exc).__name__}: {exc}", 0,
-                        time.perf_counter() - start, math.nan, math.inf)
+                        time.perf_counter() - start, math.nan, math.inf, traceback=_traceback_text(exc))
         message = str(stats.get("return_status", "unknown"))
         if message == "NonIpopt_Exception_Thrown":
             # CasADi checks for signals inside IPOPT and turns the handler's exception (KeyboardInterrupt on
@@ -971,8 +980,9 @@ class _Context:
         else:
             finite = [i for i, r in enumerate(runs) if r.x is not None]
             if not finite:
-                return self._result(Status.ERROR, runs[0].message, "IPOPT produced no point", (), (None,) * len(
+                result = self._result(Status.ERROR, runs[0].message, "IPOPT produced no point", (), (None,) * len(
                     self.problem.fingers), runs, None, None, best=None)
+                return dataclasses.replace(result, traceback=next((r.traceback for r in runs if r.traceback), ""))
             best = min(finite, key=lambda i: runs[i].violation)
         run = runs[best]
         try:

@@ -210,6 +210,8 @@ class SolveResult:
         timestamp: ISO 8601 UTC time of the solve.
         null_directions: for status "degenerate", the unit directions in (x, y, L_c zeta) (the coordinates of
             ``eigenvectors``) of zero stiffness for every admissible design (:mod:`graspopt.degeneracy`); else ().
+        traceback: for status "error" raised by CasADi/IPOPT or by evaluating the solution, the formatted
+            traceback of the exception (``message`` has its one-line summary); else "".
     """
 
     status: str
@@ -239,6 +241,7 @@ class SolveResult:
     seed: int | None = None
     timestamp: str = ""
     null_directions: tuple[tuple[float, float, float], ...] = ()
+    traceback: str = ""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "null_directions", tuple(tuple(float(v) for v in d) for d in self.null_directions))

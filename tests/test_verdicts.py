@@ -495,3 +495,47 @@ def test_no_catalog_problem_is_degenerate():
     from graspopt.examples import flagship_problem
 
     assert null_directions(flagship_problem()) == ()
+
+
+# ------------------------------------------------------------------------------ errors are never swallowed
+
+
+def _failing_solver(exc: BaseException):
+    def solver(**kwargs):
+        raise exc
+
+    solver.stats = lambda: {}
+    return solver
+
+
+def test_a_casadi_runtime_error_becomes_status_error_with_its_traceback(monkeypatch):
+    from graspopt.optimize import GraspOptimizer
+
+    problem = _block_problem(0.05)
+    opt = GraspOptimizer(problem)
+    monkeypatch.setattr(opt, "_solver_for", lambda order: _failing_solver(RuntimeError("Error in Function::call")))
+    result = opt.solve(problem)
+    assert result.status == "error" and not result.success
+    assert result.message == "RuntimeError: Error in Function::call"
+    assert "Traceback (most recent call last)" in result.traceback and "_failing_solver" not in result.message
+    assert "in solver" in result.traceback and "RuntimeError: Error in Function::call" in result.traceback
+    from graspopt.result import SolveResult
+
+    assert SolveResult.from_dict(result.to_dict()).traceback == result.traceback
+
+
+@pytest.mark.parametrize("exc", [TypeError("bad argument"), AttributeError("no attribute"), NameError("x"),
+                                 KeyError("k")])
+def test_programming_errors_are_raised_not_turned_into_a_status(monkeypatch, exc):
+    from graspopt.optimize import GraspOptimizer
+
+    problem = _block_problem(0.05)
+    opt = GraspOptimizer(problem)
+    monkeypatch.setattr(opt, "_solver_for", lambda order: _failing_solver(exc))
+    with pytest.raises(type(exc)):
+        opt.solve(problem)
+
+
+def test_a_successful_solve_has_no_traceback_and_no_null_directions():
+    result = solve(_block_problem(0.05))
+    assert result.success and result.traceback == "" and result.null_directions == ()
