@@ -82,10 +82,9 @@ def _frames(problem: Problem, k: int) -> np.ndarray:
         return np.array([[px, py, theta, kappa_o]], dtype=float)
     loc = finger.location
     if loc.is_free:
-        from .optimize import _location_bounds  # the optimizer's own range (piecewise shapes: one piece)
-
-        lo, hi = _location_bounds(problem, k)
-        ts = np.linspace(lo, hi, _LOCATIONS)
+        # the variable's whole range: it contains the optimizer's (one piece of a piecewise shape), and more
+        # locations can only give more differing directions, never a degeneracy the optimizer's range lacks
+        ts = np.linspace(loc.lower[0], loc.upper[0], _LOCATIONS)
     else:
         ts = np.array([loc.value[0]])
     rows = []
