@@ -64,7 +64,7 @@ def render_gallery(out: Path) -> list[Path]:
         run = out / "runs" / str(abs(hash(body)))
         args = [str(run) if word == "OUT" else word for word in shlex.split(body)[1:]]
         status = cli.main([*args, "--quiet"])
-        if status != 0:
+        if status not in (cli.EXIT_OK, cli.EXIT_NOT_STABLE):  # exit 3: a grasp drawn but not stable (files written)
             raise RuntimeError(f"{body!r} exited with {status}")
         for name in files:
             shutil.copyfile(run / name, out / RENAMED.get(name, name))
