@@ -474,11 +474,7 @@ def _read_object(reader: _Reader, data: Mapping[str, Any] | None):
     kind = reader.string(shape_data["shape"], "object.shape", choices=_SHAPES)
     if kind is _BAD:
         return _BAD, lc
-    try:
-        from . import shapes
-    except ImportError as exc:  # pragma: no cover - only while graspopt.shapes is being written
-        reader.error("object.shape", f"shapes are not available ({exc})")
-        return _BAD, lc
+    from . import shapes
     keys = _shape_keys(shapes, kind)
     if keys is not None:
         required, optional = keys

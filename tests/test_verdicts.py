@@ -539,3 +539,12 @@ def test_programming_errors_are_raised_not_turned_into_a_status(monkeypatch, exc
 def test_a_successful_solve_has_no_traceback_and_no_null_directions():
     result = solve(_block_problem(0.05))
     assert result.success and result.traceback == "" and result.null_directions == ()
+
+
+@pytest.mark.parametrize("c", [1e-8, 1e6])
+def test_solve_verdict_and_optimum_scale_with_stiffnesses_and_forces(flagship_solution, c):
+    """The NLP of the scaled flagship: its optimum is c times the unscaled one (the objective and every constraint
+    are homogeneous of degree 1 in (s, f)), and it is stable at both scales."""
+    result = solve(scaled_problem(flagship_solution.problem, c))
+    assert result.success and result.stable and flagship_solution.stable
+    assert result.min_eigenvalue / c == pytest.approx(flagship_solution.min_eigenvalue, rel=1e-7)
