@@ -176,13 +176,16 @@ def test_whole_verdict_is_invariant_under_common_scale_and_units(factor):
         assert not analyze(contacts, ld).stable
 
 
-def _block_problem(L_c: float, sy_max: float = 400.0, r: float = 0.05) -> Problem:
-    """The block of :func:`block` as a problem: free s_y in [5, sy_max] N/m, everything else fixed, no load."""
-    fingers = tuple(FingerSpec(stiffness=Variable.free((1200.0, 0.5 * (5.0 + sy_max)), (1200.0, 5.0),
-                                                       (1200.0, sy_max)),
-                               force=Variable.fixed((-4.0, 0.0)), frame=(position, angle, 0.0), tip_curvature=1 / r)
-                    for position, angle in (((0.03, 0.0), math.pi), ((-0.03, 0.0), 0.0)))
-    return Problem(fingers=fingers, characteristic_length=L_c, constraints=Constraints(min_normal_force=0.1),
+def _block_problem(L_c: float, sy_max: float = 400.0, r: float = 0.05, mm: bool = False) -> Problem:
+    """The block of :func:`block` as a problem: free s_y in [5, sy_max] N/m, everything else fixed, no load.
+    ``mm``: the same problem in (mm, N, N/mm): lengths x 1000, tip curvature / 1000, stiffnesses / 1000."""
+    u = 1e3 if mm else 1.0
+    fingers = tuple(FingerSpec(stiffness=Variable.free((1200.0 / u, 0.5 * (5.0 + sy_max) / u), (1200.0 / u, 5.0 / u),
+                                                       (1200.0 / u, sy_max / u)),
+                               force=Variable.fixed((-4.0, 0.0)), frame=((u * x, 0.0), angle, 0.0),
+                               tip_curvature=1 / (u * r))
+                    for x, angle in ((0.03, math.pi), (-0.03, 0.0)))
+    return Problem(fingers=fingers, characteristic_length=u * L_c, constraints=Constraints(min_normal_force=0.1),
                    solver=SolverOptions(multistart=1, seed=0), name="block_free_sy")
 
 
@@ -195,6 +198,16 @@ def test_solve_result_stable_does_not_depend_on_L_c():
         sy = result.contacts[0].stiffness[1]
         assert sy == pytest.approx(400.0, rel=1e-5)  # IPOPT stops within its tolerance of the active bound
         assert result.H[2, 2] == pytest.approx(2 * sy * 0.03**2 + 2 * 4.0 * 0.02, rel=1e-12)
+
+
+def test_solve_result_stable_is_the_same_in_millimetres():
+    """In (mm, N, N/mm) the optimum is the same grasp: s_y = 0.4 N/mm, and lambda_min(D H D) in N/mm is the value in
+    N/m / 1000 (D H D is a stiffness); stable in both unit systems, and not stable in both for the weak block."""
+    for sy_max, r, stable in ((400.0, 0.05, True), (10.0, 0.01, False)):
+        si, mm = solve(_block_problem(0.03, sy_max, r)), solve(_block_problem(0.03, sy_max, r, mm=True))
+        assert si.success and mm.success
+        assert si.stable is stable and mm.stable is stable
+        assert mm.min_eigenvalue == pytest.approx(si.min_eigenvalue / 1e3, rel=1e-6)
 
 
 def test_solve_result_not_stable_when_optimum_has_negative_margin():
