@@ -561,3 +561,32 @@ def test_solve_verdict_and_optimum_scale_with_stiffnesses_and_forces(flagship_so
     result = solve(scaled_problem(flagship_solution.problem, c))
     assert result.success and result.stable and flagship_solution.stable
     assert result.min_eigenvalue / c == pytest.approx(flagship_solution.min_eigenvalue, rel=1e-7)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(2, 5), R=st.floats(0.005, 0.2), cx=st.floats(-0.1, 0.1), cy=st.floats(-0.1, 0.1),
+       L_c=st.floats(0.01, 1.0), tip=st.floats(-20.0, 300.0), data=st.data())
+def test_frictionless_fingers_on_any_circle_are_degenerate_unless_one_rolls(n, R, cx, cy, L_c, tip, data):
+    """Any number of sliding fingers anywhere on a circle (normals through its centre c), any stiffness, force and
+    tip (K = 1/R + kappa_f > 0): the rotation about c, (c_y, -c_x, L_c) / |.| in (x, y, L_c zeta). One rolling finger
+    (W^T eps != 0 at p != c, S_L positive definite) removes it."""
+    assume(1 / R + tip > 1.0)
+    angles = sorted(data.draw(st.lists(st.floats(0, 2 * math.pi), min_size=n, max_size=n)))
+    fingers = []
+    for a in angles:
+        p = (cx + R * math.cos(a), cy + R * math.sin(a))
+        lo = data.draw(st.floats(10.0, 500.0))
+        fingers.append(FingerSpec(stiffness=Variable.free((lo, lo), (lo, lo), (4 * lo, 4 * lo)),
+                                  force=Variable.free((-1.0, 0.0), (-5.0, 0.0), (-0.2, 0.0)),
+                                  frame=(p, a + math.pi, 1 / R), mode="sliding", tip_curvature=tip,
+                                  stiffness_angle=data.draw(st.floats(0, 2 * math.pi))))
+    from graspopt.degeneracy import null_directions
+
+    problem = Problem(fingers=tuple(fingers), characteristic_length=L_c)
+    found = null_directions(problem)
+    expected = np.array([cy, -cx, L_c]) / math.hypot(cy, cx, L_c)
+    assert len(found) == 1
+    assert abs(abs(float(np.dot(found[0].direction, expected))) - 1.0) <= 1e-12  # unit, up to the sign rule
+    assert found[0].centre == pytest.approx((cx, cy), abs=1e-9 * R)
+    rolling = problem.replace(fingers=(fingers[0].with_mode("rolling"), *fingers[1:]))
+    assert null_directions(rolling) == ()
