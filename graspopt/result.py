@@ -299,7 +299,7 @@ class SolveResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible dict (numpy arrays -> nested lists, NaN -> None, inf -> "inf")."""
-        data: dict[str, Any] = {"success": self.success}
+        data: dict[str, Any] = {"success": self.success, "stable": self.stable}
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "status":

@@ -373,7 +373,9 @@ def test_cli_solve_exits_3_when_the_optimum_is_not_stable(tmp_path):
     from graspopt.result import SolveResult
     from graspopt.results_io import read_json
 
-    result = SolveResult.from_dict(read_json(tmp_path / "solve" / "result.json"))
+    data = read_json(tmp_path / "solve" / "result.json")
+    assert data["success"] is True and data["stable"] is False
+    result = SolveResult.from_dict(data)
     assert not result.stable and "NOT STABLE" in _solve_text(result)
     assert "(success)" not in _solve_text(result)
 
