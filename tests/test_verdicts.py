@@ -592,3 +592,51 @@ def test_frictionless_fingers_on_any_circle_are_degenerate_unless_one_rolls(n, R
     assert found[0].centre == pytest.approx((cx, cy), abs=1e-9 * R)
     rolling = problem.replace(fingers=(fingers[0].with_mode("rolling"), *fingers[1:]))
     assert null_directions(rolling) == ()
+
+
+def test_a_bug_inside_a_shapes_to_dict_is_not_mistaken_for_a_shape_without_one():
+    from graspopt.optimize import structure_key
+    from graspopt.shapes import Circle
+
+    class Broken(Circle):
+        def to_dict(self):
+            return self.no_such_attribute  # a programming error
+
+    problem = Problem(fingers=_circle_fingers(["rolling"] * 2), shape=Broken(0.04))
+    with pytest.raises(AttributeError, match="no_such_attribute"):
+        structure_key(problem)
+
+
+_ZERO_MARGIN = """
+name = "zero_margin"
+[constraints]
+sliding_margin = 0.0
+[[fingers]]
+position = [0.03, 0.0]
+angle = 3.141592653589793
+object_curvature = 10.0
+tip_curvature = 10.0
+stiffness_angle = 0.0
+mode = "sliding"
+stiffness = [1000.0, 20.0]
+force = [-4.0, 0.0]
+[[fingers]]
+position = [-0.03, 0.0]
+angle = 0.0
+object_curvature = 10.0
+tip_curvature = 10.0
+stiffness_angle = 0.0
+stiffness = [1000.0, 300.0]
+force = [-4.0, 0.0]
+"""
+
+
+def test_cli_analyze_of_a_zero_sliding_margin_file_exits_3_naming_the_finger(tmp_path):
+    """The file of _zero_margin_grasp: s'22 = 20 + 5 (-4) = 0 N/m at fingers[0]; with the margin bound 0 it passes
+    validation (s'22 >= 0), and the analysis reports it instead of failing in an eigenvalue routine."""
+    path = tmp_path / "zero.toml"
+    path.write_text(_ZERO_MARGIN)
+    code, summary = _cli(tmp_path, "analyze", path, "--out", tmp_path / "zero")
+    assert code == 3 and summary["analysis"]["stable"] is False
+    reasons = " ".join(summary["analysis"]["reasons"])
+    assert "fingers[0]" in reasons and "(20)" in reasons
