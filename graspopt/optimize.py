@@ -33,6 +33,7 @@ import math
 import os
 import threading
 import time
+import traceback as _tb
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -41,6 +42,7 @@ import casadi as ca
 import numpy as np
 
 from . import constraints as cons
+from . import degeneracy
 from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .mechanics import (
     ContactParameters,
@@ -174,10 +176,10 @@ def _shape_sizes(shape) -> dict[str, float]:
 def _shape_key(shape) -> Any:
     if shape is None:
         return None
-    try:
-        data = dict(shape.to_dict())
-    except AttributeError:  # a shape without to_dict: identity
+    to_dict = getattr(shape, "to_dict", None)
+    if to_dict is None:  # a shape without to_dict: identity (an AttributeError inside to_dict propagates)
         return (type(shape).__name__, id(shape))
+    data = dict(to_dict())
     if _parametric_shape(shape):
         for name in _SIZE_FIELDS[shape.kind]:
             data.pop(name, None)
@@ -770,6 +772,11 @@ class GraspOptimizer:
         if pre:
             return context.failed(Status.INFEASIBLE, "a constraint no free variable can change is violated", pre,
                                   x=starts[0])
+        null = degeneracy.null_directions(problem)  # lambda_min <= 0 for every design: nothing to solve
+        if null:
+            failed = context.failed(Status.DEGENERATE, "every admissible design has a zero-stiffness direction",
+                                    "; ".join(d.describe() for d in null), x=starts[0])
+            return dataclasses.replace(failed, null_directions=tuple(d.direction for d in null))
         runs = []
         # Cholesky pivot order: M's own order until a start succeeds (so start 0, warm or not, is solved as
         # before), then the diagonal-pivoting order of M* - t* I at the best point so far (its near-null
@@ -780,7 +787,8 @@ class GraspOptimizer:
             try:
                 x0 = self._complete_start(z, p, lo, order)
             except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
-                runs.append(_Run(None, None, None, Status.ERROR, f"no start point: {exc}", 0, 0.0, math.nan, math.inf))
+                runs.append(_Run(None, None, None, Status.ERROR, f"no start point: {exc}", 0, 0.0, math.nan, math.inf,
+                                 traceback=_traceback_text(exc)))
                 continue
             run = context.run(x0, self._solver_for(order))
             runs.append(run)
@@ -790,8 +798,14 @@ class GraspOptimizer:
         try:
             return context.finish(runs)
         except (GraspInputError, np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
-            return context.failed(Status.ERROR, f"{type(exc).__name__}: {exc}", "the solution could not be evaluated",
-                                  runs=runs)
+            failed = context.failed(Status.ERROR, f"{type(exc).__name__}: {exc}",
+                                    "the solution could not be evaluated", runs=runs)
+            return dataclasses.replace(failed, traceback=_traceback_text(exc))
+
+
+def _traceback_text(exc: BaseException) -> str:
+    """The formatted traceback of ``exc`` (kept in ``SolveResult.traceback`` when a run ends in status "error")."""
+    return "".join(_tb.format_exception(type(exc), exc, exc.__traceback__))
 
 
 @dataclass
@@ -806,6 +820,7 @@ class _Run:
     value: float  # lambda_min (N/m) of the scaled H at x, NaN if none
     violation: float  # max scaled NLP constraint/bound violation
     M: np.ndarray | None = None  # D H D / s_ref at x
+    traceback: str = ""  # of the exception that ended the run, if any
 
 
 class _Context:
@@ -828,9 +843,9 @@ class _Context:
             sol = solver(x0=x0, **self._dm)
             elapsed = time.perf_counter() - start  # the IPOPT call only (stats and conversions excluded)
             stats = solver.stats()
-        except Exception as exc:  # noqa: BLE001 - any failure inside CasADi/IPOPT becomes status "error"
+        except RuntimeError as exc:  # CasADi's (and IPOPT's) errors; anything else is a bug and propagates
             return _Run(None, None, None, Status.ERROR, f"{type(exc).__name__}: {exc}", 0,
-                        time.perf_counter() - start, math.nan, math.inf)
+                        time.perf_counter() - start, math.nan, math.inf, traceback=_traceback_text(exc))
         message = str(stats.get("return_status", "unknown"))
         if message == "NonIpopt_Exception_Thrown":
             # CasADi checks for signals inside IPOPT and turns the handler's exception (KeyboardInterrupt on
@@ -964,8 +979,9 @@ class _Context:
         else:
             finite = [i for i, r in enumerate(runs) if r.x is not None]
             if not finite:
-                return self._result(Status.ERROR, runs[0].message, "IPOPT produced no point", (), (None,) * len(
+                result = self._result(Status.ERROR, runs[0].message, "IPOPT produced no point", (), (None,) * len(
                     self.problem.fingers), runs, None, None, best=None)
+                return dataclasses.replace(result, traceback=next((r.traceback for r in runs if r.traceback), ""))
             best = min(finite, key=lambda i: runs[i].violation)
         run = runs[best]
         try:
