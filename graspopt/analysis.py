@@ -22,6 +22,7 @@ tolerances.
 
 from __future__ import annotations
 
+import html
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -41,6 +42,7 @@ from .conventions import (
 from .mechanics import contact_gradient_hessian, load_gradient_hessian, sliding_margin
 from .model import Contact, GraspInputError, Load
 from .quality import GraspQuality, grasp_quality
+from .results_io import SCHEMA_VERSION, UNITS, html_table, wrap_angle
 from .sensitivity import (
     LOAD_PARAMETERS,
     PARAMETERS,
@@ -132,9 +134,10 @@ class BudgetItem:
     share: float
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (the contribution in N/m)."""
         return {"label": self.label, "finger": self.finger, "parameter": self.parameter, "unit": self.unit,
                 "value": _num(self.value), "tolerance": _num(self.tolerance), "derivative": _num(self.derivative),
-                "gain": _num(self.gain), "contribution_N_per_m": _num(self.contribution),
+                "gain": _num(self.gain), "contribution": _num(self.contribution),
                 "share": _num(self.share)}
 
 
@@ -195,13 +198,14 @@ class ErrorBudget:
         return tuple(out)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (keys spelled as in result.json; N/m unless stated)."""
         return {
-            "min_eigenvalue_N_per_m": _num(self.min_eigenvalue),
-            "characteristic_length_m": self.characteristic_length,
+            "min_eigenvalue": _num(self.min_eigenvalue),
+            "characteristic_length": self.characteristic_length,
             "repeated_min_eigenvalue": self.repeated,
-            "worst_case_loss_N_per_m": _num(self.worst_case_loss),
-            "worst_case_min_eigenvalue_N_per_m": _num(self.worst_case_min_eigenvalue),
-            "predicted_std_N_per_m": _num(self.predicted_std),
+            "worst_case_loss": _num(self.worst_case_loss),
+            "worst_case_min_eigenvalue": _num(self.worst_case_min_eigenvalue),
+            "predicted_std": _num(self.predicted_std),
             "worst_case_G_change": _num(self.worst_case_G_change),
             "dominant": list(self.dominant),
             "items": [item.to_dict() for item in self.items],
@@ -209,13 +213,13 @@ class ErrorBudget:
                 "n_samples": self.n_samples,
                 "seed": self.seed,
                 "n_invalid": self.n_invalid,
-                "loss_max_N_per_m": _num(self.mc_loss_max),
-                "loss_mean_N_per_m": _num(self.mc_loss_mean),
-                "loss_std_N_per_m": _num(self.mc_loss_std),
-                "loss_quantiles_N_per_m": {k: _num(v) for k, v in self.mc_loss_quantiles.items()},
-                "min_eigenvalue_N_per_m": _num(self.mc_min_eigenvalue),
+                "loss_max": _num(self.mc_loss_max),
+                "loss_mean": _num(self.mc_loss_mean),
+                "loss_std": _num(self.mc_loss_std),
+                "loss_quantiles": {k: _num(v) for k, v in self.mc_loss_quantiles.items()},
+                "min_eigenvalue": _num(self.mc_min_eigenvalue),
                 "fraction_unstable": _num(self.mc_fraction_unstable),
-                "linearization_error_N_per_m": _num(self.mc_linearization_error),
+                "linearization_error": _num(self.mc_linearization_error),
             },
             "tolerances": {k: (v if isinstance(v, str) else float(v)) for k, v in self.tolerances.items()},
             "scale": self.scale,
@@ -414,6 +418,7 @@ class Check:
     equation: str = ""
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values."""
         return {"name": self.name, "passed": self.passed, "message": self.message, "equation": self.equation}
 
 
@@ -444,9 +449,10 @@ class FingerReport:
     in_cone: bool | None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "mode": self.mode, "position_m": list(self.position), "angle_rad": self.angle,
-                "force_N": list(self.force), "normal_force_N": self.normal_force,
-                "stiffness_N_per_m": list(self.stiffness), "sliding_margin_N_per_m": _num(self.sliding_margin),
+        """JSON-ready values; units in :data:`graspopt.results_io.UNITS` (the angle wrapped to (-pi, pi])."""
+        return {"finger": self.index, "mode": self.mode, "position": list(self.position),
+                "angle": wrap_angle(self.angle), "force": list(self.force), "normal_force": self.normal_force,
+                "stiffness": list(self.stiffness), "sliding_margin": _num(self.sliding_margin),
                 "friction": self.friction, "friction_ratio": _num(self.friction_ratio), "pushing": self.pushing,
                 "sliding_ok": self.sliding_ok, "in_cone": self.in_cone}
 
@@ -506,40 +512,64 @@ class StabilityReport:
 
     @property
     def in_equilibrium(self) -> bool:
+        """The equilibrium check passed (|D G| within the tolerance, relative to the force scale)."""
         return bool(self.checks[0].passed)
 
     @property
     def positive_definite(self) -> bool:
+        """The definiteness check passed (H positive definite by the scale-free rule)."""
         return bool(self.checks[1].passed)
 
+    def __repr__(self) -> str:
+        name = "" if self.problem_name is None else f"{self.problem_name!r}, "
+        return (f"StabilityReport({name}stable={self.stable}, min_eigenvalue={self.min_eigenvalue:.6g} N/m, "
+                f"fingers={len(self.fingers)}, evaluated_at={self.evaluated_at!r})")
+
+    def _repr_html_(self) -> str:
+        """A compact table for Jupyter: the verdict, the checks and one row per finger."""
+        verdict = "STABLE" if self.stable else "NOT STABLE"
+        head = (f"<p><b>StabilityReport</b> {html.escape(self.problem_name or '')}: <b>{verdict}</b>, "
+                f"lambda_min(D H D) = {self.min_eigenvalue:.6g} N/m ({html.escape(self.evaluated_at)})</p>")
+        checks = html_table(["check", "passed", "message"],
+                            [[c.name, {True: "yes", False: "NO", None: "n/c"}[c.passed], c.message]
+                             for c in self.checks])
+        fingers = html_table(["finger", "mode", "s_x (N/m)", "s_y (N/m)", "f_x (N)", "f_y (N)", "s'22 (N/m)"],
+                             [[str(f.index), f.mode, *(f"{x:.6g}" for x in (*f.stiffness, *f.force,
+                                                                             f.sliding_margin))]
+                              for f in self.fingers])
+        return head + checks + fingers
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-compatible dict (no NaN: non-finite numbers become None)."""
+        """JSON-compatible dict (no NaN: non-finite numbers become None); the keys are spelled as in result.json,
+        their units in the ``units`` block (:data:`graspopt.results_io.UNITS`)."""
         return {
+            "schema_version": SCHEMA_VERSION,
+            "units": UNITS,
             "problem": self.problem_name,
             "evaluated_at": self.evaluated_at,
             "free_variables": list(self.free_variables),
             "stable": self.stable,
             "reasons": list(self.reasons),
             "checks": [c.to_dict() for c in self.checks],
-            "min_eigenvalue_N_per_m": _num(self.min_eigenvalue),
-            "eigenvalues_N_per_m": _num(self.eigenvalues),
+            "min_eigenvalue": _num(self.min_eigenvalue),
+            "eigenvalues": _num(self.eigenvalues),
             "eigenvectors": _num(self.eigenvectors),
             "eigenvector_coordinates": ["x (m)", "y (m)", "L_c zeta (m)"],
-            "characteristic_length_m": self.characteristic_length,
+            "characteristic_length": self.characteristic_length,
             "characteristic_length_source": self.characteristic_length_source,
             "G": _num(self.G),
             "G_units": list(_G_UNITS),
-            "equilibrium_residual_N": _num(self.equilibrium_residual),
-            "force_scale_N": _num(self.force_scale),
+            "equilibrium_residual": _num(self.equilibrium_residual),
+            "force_scale": _num(self.force_scale),
             "relative_residual": _num(self.relative_residual),
             "equilibrium_tolerance": self.equilibrium_tolerance,
             "H": _num(self.H),
             "H_units": [list(r) for r in _H_UNITS],
-            "scaled_H_N_per_m": _num(self.scaled_H),
+            "scaled_H": _num(self.scaled_H),
             "fingers": [f.to_dict() for f in self.fingers],
             "contacts": [c.to_dict() for c in self.contacts],
             "load": self.load.to_dict(),
-            "sensitivities": None if self.sensitivities is None else self.sensitivities.to_dict(),
+            "sensitivities": None if self.sensitivities is None else _plain_keys(self.sensitivities.to_dict()),
             "error_budget": None if self.error_budget is None else self.error_budget.to_dict(),
             "quality": None if self.quality is None else self.quality.to_dict(),
         }
@@ -588,6 +618,14 @@ class StabilityReport:
         if self.error_budget is not None:
             lines.append(self.error_budget.to_text())
         return "\n".join(lines)
+
+
+#: Unit-suffixed keys of :meth:`graspopt.sensitivity.GraspSensitivity.to_dict` -> the one spelling of the files.
+_PLAIN_KEYS = {"eigenvalues_N_per_m": "eigenvalues", "characteristic_length_m": "characteristic_length"}
+
+
+def _plain_keys(data: dict[str, Any]) -> dict[str, Any]:
+    return {_PLAIN_KEYS.get(k, k): v for k, v in data.items()}
 
 
 def _quality_text(quality: GraspQuality | None) -> str:

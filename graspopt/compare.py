@@ -12,6 +12,7 @@ All eigenvalues are those of the scaled stiffness ``D H D``, ``D = diag(1, 1, 1/
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,7 +22,7 @@ from .conventions import scaled_stiffness, scaling_matrix
 from .mechanics import friction_direction, grasp_gradient_hessian, sliding_margin
 from .model import SLIDING_FY_TOLERANCE, Contact, GraspInputError
 from .problem import Problem, characteristic_length
-from .results_io import json_ready
+from .results_io import SCHEMA_VERSION, UNITS, html_table, json_ready
 
 __all__ = ["ModelEvaluation", "DesignComparison", "Comparison", "compare", "evaluate_design_modes",
            "friction_loss"]
@@ -62,6 +63,7 @@ class ModelEvaluation:
     feasible: bool
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (eigenvalues and margins in N/m)."""
         return {
             "model": self.model, "meaningful": self.meaningful, "reason": self.reason,
             "eigenvalues": _json(self.eigenvalues), "eigenvectors": _json(self.eigenvectors),
@@ -95,6 +97,7 @@ class FrictionLoss:
     directions: np.ndarray
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (N/m; directions in scaled coordinates)."""
         return {name: _json(getattr(self, name)) for name in self.__dataclass_fields__}
 
 
@@ -121,13 +124,16 @@ class DesignComparison:
 
     @property
     def status(self) -> str:
+        """The optimization's status."""
         return self.result.status
 
     @property
     def min_eigenvalue(self) -> float:
+        """The optimum's lambda_min(D H D) (N/m)."""
         return float(self.result.min_eigenvalue)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values, the optimization's result included."""
         return {
             "design": self.design, "modes": list(self.modes), "status": self.status,
             "success": bool(self.result.success), "min_eigenvalue": _json(self.min_eigenvalue),
@@ -154,10 +160,28 @@ class Comparison:
     characteristic_length: float
     notes: tuple[str, ...] = field(default=())
 
+    def __repr__(self) -> str:
+        cells = ", ".join(f"{name}={d.min_eigenvalue:.6g}" for name, d in self.designs.items())
+        return f"Comparison({self.problem.name!r}, min_eigenvalue N/m: {cells})"
+
+    def _repr_html_(self) -> str:
+        """A compact table for Jupyter: one row per design, its value and its evaluation under both models."""
+        rows = []
+        for name, d in self.designs.items():
+            ev = [d.evaluations[m] for m in ("rolling", "sliding")]
+            rows.append([name, str(d.status), f"{d.min_eigenvalue:.6g}",
+                         *(f"{e.min_eigenvalue:.6g}" if e.meaningful else "n/a" for e in ev)])
+        return (f"<p><b>Comparison</b> {html.escape(self.problem.name)} (eigenvalues of D H D in N/m, L_c = "
+                f"{self.characteristic_length * 1e3:.4g} mm)</p>"
+                + html_table(["design", "status", "lambda_min", "as rolling", "as sliding"], rows))
+
     def to_dict(self) -> dict[str, Any]:
+        """JSON-compatible dict, keys spelled as in result.json (units in the ``units`` block)."""
         from .result import problem_to_dict
 
         return {
+            "schema_version": SCHEMA_VERSION,
+            "units": UNITS,
             "problem": problem_to_dict(self.problem),
             "characteristic_length": self.characteristic_length,
             "designs": {k: v.to_dict() for k, v in self.designs.items()},

@@ -12,8 +12,9 @@ through ``shape.to_dict()`` and :func:`graspopt.shapes.shape_from_dict`).
 
 from __future__ import annotations
 
+import html
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -21,9 +22,10 @@ import numpy as np
 from . import problem_file as _problem_file
 from .conventions import EQUILIBRIUM_RTOL, Status, force_scale, is_positive_definite, is_success
 from .model import Contact
-from .problem import Problem
+from .problem import Problem, Variable
+from .results_io import SCHEMA_VERSION, UNITS, html_table, location_unit, wrap_angle
 
-__all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "STATUSES"]
+__all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "design_problem", "STATUSES"]
 
 #: The status vocabulary of :class:`SolveResult` (mapped from IPOPT by ``graspopt.optimize.STATUS_TABLE``): the
 #: solver outcomes of :class:`graspopt.conventions.Status` (the study-only "invalid"/"failed" excluded).
@@ -77,6 +79,26 @@ def problem_from_dict(data: dict[str, Any]) -> Problem:
     out["constraints"] = {k: v for k, v in (data.get("constraints") or {}).items() if v is not None}
     out["solver"] = dict(data.get("solver") or {})
     return _problem_file.problem_from_dict(out, source=data.get("source"), consistency=False)
+
+
+def design_problem(result: SolveResult, *, name: str | None = None) -> Problem:
+    """The problem of ``result`` with every design value fixed at the returned point (location, stiffness angle,
+    stiffness, force of each finger): a problem that can be analyzed, compared or solved again. Named
+    ``<name>_design`` unless ``name`` is given. Raises ValueError when the result has no contacts."""
+    problem = result.problem
+    if not result.contacts:
+        raise ValueError(f"the result (status {result.status}) has no contacts: there is no design to fix")
+    fingers = []
+    for finger, contact, t in zip(problem.fingers, result.contacts, result.locations, strict=True):
+        changes: dict[str, Any] = {"stiffness": Variable.fixed(contact.stiffness),
+                                   "force": Variable.fixed(contact.force),
+                                   "stiffness_angle": Variable.fixed(contact.stiffness_angle)}
+        if finger.location is not None:
+            changes["location"] = Variable.fixed(t)
+        fingers.append(replace(finger, **changes))
+    description = f"The optimized design of '{problem.name}' (status {result.status}), every value fixed"
+    return replace(problem, fingers=tuple(fingers), name=name or f"{problem.name}_design", description=description,
+                   source=None)
 
 
 def _float_or_none(value: float) -> float | None:
@@ -140,9 +162,11 @@ class MultistartSummary:
 
     @property
     def fraction_reached_best(self) -> float:
+        """``n_reached_best / n_starts`` (0 without starts)."""
         return self.n_reached_best / self.n_starts if self.n_starts else 0.0
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-compatible dict (NaN -> None)."""
         return {
             "n_starts": self.n_starts,
             "n_reached_best": self.n_reached_best,
@@ -156,6 +180,7 @@ class MultistartSummary:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> MultistartSummary:
+        """Inverse of :meth:`to_dict`."""
         return cls(
             n_starts=int(data["n_starts"]),
             n_reached_best=int(data["n_reached_best"]),
@@ -289,9 +314,66 @@ class SolveResult:
             lines.append(f"  diagnosis: {self.diagnosis}")
         return "\n".join(lines)
 
+    def finger_values(self) -> list[dict[str, Any]]:
+        """Per finger, every design value at the returned point (angles wrapped to (-pi, pi]): mode, location
+        (rad or m, see ``location_unit``), position (m), contact angle theta (rad), stiffness angle phi (rad),
+        stiffness (N/m), force (N), sliding margin s'22 (N/m), and the key paths of the free variables."""
+        unit = location_unit(self.problem.shape)
+        out = []
+        for i, (finger, c) in enumerate(zip(self.problem.fingers, self.contacts, strict=False)):
+            t = self.locations[i] if i < len(self.locations) else None
+            margin = self.sliding_margins[i] if i < len(self.sliding_margins) else math.nan
+            free = []
+            for name in ("location", "stiffness_angle", "stiffness", "force"):
+                var = getattr(finger, name)
+                if var is None or not var.is_free:
+                    continue
+                for k, (lo, hi) in enumerate(zip(var.lower, var.upper, strict=True)):
+                    if hi > lo:
+                        free.append(f"fingers[{i}].{name}" + (f"[{k}]" if var.size > 1 else ""))
+            out.append({"finger": i, "mode": c.mode, "location": None if t is None else float(t),
+                        "location_unit": None if t is None else unit,
+                        "position": [float(c.position[0]), float(c.position[1])], "angle": wrap_angle(c.angle),
+                        "stiffness_angle": wrap_angle(c.stiffness_angle),
+                        "stiffness": [float(v) for v in c.stiffness], "force": [float(v) for v in c.force],
+                        "sliding_margin": _float_or_none(margin), "free": free})
+        return out
+
+    def active_multipliers(self) -> dict[str, float | None]:
+        """Active constraint or bound name -> its Lagrange multiplier (scaled NLP units, docs/optimizer.md), None
+        when the NLP reports none under that name."""
+        out: dict[str, float | None] = {}
+        for name in self.active_constraints:
+            value = self.multipliers.get(name, self.multipliers.get(f"bound:{name}"))
+            out[name] = None if value is None else _float_or_none(value)
+        return out
+
+    def __repr__(self) -> str:
+        name = getattr(self.problem, "name", "?")
+        return (f"SolveResult({name!r}, status={str(self.status.value)!r}, stable={self.stable}, "
+                f"min_eigenvalue={self.min_eigenvalue:.6g} N/m, fingers={len(self.contacts)}, "
+                f"starts={self.multistart.n_reached_best}/{self.multistart.n_starts})")
+
+    def _repr_html_(self) -> str:
+        """A compact table for Jupyter: the verdict and one row per finger."""
+        head = (f"<p><b>SolveResult</b> {html.escape(str(getattr(self.problem, 'name', '')))}: status "
+                f"<b>{html.escape(str(self.status.value))}</b>, stable {self.stable}, min eigenvalue "
+                f"{self.min_eigenvalue:.6g} N/m, {self.multistart.n_reached_best}/{self.multistart.n_starts} starts "
+                f"reached the best</p>")
+        return head + html_table(
+            ["finger", "mode", "location", "s_x (N/m)", "s_y (N/m)", "f_x (N)", "f_y (N)", "phi (rad)"],
+            [[str(v["finger"]), v["mode"],
+              "-" if v["location"] is None else f"{v['location']:.6g} {v['location_unit']}",
+              *(f"{x:.6g}" for x in (*v["stiffness"], *v["force"], v["stiffness_angle"]))]
+             for v in self.finger_values()])
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-compatible dict (numpy arrays -> nested lists, NaN -> None, inf -> "inf")."""
-        data: dict[str, Any] = {"success": self.success}
+        """JSON-compatible dict (numpy arrays -> nested lists, NaN -> None, inf -> "inf"), with the schema
+        version, the units of the keys, per finger every design value (:meth:`finger_values`) and the active
+        constraints' multipliers (:meth:`active_multipliers`); :meth:`from_dict` ignores these derived keys."""
+        data: dict[str, Any] = {"schema_version": SCHEMA_VERSION, "units": UNITS, "success": self.success,
+                                "stable": self.stable, "fingers": self.finger_values(),
+                                "active_multipliers": self.active_multipliers()}
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "status":

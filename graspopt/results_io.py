@@ -2,17 +2,18 @@
 
 Every file is written to a temporary file in the same directory and moved into place with ``os.replace`` (atomic
 on POSIX and Windows within one file system): a reader sees the old file or the new one, never a mix, and a crash
-or an exception leaves the old file untouched. Layout (``graspopt solve``)::
+or an exception leaves the old file untouched. Every command writes its own files (:data:`COMMAND_FILES`), so no
+command overwrites another's; the layout of a results folder is documented in docs/problem_files.md.
 
-    results/<problem name>/
-        result.json      SolveResult.to_dict() + "metadata" (command, source file, versions, seed, timestamp)
-        report.md        a short human-readable report
-        grasp.png ...    figures (when graspopt.plot is available)
+The JSON files share one spelling: quantities by their plain name (``min_eigenvalue``, ``eigenvalues``,
+``characteristic_length``, ``stiffness``, ``force``), their SI units in a ``units`` block (:data:`UNITS`), and
+variables of a problem in the problem-file schema (``init``/``min``/``max``).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import html
 import json
 import math
 import os
@@ -28,6 +29,13 @@ import numpy as np
 
 __all__ = [
     "DEFAULT_RESULTS_ROOT",
+    "SCHEMA_VERSION",
+    "UNITS",
+    "COMMAND_FILES",
+    "ARC_LENGTH_SHAPES",
+    "location_unit",
+    "wrap_angle",
+    "html_table",
     "results_dir",
     "atomic_open",
     "write_bytes_atomic",
@@ -42,6 +50,56 @@ __all__ = [
 
 #: Root of the default results folders, relative to the working directory.
 DEFAULT_RESULTS_ROOT = Path("results")
+
+#: Version of the layout of result.json, analysis.json, compare.json and certificate.json (2: plain key names with a
+#: ``units`` block, per-finger design values, active constraints with multipliers).
+SCHEMA_VERSION = 2
+
+#: SI units of the keys used in the JSON files (one spelling for every file). ``location`` is rad on smooth
+#: parametric shapes and m (arc length) on :data:`ARC_LENGTH_SHAPES`; each finger states its ``location_unit``.
+UNITS: dict[str, Any] = {
+    "min_eigenvalue": "N/m", "eigenvalues": "N/m", "eigenvectors": "1 (unit vectors in (x, y, L_c zeta))",
+    "scaled_H": "N/m", "H": [["N/m", "N/m", "N"], ["N/m", "N/m", "N"], ["N", "N", "N m/rad"]],
+    "G": ["N", "N", "N m"], "characteristic_length": "m", "equilibrium_residual": "N", "force_scale": "N",
+    "epigraph": "N/m", "position": "m", "angle": "rad", "stiffness_angle": "rad", "stiffness": "N/m",
+    "force": "N", "normal_force": "N", "sliding_margin": "N/m", "sliding_margins": "N/m",
+    "location": "rad (smooth shapes) or m (arc length: rounded_rectangle, polygon)", "timings": "s",
+    "solve_time": "s", "multipliers": "scaled NLP units (docs/optimizer.md)", "gap": "1 (relative)",
+    "epsilon_l1": "1", "epsilon_linf": "1", "contribution": "N/m", "worst_case_loss": "N/m",
+    "worst_case_min_eigenvalue": "N/m", "predicted_std": "N/m", "loss_max": "N/m", "loss_mean": "N/m",
+    "loss_std": "N/m", "loss_quantiles": "N/m", "linearization_error": "N/m",
+}
+
+#: The files each command writes into a results folder (figures besides): none writes another's.
+COMMAND_FILES: dict[str, tuple[str, ...]] = {
+    "solve": ("result.json", "problem.toml", "design.toml", "report.md"),
+    "analyze": ("analysis.json", "analysis_problem.toml", "analysis.md"),
+    "compare": ("compare.json", "compare_problem.toml", "compare.md"),
+    "certify": ("certificate.json", "certificate.md"),
+}
+
+#: Shape kinds whose location parameter is an arc length (m); the others use an angle-like parameter (rad).
+ARC_LENGTH_SHAPES = ("rounded_rectangle", "polygon")
+
+
+def location_unit(shape: Any) -> str | None:
+    """Unit of a finger's location parameter on ``shape``: "m" (arc length), "rad", or None without a shape."""
+    if shape is None:
+        return None
+    return "m" if getattr(shape, "kind", "") in ARC_LENGTH_SHAPES else "rad"
+
+
+def html_table(headers: list[str], rows: list[list[str]]) -> str:
+    """A small HTML table (cells escaped), for the ``_repr_html_`` of results."""
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` (rad) wrapped to (-pi, pi]."""
+    wrapped = math.remainder(float(angle), 2.0 * math.pi)  # in [-pi, pi]
+    return math.pi if wrapped <= -math.pi else wrapped
 
 
 def results_dir(problem: Any, out: str | os.PathLike | None = None) -> Path:

@@ -110,8 +110,8 @@ def test_report_serializes_to_strict_json_and_text_has_units():
     data = report.to_dict()
     text = json.dumps(data, allow_nan=False)
     back = json.loads(text)
-    assert back["stable"] is False and back["min_eigenvalue_N_per_m"] == pytest.approx(report.min_eigenvalue)
-    assert back["characteristic_length_m"] == pytest.approx(0.03)
+    assert back["stable"] is False and back["min_eigenvalue"] == pytest.approx(report.min_eigenvalue)
+    assert back["characteristic_length"] == pytest.approx(0.03)
     assert back["sensitivities"]["rows"][0]["label"] == "finger[0].object_curvature"
     assert back["error_budget"]["monte_carlo"]["n_samples"] == 200
     assert len(back["fingers"]) == 2 and back["fingers"][1]["sliding_ok"] is True
