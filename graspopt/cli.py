@@ -46,11 +46,23 @@ from typing import Any
 
 from .keypaths import KeyPathError, parse_path
 from .model import GraspInputError
-from .problem_file import ProblemFile, ProblemFileError, load_problem_file, problem_to_toml
+from .problem_file import (
+    ProblemFile,
+    ProblemFileError,
+    load_problem_file,
+    problem_file_from_dict,
+    problem_to_dict,
+    problem_to_toml,
+    with_overrides,
+)
 from .results_io import (
+    SCHEMA_VERSION,
+    UNITS,
+    location_unit,
     read_json,
     results_dir,
     run_metadata,
+    wrap_angle,
     write_json_atomic,
     write_text_atomic,
 )
@@ -442,12 +454,79 @@ def load_problem_args(args: argparse.Namespace) -> ProblemFile:
 
     Raises :class:`graspopt.problem_file.ProblemFileError` (exit 2) listing every problem.
     """
+    return load_problem_file(Path(args.file), overrides=_overrides(args) or None)
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     overrides = dict(getattr(args, "overrides", None) or [])
     if getattr(args, "seed", None) is not None:
         overrides["solver.seed"] = args.seed
     if getattr(args, "multistart", None) is not None:
         overrides["solver.multistart"] = args.multistart
-    return load_problem_file(Path(args.file), overrides=overrides or None)
+    return overrides
+
+
+def _is_result_path(path: Any) -> bool:
+    """A ``.json`` input is a saved result (``result.json`` of ``graspopt solve``), anything else a problem file."""
+    return Path(path).suffix.lower() == ".json"
+
+
+def _read_json_file(path: Path) -> Any:
+    try:
+        return read_json(path)
+    except FileNotFoundError:
+        raise CommandError(f"{path}: file not found", EXIT_INPUT) from None
+    except IsADirectoryError:
+        raise CommandError(f"{path}: is a folder, expected a JSON file", EXIT_INPUT) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CommandError(f"{path}: cannot read: {exc}", EXIT_INPUT) from None
+    except json.JSONDecodeError as exc:
+        raise CommandError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}): {exc.msg}",
+                           EXIT_INPUT) from None
+
+
+def _result_from_data(path: Path, data: Any):
+    if not isinstance(data, dict) or "status" not in data or "contacts" not in data:
+        raise CommandError(f"{path}: not a graspopt result (expected the result.json of 'graspopt solve')",
+                           EXIT_INPUT)
+    from .result import SolveResult
+
+    try:
+        return SolveResult.from_dict(data)
+    except (KeyError, TypeError, ValueError, ProblemFileError) as exc:
+        raise CommandError(f"{path}: not a readable graspopt result: {type(exc).__name__}: {exc}",
+                           EXIT_INPUT) from None
+
+
+def read_result(path: str | os.PathLike) -> Any:
+    """The :class:`graspopt.result.SolveResult` stored in a result.json; a clear :class:`CommandError` (exit 2)
+    naming the file when it is missing, not JSON or not a result."""
+    path = Path(path)
+    return _result_from_data(path, _read_json_file(path))
+
+
+def load_input_args(args: argparse.Namespace) -> tuple[ProblemFile, Any]:
+    """``args.file`` as a problem: a problem file (:func:`load_problem_args`), or a result.json whose design is
+    fixed (:func:`graspopt.result.design_problem`), with ``--set``/``--seed``/``--multistart`` applied to it.
+    Returns ``(problem file, the SolveResult or None)``."""
+    if not _is_result_path(args.file):
+        return load_problem_args(args), None
+    from .result import design_problem
+
+    result = read_result(args.file)
+    try:
+        problem = design_problem(result)
+    except ValueError as exc:
+        raise CommandError(f"{args.file}: {exc}", EXIT_INPUT) from None
+    data = with_overrides(problem_to_dict(problem), _overrides(args))
+    return problem_file_from_dict(data, source=str(args.file), consistency=False), result
+
+
+def _input_dir(args: argparse.Namespace, problem) -> Path:
+    """--out, else the folder of an input result.json, else results/<name>."""
+    if args.out is None and _is_result_path(args.file):
+        return Path(args.file).parent
+    return results_dir(problem, args.out)
 
 
 def _describe_problem(problem) -> list[list[str]]:
@@ -513,15 +592,33 @@ def _problem_text(pf: ProblemFile) -> str:
     return "\n".join(lines)
 
 
-def _write_problem_toml(directory: Path, pf: ProblemFile, args) -> Path | None:
-    """The problem as solved (overrides applied), re-readable by every command."""
+def _write_problem_toml(directory: Path, pf: ProblemFile, args, name: str = "problem.toml") -> Path | None:
+    """The problem as the command read it (overrides applied), re-readable by every command. Each command
+    writes its own file (``problem.toml`` by solve, ``analysis_problem.toml``, ``compare_problem.toml``)."""
     try:
         text = problem_to_toml(pf.problem, study=pf.study)
     except TypeError as exc:
-        warn(args, f"problem.toml not written: {exc}")
+        warn(args, f"{name} not written: {exc}")
         return None
-    header = f"# The problem as solved, from {pf.source}\n" if pf.source else ""
-    return write_text_atomic(directory / "problem.toml", header + text)
+    header = f"# The problem as read by graspopt {args.command}, from {pf.source}\n" if pf.source else ""
+    return write_text_atomic(directory / name, header + text)
+
+
+def _write_design_toml(directory: Path, result, args) -> Path | None:
+    """design.toml: the problem with every optimized value fixed (:func:`graspopt.result.design_problem`), a
+    valid problem file to edit, solve again, analyze or compare."""
+    from .result import design_problem
+
+    if not result.contacts:
+        return None
+    try:
+        text = problem_to_toml(design_problem(result))
+    except (TypeError, ValueError) as exc:
+        warn(args, f"design.toml not written: {exc}")
+        return None
+    header = (f"# The design found by graspopt solve (status {result.status}), every optimized value fixed.\n"
+              f"# Solve, analyze or compare it: graspopt analyze design.toml\n")
+    return write_text_atomic(directory / "design.toml", header + text)
 
 
 @dataclass(frozen=True)
@@ -629,46 +726,80 @@ def _run_check(args) -> int:
 def _configure_solve(parser: argparse.ArgumentParser) -> None:
     _configure_file(parser)
     parser.add_argument("--no-plot", action="store_true", help="do not draw figures")
+    parser.add_argument("--certify", action="store_true",
+                        help="also run the SDP certificate at the optimum's locations and report its gap "
+                             "(writes certificate.json and certificate.md)")
     _add_figure_options(parser)
 
 
 def _contact_rows(result) -> list[list[str]]:
     rows = []
-    locations = getattr(result, "locations", None) or [None] * len(result.contacts)
-    margins = getattr(result, "sliding_margins", None) or [math.nan] * len(result.contacts)
-    for i, c in enumerate(result.contacts):
-        t = locations[i] if i < len(locations) else None
-        rows.append([str(i), c.mode, "-" if t is None else _g(t),
-                     f"({_g(c.position[0] * 1e3)}, {_g(c.position[1] * 1e3)})",
-                     _g(c.stiffness[0]), _g(c.stiffness[1]), _g(c.force[0]), _g(c.force[1]),
-                     _g(margins[i]) if i < len(margins) else "-"])
+    for v in result.finger_values():
+        t = v["location"]
+        rows.append([str(v["finger"]), v["mode"], "-" if t is None else f"{_g(t, 6)} {v['location_unit']}",
+                     f"({_g(v['position'][0] * 1e3)}, {_g(v['position'][1] * 1e3)})", _g(v["angle"]),
+                     _g(v["stiffness_angle"]), _g(v["stiffness"][0]), _g(v["stiffness"][1]), _g(v["force"][0]),
+                     _g(v["force"][1]), _g(v["sliding_margin"])])
     return rows
 
 
-_CONTACT_HEADERS = ["fingers[i]", "mode", "location t ({unit})", "position (mm)", "s_x (N/m)", "s_y (N/m)", "f_x (N)",
-                    "f_y (N)", "s'22 (N/m)"]
+_CONTACT_HEADERS = ["fingers[i]", "mode", "location t", "position (mm)", "theta (rad)", "phi (rad)", "s_x (N/m)",
+                    "s_y (N/m)", "f_x (N)", "f_y (N)", "s'22 (N/m)"]
 
 
-def _solve_text(result, *, markdown: bool = False) -> str:
-    ms = getattr(result, "multistart", None)
-    starts = f" ({ms.n_reached_best}/{ms.n_starts} starts reached the best)" if ms is not None else ""
-    lines = [f"status: {result.status}{' (success)' if result.success else ' (NOT successful)'}{starts}",
+def _result_quality(result) -> Any:
+    """Wrench-space quality (:func:`graspopt.quality.grasp_quality`) of the result's contacts, or None."""
+    if not result.contacts or not math.isfinite(result.characteristic_length):
+        return None
+    from .quality import grasp_quality
+
+    try:
+        return grasp_quality(result.contacts, [f.friction for f in result.problem.fingers],
+                             characteristic_length=result.characteristic_length)
+    except (ValueError, ArithmeticError):
+        return None
+
+
+def _quality_line(quality: Any) -> str:
+    if quality is None:
+        return "wrench-space quality: not computed"
+    closure = "force closure" if quality.force_closure else "NOT in force closure"
+    return (f"wrench-space quality: {closure}; Q1 = {_g(quality.epsilon_l1)}, Q-infinity = "
+            f"{_g(quality.epsilon_linf)} (dimensionless, docs/quality.md)")
+
+
+def _solve_text(result, *, markdown: bool = False, quality: Any = None, certificate: Any = None) -> str:
+    ms = result.multistart
+    lines = [f"status: {result.status}{' (success)' if result.success else ' (NOT successful)'}; "
+             f"{'stable' if result.stable else 'NOT stable'}",
+             f"seed {result.seed}, multistart {ms.n_starts}: {ms.n_reached_best}/{ms.n_starts} starts reached the "
+             f"best",
              f"min eigenvalue of D H D: {_g(result.min_eigenvalue, 6)} N/m"]
     eig = ", ".join(_g(v, 6) for v in result.eigenvalues)
-    lc = getattr(result, "characteristic_length", None)
+    lc = result.characteristic_length
     lines.append(f"eigenvalues: {eig} N/m" + (f" (L_c = {_g(lc * 1e3)} mm)" if lc else ""))
-    if getattr(result, "equilibrium_residual", None) is not None:
-        lines.append(f"equilibrium residual max|G|: {_g(result.equilibrium_residual, 3)} N")
-    if getattr(result, "diagnosis", None):
+    lines.append(f"equilibrium residual max|G|: {_g(result.equilibrium_residual, 3)} N")
+    lines.append(_quality_line(quality))
+    if certificate is not None:
+        lines.append(_certificate_line(certificate))
+    if "total" in result.timings:
+        lines.append(f"time: {_g(result.timings['total'], 3)} s")
+    if result.diagnosis:
         lines.append(f"diagnosis: {result.diagnosis}")
     if markdown:
         lines = [f"- {line}" for line in lines]
     lines.append("")
     if result.contacts:
-        shape = getattr(getattr(result, "problem", None), "shape", None)
-        unit = "m" if getattr(shape, "kind", "") == "rounded_rectangle" else "rad"
-        headers = [h.format(unit=unit) for h in _CONTACT_HEADERS]
-        lines.append(_table(headers, _contact_rows(result), markdown=markdown))
+        lines.append(_table(_CONTACT_HEADERS, _contact_rows(result), markdown=markdown))
+        lines.append("")
+    active = result.active_multipliers()
+    if active:
+        lines.append("active constraints and bounds (multipliers in scaled NLP units, docs/optimizer.md):")
+        lines.append("")
+        lines.append(_table(["constraint", "multiplier"], [[k, _g(v)] for k, v in active.items()],
+                            markdown=markdown))
+    else:
+        lines.append("active constraints: none")
     return "\n".join(lines)
 
 
@@ -686,6 +817,17 @@ def _report_md(title: str, pf: ProblemFile, body: str, files: Sequence[Path], me
     return "\n".join(lines)
 
 
+def result_document(result, *, metadata: dict[str, Any], quality: Any = None,
+                    study: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What result.json holds: ``result.to_dict()`` (schema version, units, per-finger values, active constraints
+    with multipliers), the graspopt version, seed and multistart, the wrench-space quality and the run metadata.
+    :meth:`graspopt.result.SolveResult.from_dict` reads it back."""
+    from . import __version__
+
+    return {**result.to_dict(), "graspopt_version": __version__, "multistart_starts": result.multistart.n_starts,
+            "quality": None if quality is None else quality.to_dict(), "metadata": metadata, "study": study}
+
+
 def _run_solve(args) -> int:
     pf = load_problem_args(args)
     optimize = require("graspopt.optimize", "the optimizer (graspopt solve)")
@@ -701,24 +843,115 @@ def _run_solve(args) -> int:
         raise CommandError(f"{pf.source}: cannot solve: {exc}", EXIT_INPUT) from None
     metadata = run_metadata(command="solve", source=pf.source, seed=problem.solver.seed,
                             multistart=problem.solver.multistart)
+    quality = _result_quality(result)
     files = [write_json_atomic(directory / "result.json",
-                               {**result.to_dict(), "metadata": metadata, "study": pf.study})]
-    toml_path = _write_problem_toml(directory, pf, args)
-    if toml_path is not None:
-        files.append(toml_path)
+                               result_document(result, metadata=metadata, quality=quality, study=pf.study))]
+    for path in (_write_problem_toml(directory, pf, args), _write_design_toml(directory, result, args)):
+        if path is not None:
+            files.append(path)
+    certificate = None
+    if args.certify:
+        certificate = _certify(result)
+        files += _write_certificate(directory, certificate, result, pf.source)
     if not args.no_plot and result.contacts:
         files += _figures(args, directory, args.format, lambda plot: _result_figures(plot, result))
     report = directory / "report.md"
     files.append(report)
-    write_text_atomic(report, _report_md("Solve", pf, _solve_text(result, markdown=True), files, metadata))
+    body = _solve_text(result, markdown=True, quality=quality, certificate=certificate)
+    write_text_atomic(report, _report_md("Solve", pf, body, files, metadata))
     info(args, "")
-    info(args, _solve_text(result))
+    info(args, _solve_text(result, quality=quality, certificate=certificate))
     info(args, "")
     info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
-    emit(args, {"ok": bool(result.success), "command": "solve", "name": problem.name, "status": result.status,
-                "success": bool(result.success), "min_eigenvalue": result.min_eigenvalue,
-                "eigenvalues": result.eigenvalues, "out": str(directory), "files": [str(f) for f in files]})
+    summary = {"ok": bool(result.success), "command": "solve", "name": problem.name, "status": result.status,
+               "success": bool(result.success), "stable": bool(result.stable),
+               "min_eigenvalue": result.min_eigenvalue, "eigenvalues": result.eigenvalues,
+               "out": str(directory), "files": [str(f) for f in files]}
+    if certificate is not None:
+        summary["certificate"] = {"status": certificate.status, "min_eigenvalue": certificate.min_eigenvalue,
+                                  "gap": certificate.gap}
+    emit(args, summary)
     return EXIT_OK if result.success else EXIT_FAILURE
+
+
+# ---------------------------------------------------------------------------------------------------- certify
+
+def _certify(result_or_problem):
+    certify = require("graspopt.certify", "the SDP certificate (graspopt certify)")
+    try:
+        with _stdout_to_stderr():
+            return certify.certify(result_or_problem)
+    except GraspInputError as exc:
+        raise CommandError(f"cannot certify: {exc}", EXIT_INPUT) from None
+
+
+def certificate_document(certificate, *, metadata: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What certificate.json holds: the SDP optimum t* (N/m) at the fixed locations and stiffness angles, its
+    stiffnesses and forces, the NLP value it is compared with and the relative gap (keys as in result.json)."""
+    return {"schema_version": SCHEMA_VERSION, "units": UNITS, "status": str(certificate.status),
+            "success": bool(certificate.success), "min_eigenvalue": certificate.min_eigenvalue,
+            "nlp_value": certificate.nlp_value, "gap": certificate.gap,
+            "locations": list(certificate.locations),
+            "stiffness_angle": [wrap_angle(a) for a in certificate.stiffness_angles],
+            "stiffness": [list(s) for s in certificate.stiffness], "force": [list(f) for f in certificate.forces],
+            "solver_status": certificate.solver_status, "solve_time": certificate.solve_time,
+            "message": certificate.message, "metadata": metadata}
+
+
+def _certificate_line(certificate) -> str:
+    gap = "no NLP value to compare" if certificate.gap is None else f"gap (t* - NLP) / t* = {_g(certificate.gap, 3)}"
+    return (f"SDP certificate at the optimum's locations: {certificate.status}, t* = "
+            f"{_g(certificate.min_eigenvalue, 6)} N/m; {gap}")
+
+
+def _write_certificate(directory: Path, certificate, result, source: str | None) -> list[Path]:
+    metadata = run_metadata(command="certify", source=source, seed=result.seed if result is not None else None)
+    files = [write_json_atomic(directory / "certificate.json", certificate_document(certificate, metadata=metadata))]
+    rows = [[str(k), "-" if t is None else _g(t, 6), _g(wrap_angle(phi)), _g(s[0]), _g(s[1]), _g(f[0]), _g(f[1])]
+            for k, (t, phi, s, f) in enumerate(zip(certificate.locations, certificate.stiffness_angles,
+                                                   certificate.stiffness, certificate.forces, strict=False))]
+    unit = location_unit(result.problem.shape) if result is not None else None
+    lines = [f"# Certificate: {result.problem.name if result is not None else ''}".rstrip(": "), "",
+             f"- {_certificate_line(certificate)}", f"- solver: {certificate.solver_status}, "
+             f"{_g(certificate.solve_time, 3)} s", ""]
+    if certificate.message:
+        lines += [f"Note: {certificate.message}", ""]
+    lines += [_table(["fingers[i]", f"location ({unit or '-'})", "phi (rad)", "s_x (N/m)", "s_y (N/m)", "f_x (N)",
+                      "f_y (N)"], rows, markdown=True), "", "## Files", "", "- `certificate.json`",
+              "- `certificate.md`", ""]
+    files.append(write_text_atomic(directory / "certificate.md", "\n".join(lines)))
+    return files
+
+
+def _configure_certify(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="RESULT.json", type=Path,
+                        help="a result.json written by graspopt solve (or a problem file: its initial locations)")
+
+
+def _run_certify(args) -> int:
+    if _is_result_path(args.file):
+        result = read_result(args.file)
+        subject, name, source = result, result.problem.name, str(args.file)
+        directory = args.out if args.out is not None else Path(args.file).parent
+    else:
+        pf = load_problem_args(args)
+        result, subject, name, source = None, pf.problem, pf.problem.name, pf.source
+        directory = results_dir(pf.problem, args.out)
+    check_out_dir(directory)
+    certificate = _certify(subject)
+    if result is None:
+        metadata = run_metadata(command="certify", source=source)
+        files = [write_json_atomic(directory / "certificate.json",
+                                   certificate_document(certificate, metadata=metadata))]
+    else:
+        files = _write_certificate(directory, certificate, result, source)
+    info(args, f"{name}: {_certificate_line(certificate)}")
+    info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
+    emit(args, {"ok": bool(certificate.success), "command": "certify", "name": name,
+                "status": certificate.status, "min_eigenvalue": certificate.min_eigenvalue,
+                "nlp_value": certificate.nlp_value, "gap": certificate.gap, "out": str(directory),
+                "files": [str(f) for f in files]})
+    return EXIT_OK if certificate.success else EXIT_FAILURE
 
 
 # ---------------------------------------------------------------------------------------------------- analyze
@@ -737,7 +970,9 @@ def _report_dict(report) -> Any:
 
 
 def _configure_analyze(parser: argparse.ArgumentParser) -> None:
-    _configure_file(parser)
+    parser.add_argument("file", metavar="FILE",
+                        help="problem file (TOML, docs/problem_files.md) or a result.json of graspopt solve (its "
+                             "optimized design, every value fixed)")
     parser.add_argument("--no-plot", action="store_true", help="do not draw figures")
     _add_figure_options(parser)
 
@@ -746,11 +981,12 @@ def _run_report_command(args, *, command: str, module: str, what: str, stem: str
                         call: Callable[[Any, Any], Any],
                         figures: Callable[[Any, Any, Any, Any], list[tuple[str, Callable[[], Any]]]]) -> int:
     """Shared body of analyze/compare: ``call(module, problem) -> report`` with ``to_dict``/``to_text``; writes
-    ``<stem>.json``, ``<stem>.md``, ``problem.toml`` and ``figures(plot, module, report, problem)``."""
-    pf = load_problem_args(args)
+    ``<stem>.json``, ``<stem>.md``, ``<stem>_problem.toml`` and ``figures(plot, module, report, problem)``. The
+    input is a problem file or a result.json (its design fixed; the files then go next to it by default)."""
+    pf, _ = load_input_args(args)
     mod = require(module, what)
     problem = pf.problem
-    directory = results_dir(problem, args.out)
+    directory = _input_dir(args, problem)
     check_out_dir(directory)
     try:
         with _stdout_to_stderr():
@@ -761,8 +997,9 @@ def _run_report_command(args, *, command: str, module: str, what: str, stem: str
                             multistart=problem.solver.multistart)
     text = _report_text(report)
     files = [write_json_atomic(directory / f"{stem}.json",
-                               {stem: _report_dict(report), "metadata": metadata, "study": pf.study})]
-    toml_path = _write_problem_toml(directory, pf, args)
+                               {"schema_version": SCHEMA_VERSION, stem: _report_dict(report),
+                                "problem": problem_to_dict(problem), "metadata": metadata, "study": pf.study})]
+    toml_path = _write_problem_toml(directory, pf, args, name=f"{stem}_problem.toml")
     if toml_path is not None:
         files.append(toml_path)
     if not args.no_plot:
@@ -814,35 +1051,69 @@ def _run_compare(args) -> int:
 # ---------------------------------------------------------------------------------------------------- plot
 
 def _configure_plot(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("result", metavar="RESULT.json", type=Path, help="a result.json written by graspopt solve")
+    parser.add_argument("result", metavar="FILE", type=Path,
+                        help="a result.json (graspopt solve), analysis.json (graspopt analyze) or compare.json "
+                             "(graspopt compare)")
     _add_figure_options(parser)
+
+
+def _comparison_from_data(path: Path, data: dict[str, Any]):
+    """A :class:`graspopt.compare.Comparison` rebuilt from compare.json: the stored optimized designs, evaluated
+    again under both contact models (closed forms, no solve)."""
+    compare = require("graspopt.compare", "the comparison")
+    from .result import problem_from_dict
+
+    body = data["compare"]
+    try:
+        problem = problem_from_dict(body["problem"])
+        designs = {}
+        for name, d in body["designs"].items():
+            result = _result_from_data(path, d["result"])
+            evaluations, loss = compare.evaluate_design_modes(list(result.contacts), problem.load,
+                                                              body["characteristic_length"]) \
+                if result.contacts else ({}, None)
+            if not evaluations:
+                continue
+            designs[name] = compare.DesignComparison(
+                design=d["design"], modes=tuple(d["modes"]), result=result, evaluations=evaluations,
+                friction_loss=loss, active_sliding_margins=tuple(d.get("active_sliding_margins", ())))
+    except (KeyError, TypeError, ValueError, ProblemFileError) as exc:
+        raise CommandError(f"{path}: not a readable compare.json: {type(exc).__name__}: {exc}", EXIT_INPUT) from None
+    if not designs:
+        raise CommandError(f"{path}: no design of the comparison has contacts to draw")
+    return compare.Comparison(problem=problem, designs=designs,
+                              characteristic_length=float(body["characteristic_length"]),
+                              notes=tuple(body.get("notes", ())))
+
+
+def _plot_sources(path: Path, data: Any) -> tuple[str, Callable[[Any], list[tuple[str, Callable[[], Any]]]]]:
+    """(file prefix, figure list) for a result.json, analysis.json or compare.json."""
+    if isinstance(data, dict) and "analysis" in data and "problem" in data:
+        analysis = require("graspopt.analysis", "the analysis")
+        from .result import problem_from_dict
+
+        try:
+            problem = problem_from_dict(data["problem"])
+        except (KeyError, TypeError, ValueError, ProblemFileError) as exc:
+            raise CommandError(f"{path}: not a readable analysis.json: {type(exc).__name__}: {exc}",
+                               EXIT_INPUT) from None
+        with _stdout_to_stderr():
+            report = analysis.analyze(problem)  # deterministic (seeded): the report the file was written from
+        return "analysis_", lambda kit: _analysis_figures(kit, analysis, report, problem)
+    if isinstance(data, dict) and "compare" in data:
+        comparison = _comparison_from_data(path, data)
+        return "compare_", lambda kit: _comparison_figures(kit, None, comparison, comparison.problem)
+    result = _result_from_data(path, data)
+    if not result.contacts:
+        raise CommandError(f"{path}: the result has no contacts to draw (status {result.status})")
+    return "", lambda kit: _result_figures(kit, result)
 
 
 def _run_plot(args) -> int:
     path = args.result
-    try:
-        data = read_json(path)
-    except FileNotFoundError:
-        raise CommandError(f"{path}: file not found", EXIT_INPUT) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CommandError(f"{path}: cannot read: {exc}", EXIT_INPUT) from None
-    except json.JSONDecodeError as exc:
-        raise CommandError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}): {exc.msg}",
-                           EXIT_INPUT) from None
-    if not isinstance(data, dict) or "status" not in data or "contacts" not in data:
-        raise CommandError(f"{path}: not a graspopt result (expected the result.json of 'graspopt solve')",
-                           EXIT_INPUT)
-    from .result import SolveResult
-
-    try:
-        result = SolveResult.from_dict(data)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CommandError(f"{path}: not a readable graspopt result: {type(exc).__name__}: {exc}",
-                           EXIT_INPUT) from None
+    prefix, make = _plot_sources(path, _read_json_file(path))
     directory = args.out if args.out is not None else path.parent
-    if not result.contacts:
-        raise CommandError(f"{path}: the result has no contacts to draw (status {result.status})")
-    files = _figures(args, directory, args.format, lambda plot: _result_figures(plot, result))
+    files = _figures(args, directory, args.format, make, prefix=prefix)
     if not files:
         raise CommandError("no figure could be drawn")
     info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
@@ -857,46 +1128,66 @@ register_command(
     description="Read and validate a problem file; report every problem found (exit 2), or summarize it (exit 0).",
     examples="""
         graspopt check problems/flagship.toml
-        graspopt check my_grasp.toml --json
+        graspopt check problems/flagship.toml --json
         graspopt check problems/flagship.toml --set constraints.stiffness_budget=3000
     """)
 register_command(
     "solve", help="optimize the free design variables (max min eigenvalue)", run=_run_solve,
     configure=_configure_solve,
     description="Maximize the smallest eigenvalue of the scaled grasp stiffness matrix D H D over the free variables "
-                "of a problem file. Writes result.json, problem.toml, report.md and figures to results/<name>/ "
-                "(or --out). Exit 0 when the solve succeeded, 1 when not (the files are still written).",
+                "of a problem file. Writes result.json, problem.toml (the problem as solved), design.toml (the "
+                "optimized design, every value fixed), report.md and figures to results/<name>/ (or --out); "
+                "with --certify also certificate.json and certificate.md. Exit 0 when the solve succeeded, 1 "
+                "when not (the files are still written).",
     examples="""
         graspopt solve problems/flagship.toml
         graspopt solve problems/flagship.toml --multistart 50 --seed 3 --out /tmp/flagship
-        graspopt solve problems/flagship.toml --json --quiet
+        graspopt solve problems/flagship.toml --certify --json --quiet
     """)
 register_command(
-    "analyze", help="stability analysis of the grasp as given (initial values)", run=_run_analyze,
-    configure=_configure_analyze,
-    description="Analyze the grasp at the problem's initial (or fixed) values: G, H, eigenvalues, effects of the "
-                "contact condition, curvatures, stiffness and force (paper Section III). Writes analysis.json and "
-                "analysis.md.",
+    "analyze", help="stability analysis of a grasp (a problem's initial values, or a result's optimum)",
+    run=_run_analyze, configure=_configure_analyze,
+    description="Analyze a grasp: G, H, eigenvalues, effects of the contact condition, curvatures, stiffness and "
+                "force (paper Section III), sensitivities and the error budget. FILE is a problem file (analyzed at "
+                "its initial or fixed values) or a result.json (its optimized design). Writes analysis.json, "
+                "analysis_problem.toml, analysis.md and figures (next to a result.json, else results/<name>/).",
     examples="""
         graspopt analyze problems/block.toml
+        graspopt analyze results/flagship/result.json
         graspopt analyze problems/paper_two_fingers.toml --json
     """)
 register_command(
     "compare", help="compare rolling and sliding versions of a problem", run=_run_compare,
     configure=_configure_analyze,
     description="Optimize the problem with every finger rolling, every finger sliding and with its own modes, and "
-                "evaluate each design under the other contact model (paper Section III.A, eq. (24)). Writes "
-                "comparison.json, comparison.md and comparison_designs.png.",
+                "evaluate each design under the other contact model (paper Section III.A, eq. (24)). FILE is a "
+                "problem file or a result.json (its design fixed). Writes compare.json, compare_problem.toml, "
+                "compare.md and compare_designs.png.",
     examples="""
         graspopt compare problems/flagship.toml
+        graspopt compare results/flagship/result.json
     """)
 register_command(
-    "plot", help="draw the figures of a result.json", run=_run_plot, configure=_configure_plot,
-    problem_options=False,
-    description="Redraw the figures of a solve result (next to the result file, or in --out).",
+    "certify", help="SDP certificate of a result: the global optimum at its contact locations, and the gap",
+    run=_run_certify, configure=_configure_certify,
+    description="Solve the semidefinite program of stiffnesses and forces at the result's fixed contact locations "
+                "and stiffness angles (docs/optimizer.md) and report its value t* and the relative gap to the "
+                "NLP's min eigenvalue. Writes certificate.json and certificate.md next to the result (or --out). "
+                "Exit 0 when the SDP was solved, 1 when not.",
+    examples="""
+        graspopt certify results/flagship/result.json
+        graspopt certify results/flagship/result.json --json
+    """)
+register_command(
+    "plot", help="redraw the figures of a result.json, analysis.json or compare.json", run=_run_plot,
+    configure=_configure_plot, problem_options=False,
+    description="Redraw the figures of a solve result, an analysis or a comparison (next to the file, or in "
+                "--out).",
     examples="""
         graspopt plot results/flagship/result.json
         graspopt plot results/flagship/result.json --format pdf --out /tmp/figs
+        graspopt plot results/flagship/analysis.json
+        graspopt plot results/flagship/compare.json
     """)
 
 
