@@ -226,6 +226,7 @@ class ErrorBudget:
         }
 
     def to_text(self, top: int = 8) -> str:
+        """The budget as text: the worst-case loss and the ``top`` largest contributions (N/m)."""
         lines = [
             f"Error budget (first order, tolerances x {self.scale:g}): worst-case loss of lambda_min = "
             f"{_fmt(self.worst_case_loss, 'N/m')} (lambda_min {_fmt(self.min_eigenvalue, 'N/m')} -> "

@@ -296,6 +296,19 @@ def _common_parent(problem_options: bool) -> argparse.ArgumentParser:
     return parent
 
 
+#: The examples of ``graspopt --help``: the workflow, each step reading the files of the one before.
+_TOP_EXAMPLES = (
+    ("graspopt check problems/flagship.toml", "validate a problem file"),
+    ("graspopt solve problems/flagship.toml", "optimize it, write results/flagship/"),
+    ("graspopt analyze results/flagship/result.json", "stability and error budget of the optimum"),
+    ("graspopt certify results/flagship/result.json", "SDP certificate of the optimum, its gap"),
+    ("graspopt compare results/flagship/design.toml", "the design rolling and sliding"),
+    ("graspopt plot results/flagship/result.json", "redraw the figures of a result"),
+    ("graspopt analyze problems/block.toml", "stability of a grasp as given"),
+    ("graspopt COMMAND --help", "options of a command"),
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of every registered subcommand (plugins in :data:`PLUGIN_MODULES` imported first)."""
     for module in PLUGIN_MODULES:
@@ -311,13 +324,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Stability analysis and optimization of planar grasps held by finger springs "
                     "(potential-energy method). Describe a problem in a TOML file (docs/problem_files.md), "
                     "run one command, find everything in results/<name>/.",
-        epilog="examples:\n"
-               "  graspopt check problems/flagship.toml      validate a problem file\n"
-               "  graspopt solve problems/flagship.toml      optimize it, write results/flagship/\n"
-               "  graspopt analyze problems/block.toml       stability of the grasp as given\n"
-               "  graspopt plot results/flagship/result.json redraw the figures of a result\n"
-               "  graspopt COMMAND --help                    options of a command\n"
-               "\nexit status: 0 success, 1 failure (solve not successful, feature unavailable), 2 invalid input",
+        epilog="examples:\n" + "".join(f"  {line:<46}  {what}\n" for line, what in _TOP_EXAMPLES)
+               + "\nexit status: 0 success, 1 failure (solve not successful, feature unavailable), 2 invalid input",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")

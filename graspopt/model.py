@@ -192,6 +192,7 @@ class Contact:
         return Contact(**values)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (m, rad, 1/m, N/m, N)."""
         return {
             "position": list(self.position),
             "angle": self.angle,
@@ -206,6 +207,7 @@ class Contact:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Contact:
+        """Inverse of :meth:`to_dict`."""
         return cls(**data)
 
 
@@ -238,8 +240,10 @@ class Load:
         object.__setattr__(self, "moment", _finite_scalar("load.moment", self.moment))
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values: force (N), point (m), moment (N m)."""
         return {"force": list(self.force), "point": list(self.point), "moment": self.moment}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Load:
+        """Inverse of :meth:`to_dict`."""
         return cls(**data)

@@ -79,27 +79,33 @@ class Variable:
 
     @classmethod
     def fixed(cls, value) -> Variable:
+        """A fixed variable at ``value``."""
         return cls(_vector("value", value))
 
     @classmethod
     def free(cls, init, lower, upper) -> Variable:
+        """A free variable: initial guess ``init`` within ``[lower, upper]``."""
         return cls(_vector("init", init), _vector("min", lower), _vector("max", upper))
 
     @property
     def is_free(self) -> bool:
+        """The variable has bounds (it is optimized)."""
         return self.lower is not None
 
     @property
     def size(self) -> int:
+        """Number of components."""
         return len(self.value)
 
     def to_dict(self) -> dict[str, Any]:
+        """``{value, lower, upper}`` (the dataclass layout; problem files use init/min/max)."""
         return {"value": list(self.value),
                 "lower": None if self.lower is None else list(self.lower),
                 "upper": None if self.upper is None else list(self.upper)}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Variable:
+        """Inverse of :meth:`to_dict`."""
         return cls(tuple(data["value"]), None if data.get("lower") is None else tuple(data["lower"]),
                    None if data.get("upper") is None else tuple(data["upper"]))
 
@@ -197,6 +203,7 @@ class FingerSpec:
         return replace(self, mode=mode)
 
     def to_dict(self) -> dict[str, Any]:
+        """The dataclass fields as plain values (variables as ``{value, lower, upper}``)."""
         return {
             "stiffness": self.stiffness.to_dict(),
             "force": self.force.to_dict(),
@@ -210,6 +217,7 @@ class FingerSpec:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> FingerSpec:
+        """Inverse of :meth:`to_dict`."""
         frame = data.get("frame")
         return cls(
             stiffness=Variable.from_dict(data["stiffness"]),
@@ -263,6 +271,7 @@ class Constraints:
                                   f"must be >= min_normal_force = {self.min_normal_force:g} N")
 
     def to_dict(self) -> dict[str, Any]:
+        """The constraint values by name (None where not set)."""
         return {name: getattr(self, name) for name in self.__dataclass_fields__}
 
 
@@ -299,6 +308,7 @@ class SolverOptions:
             raise GraspInputError("tol", tol, "must be > 0")
 
     def to_dict(self) -> dict[str, Any]:
+        """The solver options by name."""
         return {name: getattr(self, name) for name in self.__dataclass_fields__}
 
 
@@ -386,6 +396,7 @@ class Problem:
         return replace(self, fingers=tuple(f.with_mode(m) for f, m in zip(self.fingers, modes, strict=True)))
 
     def replace(self, **changes: Any) -> Problem:
+        """A copy with ``changes`` applied (:func:`dataclasses.replace`, validated again)."""
         return replace(self, **changes)
 
 

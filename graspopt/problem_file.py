@@ -122,6 +122,7 @@ class FileIssue:
         return f"{where}: {self.message}" if where else self.message
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values: key path, message, line and column."""
         return {"key": self.key, "message": self.message, "line": self.line, "column": self.column}
 
 
@@ -135,6 +136,7 @@ class ProblemFileError(ValueError):
         super().__init__(self.format())
 
     def format(self) -> str:
+        """Every problem found, one per line, under a heading naming the file."""
         where = self.source or "problem"
         n = len(self.errors)
         if n == 1:
@@ -143,6 +145,7 @@ class ProblemFileError(ValueError):
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values: the file and its issues."""
         return {"source": self.source, "errors": [e.to_dict() for e in self.errors]}
 
 

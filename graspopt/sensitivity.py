@@ -406,15 +406,18 @@ class GraspSensitivity:
 
     @property
     def min_eigenvalue_repeated(self) -> bool:
+        """lambda_min is a repeated eigenvalue (its derivative is one-sided)."""
         return bool(self.repeated[0])
 
     def index(self, label: str) -> int:
+        """Row of the parameter ``label`` (e.g. ``finger[0].stiffness_x``)."""
         try:
             return self.labels.index(label)
         except ValueError:
             raise GraspInputError("label", label, "no such sensitivity row") from None
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values: one row per parameter with its derivatives."""
         rows = []
         for i, label in enumerate(self.labels):
             rows.append({

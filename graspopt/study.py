@@ -165,6 +165,7 @@ class Study:
     spec: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
+        """The study table as plain values."""
         return {
             "name": self.name,
             "description": self.description,
@@ -464,6 +465,7 @@ class Case:
     mode: str
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values: id, index, the varied parameters and the mode."""
         return {"id": self.id, "index": self.index, "params": dict(self.params), "mode": self.mode}
 
 
@@ -549,6 +551,7 @@ class StudyPlan:
 
     @property
     def default_name(self) -> str:
+        """The base problem's name (names the study's results folder)."""
         return self.base.name
 
     def fingerprint(self) -> str:
@@ -558,6 +561,7 @@ class StudyPlan:
         return hashlib.sha1(text.encode()).hexdigest()
 
     def problem_for(self, case: Case) -> Problem:
+        """The problem of one case: the base problem with the case's values applied."""
         return case_problem(self.problem, case, source=self.source, default_name=self.base.name)
 
 

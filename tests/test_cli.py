@@ -246,7 +246,7 @@ def test_solve_json_summary(tmp_path):
     summary = json.loads(proc.stdout)  # stdout is JSON only
     assert summary["ok"] and summary["status"] == "optimal" and summary["name"] == "cli-two-fingers"
     assert summary["min_eigenvalue"] > 0 and len(summary["eigenvalues"]) == 3
-    assert {Path(f).name for f in summary["files"]} == {"result.json", "problem.toml", "report.md"}
+    assert {Path(f).name for f in summary["files"]} == {"result.json", "problem.toml", "design.toml", "report.md"}
     proc = run("solve", write(tmp_path, GOOD, "good.toml"), "--out", tmp_path / "q", "--quiet", "--no-plot")
     assert proc.returncode == 0 and proc.stdout == ""
 
