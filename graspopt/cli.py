@@ -1060,8 +1060,8 @@ def _run_compare(args) -> int:
 
 def _configure_plot(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("result", metavar="FILE", type=Path,
-                        help="a result.json (graspopt solve), analysis.json (graspopt analyze) or compare.json "
-                             "(graspopt compare)")
+                        help="a result.json (graspopt solve), analysis.json (graspopt analyze), compare.json "
+                             "(graspopt compare) or a study folder (graspopt batch: its sweep figures, PNG)")
     _add_figure_options(parser)
 
 
@@ -1117,10 +1117,37 @@ def _plot_sources(path: Path, data: Any) -> tuple[str, Callable[[Any], list[tupl
     return "", lambda kit: _result_figures(kit, result)
 
 
+def _study_figures(args, folder: Path, directory: Path) -> list[Path]:
+    """The sweep figures of a study folder (``graspopt.batch.write_sweep_figures``), from its results database:
+    the plan is rebuilt from the problem and the ``[study]`` table the database records."""
+    batch = require("graspopt.batch", "batch studies")
+    from .study import plan_study
+
+    database = folder / batch.DATABASE_NAME
+    if not database.is_file():
+        raise CommandError(f"{folder}: a folder without a study's results database ({batch.DATABASE_NAME})",
+                           EXIT_INPUT)
+    try:
+        with batch.ResultStore(database, readonly=True) as store:
+            meta, rows = store.meta(), store.rows()
+        plan = plan_study(meta["problem"], source=meta.get("source"), study=meta["study"]["spec"])
+    except (KeyError, TypeError, ValueError, OSError) as exc:
+        raise CommandError(f"{database}: cannot read the study: {type(exc).__name__}: {exc}", EXIT_INPUT) from None
+    check_out_dir(directory)
+    return batch.write_sweep_figures(plan, rows, directory)
+
+
 def _run_plot(args) -> int:
     path = args.result
+    directory = args.out if args.out is not None else (path if path.is_dir() else path.parent)
+    if path.is_dir():
+        files = _study_figures(args, path, directory)
+        if not files:
+            raise CommandError(f"{path}: the study has no numeric swept parameter with results to draw")
+        info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
+        emit(args, {"ok": True, "command": "plot", "out": str(directory), "files": [str(f) for f in files]})
+        return EXIT_OK
     prefix, make = _plot_sources(path, _read_json_file(path))
-    directory = args.out if args.out is not None else path.parent
     files = _figures(args, directory, args.format, make, prefix=prefix)
     if not files:
         raise CommandError("no figure could be drawn")
@@ -1187,10 +1214,10 @@ register_command(
         graspopt certify results/flagship/result.json --json
     """)
 register_command(
-    "plot", help="redraw the figures of a result.json, analysis.json or compare.json", run=_run_plot,
+    "plot", help="redraw the figures of a result.json, analysis.json, compare.json or a study folder", run=_run_plot,
     configure=_configure_plot, problem_options=False,
-    description="Redraw the figures of a solve result, an analysis or a comparison (next to the file, or in "
-                "--out).",
+    description="Redraw the figures of a solve result, an analysis, a comparison (next to the file) or a batch "
+                "study (in its folder), or in --out.",
     examples="""
         graspopt plot results/flagship/result.json
         graspopt plot results/flagship/result.json --format pdf --out /tmp/figs

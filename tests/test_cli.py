@@ -606,3 +606,120 @@ def test_sigterm_while_a_file_is_written_removes_the_temporary_file(tmp_path, ca
     assert status == 143 and "terminated" in err
     assert sorted(p.name for p in out.iterdir()) == []  # neither result.json nor its temporary file
     assert signal.getsignal(signal.SIGTERM) is before  # the handler is restored after the command
+
+
+# ------------------------------------------------------------------------------- results as inputs (issue 14)
+
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from graspopt.results_io import location_unit, wrap_angle  # noqa: E402
+
+
+@given(st.floats(-1e4, 1e4, allow_nan=False))
+def test_wrap_angle_is_in_the_half_open_interval_and_a_whole_number_of_turns_away(angle):
+    wrapped = wrap_angle(angle)
+    assert -math.pi < wrapped <= math.pi
+    turns = (angle - wrapped) / (2 * math.pi)
+    assert abs(turns - round(turns)) < 1e-9
+    # the same direction: cos and sin agree
+    assert math.cos(wrapped) == pytest.approx(math.cos(angle), abs=1e-9)
+    assert math.sin(wrapped) == pytest.approx(math.sin(angle), abs=1e-9)
+
+
+def test_wrap_angle_at_the_ends():
+    assert wrap_angle(math.pi) == math.pi and wrap_angle(-math.pi) == math.pi and wrap_angle(0.0) == 0.0
+    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2, abs=1e-15)
+
+
+def test_location_unit_of_every_shape_kind():
+    """Arc-length shapes use m, the others an angle-like parameter: their period says which (a full turn is 2 pi
+    for an angle; the perimeter, in m, otherwise)."""
+    from graspopt.problem_file import load_problem
+
+    seen = set()
+    for source in sorted(PROBLEMS.glob("*.toml")) + sorted((PROBLEMS / "hard").glob("*.toml")):
+        problem = load_problem(source)
+        if problem.shape is None:
+            assert location_unit(None) is None
+            continue
+        unit = location_unit(problem.shape)
+        is_angle = math.isclose(problem.shape.period, 2 * math.pi, rel_tol=1e-12)
+        if problem.shape.kind in ("rounded_rectangle", "polygon"):
+            assert unit == "m", source
+        else:
+            assert unit == "rad" and is_angle, source
+        seen.add(problem.shape.kind)
+    assert {"ellipse", "rounded_rectangle"} <= seen
+
+
+def test_repr_and_html_of_a_result_an_analysis_and_a_comparison(tmp_path):
+    from graspopt import analyze, compare
+    from graspopt.result import SolveResult, design_problem
+
+    out = tmp_path / "o"
+    assert cli.main(["solve", str(write(tmp_path, GOOD, "good.toml")), "--out", str(out), "--no-plot", "-q"]) == 0
+    result = SolveResult.from_dict(read_json(out / "result.json"))
+    text = repr(result)
+    assert len(text) < 200 and "cli-two-fingers" in text and "optimal" in text and "stable=True" in text
+    assert f"{result.min_eigenvalue:.6g}" in text
+    page = result._repr_html_()
+    assert page.count("<tr>") == 1 + len(result.contacts)  # the header and one row per finger
+    for contact in result.contacts:
+        assert f"{contact.stiffness[0]:.6g}" in page and f"{contact.force[0]:.6g}" in page
+    report = analyze(design_problem(result), error_budget_samples=0)
+    assert len(repr(report)) < 200 and "stable=True" in repr(report)
+    assert report._repr_html_().count("<tr>") == (1 + len(report.checks)) + (1 + len(report.fingers))
+    comparison = compare(design_problem(result), multistart=1)
+    assert len(repr(comparison)) < 200 and "as_given=" in repr(comparison)
+    html = comparison._repr_html_()
+    assert html.count("<tr>") == 1 + len(comparison.designs)
+    assert f"{comparison.designs['as_given'].min_eigenvalue:.6g}" in html
+    # cells are escaped
+    from graspopt.results_io import html_table
+
+    assert html_table(["a<b"], [["<script>"]]) == ("<table><thead><tr><th>a&lt;b</th></tr></thead><tbody><tr>"
+                                                   "<td>&lt;script&gt;</td></tr></tbody></table>")
+
+
+def test_design_toml_round_trips_the_optimum_exactly(tmp_path):
+    """design.toml holds every optimized value with all its digits (repr of a float), so the design read back is the
+    returned grasp bit for bit."""
+    from graspopt.problem import finger_contact
+    from graspopt.result import SolveResult
+
+    out = tmp_path / "o"
+    assert cli.main(["solve", str(PROBLEMS / "flagship.toml"), "--out", str(out), "--no-plot", "-q",
+                     "--multistart", "2"]) == 0
+    result = SolveResult.from_dict(read_json(out / "result.json"))
+    design = load_problem(out / "design.toml")
+    for i, contact in enumerate(result.contacts):
+        again = finger_contact(design, i)
+        assert again.stiffness == contact.stiffness and again.force == contact.force
+        assert again.stiffness_angle == contact.stiffness_angle
+        np.testing.assert_allclose(again.position, contact.position, rtol=0, atol=1e-15)
+    assert design.constraints == result.problem.constraints and design.load == result.problem.load
+
+
+STUDY = GOOD.replace('name = "cli-two-fingers"', 'name = "cli-study"') + """
+[study]
+name = "cli-tiny-study"
+modes = ["as_given"]
+multistart = 1
+[[study.parameters]]
+path = "constraints.stiffness_budget"
+values = [2000.0, 3000.0]
+"""
+
+
+def test_plot_redraws_the_sweep_figures_of_a_study_folder(tmp_path):
+    pytest.importorskip("graspopt.batch")
+    folder = tmp_path / "study"
+    assert cli.main(["batch", str(write(tmp_path, STUDY, "study.toml")), "--out", str(folder), "-q"]) == 0
+    drawn = sorted(folder.glob("sweep_*.png"))
+    assert drawn, "batch drew no sweep figure"
+    first = {p.name: p.read_bytes() for p in drawn}
+    figs = tmp_path / "figs"
+    assert cli.main(["plot", str(folder), "--out", str(figs), "-q"]) == 0
+    assert {p.name: p.read_bytes() for p in sorted(figs.glob("sweep_*.png"))} == first  # the same figures
+    assert cli.main(["plot", str(tmp_path / "figs"), "-q"]) == 2  # a folder without a study

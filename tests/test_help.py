@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from graspopt import cli
+from graspopt.results_io import COMMAND_FILES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -172,3 +173,39 @@ def test_the_walker_sees_a_missing_docstring(monkeypatch):
                                        "docstrings (its owner is restructuring it)")
 def test_batch_methods_have_docstrings():
     assert not {m: n for m, n in undocumented().items() if m in UNDOCUMENTED_MODULES}
+
+
+# ------------------------------------------------------------------------------------- command lines in the docs
+
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def documented_command_lines() -> list[tuple[str, list[str]]]:
+    """``$ graspopt ...`` lines of the README and docs/*.md (comments after ``#`` dropped)."""
+    found = []
+    for path in DOCS:
+        for line in path.read_text(encoding="utf-8").splitlines():
+            match = re.match(r"^\$ graspopt (.*)$", line.strip())
+            if match:
+                found.append((f"{path.name}: {line.strip()}", shlex.split(match.group(1), comments=True)))
+    return found
+
+
+def test_documented_command_lines_parse_and_name_existing_problem_files():
+    lines = documented_command_lines()
+    assert len(lines) >= 10
+    parser = cli.build_parser()
+    bad = []
+    for where, words in lines:
+        if words[0] in KNOWN_BROKEN:
+            continue
+        try:
+            parser.parse_args(words)
+        except SystemExit:
+            bad.append(f"{where}: does not parse")
+        bad += [f"{where}: {w} does not exist" for w in words if w.startswith("problems/") and not (ROOT / w).exists()]
+        # a results path is one an earlier documented command writes: results/<problem name>/<file of a command>
+        for w in words:
+            if w.startswith("results/") and w.endswith((".json", ".toml")):
+                assert Path(w).name in {f for files in COMMAND_FILES.values() for f in files}, f"{where}: {w}"
+    assert not bad, "\n".join(bad)
