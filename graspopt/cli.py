@@ -832,7 +832,8 @@ def result_document(result, *, metadata: dict[str, Any], quality: Any = None,
     :meth:`graspopt.result.SolveResult.from_dict` reads it back."""
     from . import __version__
 
-    return {**result.to_dict(), "graspopt_version": __version__, "multistart_starts": result.multistart.n_starts,
+    return {**result.to_dict(), "units": UNITS, "graspopt_version": __version__,
+            "multistart_starts": result.multistart.n_starts,
             "quality": None if quality is None else quality.to_dict(), "metadata": metadata, "study": study}
 
 

@@ -23,7 +23,7 @@ from . import problem_file as _problem_file
 from .conventions import EQUILIBRIUM_RTOL, Status, force_scale, is_positive_definite, is_success
 from .model import Contact
 from .problem import Problem, Variable
-from .results_io import SCHEMA_VERSION, UNITS, html_table, location_unit, wrap_angle
+from .results_io import SCHEMA_VERSION, html_table, location_unit, wrap_angle
 
 __all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "design_problem", "STATUSES"]
 
@@ -369,9 +369,11 @@ class SolveResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible dict (numpy arrays -> nested lists, NaN -> None, inf -> "inf"), with the schema
-        version, the units of the keys, per finger every design value (:meth:`finger_values`) and the active
-        constraints' multipliers (:meth:`active_multipliers`); :meth:`from_dict` ignores these derived keys."""
-        data: dict[str, Any] = {"schema_version": SCHEMA_VERSION, "units": UNITS, "success": self.success,
+        version, per finger every design value (:meth:`finger_values`), the active constraints' multipliers
+        (:meth:`active_multipliers`) and ``stable``; :meth:`from_dict` ignores these derived keys. The units of the
+        keys (:data:`graspopt.results_io.UNITS`) are added to result.json by the command line, not to every stored
+        case of a study."""
+        data: dict[str, Any] = {"schema_version": SCHEMA_VERSION, "success": self.success,
                                 "stable": self.stable, "fingers": self.finger_values(),
                                 "active_multipliers": self.active_multipliers()}
         for f in fields(self):
