@@ -367,7 +367,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ProblemFileError as exc:
         if getattr(args, "json", False):
             print(json.dumps({"ok": False, "command": command.name, **exc.to_dict()}, indent=2))
-        _error(f"{exc}\n(nothing was written)" if command.name in ("solve", "analyze", "compare") else str(exc))
+        _error(f"{exc}\n(nothing was written)" if command.name in ("solve", "analyze", "compare", "certify")
+               else str(exc))
         return EXIT_INPUT
     except CommandError as exc:
         if getattr(args, "json", False):
