@@ -21,11 +21,13 @@ import numpy as np
 
 from . import problem_file as _problem_file
 from .conventions import EQUILIBRIUM_RTOL, Status, force_scale, is_positive_definite, is_success
+from .mechanics import sliding_margin
 from .model import Contact
 from .problem import Problem, Variable
 from .results_io import SCHEMA_VERSION, html_table, location_unit, wrap_angle
 
-__all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "design_problem", "STATUSES"]
+__all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "design_problem", "DESIGN_RTOL",
+           "STATUSES"]
 
 #: The status vocabulary of :class:`SolveResult` (mapped from IPOPT by ``graspopt.optimize.STATUS_TABLE``): the
 #: solver outcomes of :class:`graspopt.conventions.Status` (the study-only "invalid"/"failed" excluded).
@@ -96,9 +98,56 @@ def design_problem(result: SolveResult, *, name: str | None = None) -> Problem:
         if finger.location is not None:
             changes["location"] = Variable.fixed(t)
         fingers.append(replace(finger, **changes))
+    constraints, relaxed = _design_constraints(result)
     description = f"The optimized design of '{problem.name}' (status {result.status}), every value fixed"
-    return replace(problem, fingers=tuple(fingers), name=name or f"{problem.name}_design", description=description,
-                   source=None)
+    if relaxed:
+        description += (f"; {', '.join(relaxed)} set to the design's own value (met within the solver's "
+                         f"tolerance, {DESIGN_RTOL:g} relative)")
+    return replace(problem, fingers=tuple(fingers), constraints=constraints, name=name or f"{problem.name}_design",
+                   description=description, source=None)
+
+
+#: A constraint the returned point misses by at most this much (relative) is met within the solver's tolerance:
+#: :func:`design_problem` sets it to the design's own value, so that the fixed design is a valid problem file.
+DESIGN_RTOL = 1e-6
+
+
+_ABOVE, _BELOW = 1 + 1e-12, 1 - 1e-12  # clear of the design's value by more than a recomputation's rounding
+
+
+def _design_constraints(result: SolveResult):
+    """The problem's constraints, with those the design meets only within :data:`DESIGN_RTOL` (an active budget,
+    normal force, sliding margin or distance, a rounding error over its bound) set to the design's value."""
+    cons = result.problem.constraints
+    contacts = result.contacts
+    changes: dict[str, float] = {}
+
+    def near(value: float, bound: float, above: bool) -> bool:  # value misses the bound by rounding only
+        miss = value - bound if above else bound - value
+        return 0 < miss <= DESIGN_RTOL * max(abs(bound), abs(value))
+
+    normal = [-c.force[0] for c in contacts]
+    if normal and near(cons.min_normal_force, min(normal), above=True):
+        changes["min_normal_force"] = min(normal) * _BELOW
+    fmin = changes.get("min_normal_force", cons.min_normal_force)
+    if cons.stiffness_budget is not None:
+        total = sum(c.stiffness[0] + c.stiffness[1] for c in contacts)
+        if near(total, cons.stiffness_budget, above=True):
+            changes["stiffness_budget"] = total * _ABOVE
+    if cons.force_budget is not None:
+        total = sum(max(fmin, f) for f in normal)
+        if near(total, cons.force_budget, above=True):
+            changes["force_budget"] = total * _ABOVE
+    if cons.max_normal_force is not None and normal and near(max(normal), cons.max_normal_force, above=True):
+        changes["max_normal_force"] = max(normal) * _ABOVE
+    margins = [sliding_margin(c) for c in contacts if c.mode == "sliding"]
+    if margins and near(cons.sliding_margin, min(margins), above=True):
+        changes["sliding_margin"] = min(margins) - abs(min(margins)) * (1 - _BELOW)
+    if cons.min_contact_distance is not None and len(contacts) > 1:
+        closest = min(math.dist(a.position, b.position) for i, a in enumerate(contacts) for b in contacts[i + 1:])
+        if near(cons.min_contact_distance, closest, above=True):
+            changes["min_contact_distance"] = closest * _BELOW
+    return (replace(cons, **changes) if changes else cons), tuple(f"constraints.{k}" for k in changes)
 
 
 def _float_or_none(value: float) -> float | None:

@@ -723,3 +723,30 @@ def test_plot_redraws_the_sweep_figures_of_a_study_folder(tmp_path):
     assert cli.main(["plot", str(folder), "--out", str(figs), "-q"]) == 0
     assert {p.name: p.read_bytes() for p in sorted(figs.glob("sweep_*.png"))} == first  # the same figures
     assert cli.main(["plot", str(tmp_path / "figs"), "-q"]) == 2  # a folder without a study
+
+
+def test_design_toml_of_a_budget_met_within_the_solver_tolerance_loads(tmp_path):
+    """An active stiffness budget is met by the returned point only within IPOPT's tolerance: a sum 1e-9 over the
+    budget is still the optimum, and its design.toml must load (the budget set to the design's sum); a sum 1e-3
+    over is not met, and loading the design says so, naming the key."""
+    from dataclasses import replace
+
+    from graspopt.problem_file import ProblemFileError, problem_to_toml
+    from graspopt.result import SolveResult, design_problem
+
+    out = tmp_path / "o"
+    assert cli.main(["solve", str(write(tmp_path, GOOD, "good.toml")), "--out", str(out), "--no-plot", "-q"]) == 0
+    result = SolveResult.from_dict(read_json(out / "result.json"))
+    total = sum(c.stiffness[0] + c.stiffness[1] for c in result.contacts)  # hand sum: s_x + s_y of every finger
+    for excess, loads in ((1e-9, True), (1e-3, False)):
+        problem = result.problem.replace(constraints=replace(result.problem.constraints,
+                                                             stiffness_budget=total / (1 + excess)))
+        path = tmp_path / f"design-{excess:g}.toml"
+        path.write_text(problem_to_toml(design_problem(replace(result, problem=problem))))
+        if loads:
+            design = load_problem(path)
+            assert total <= design.constraints.stiffness_budget <= total * (1 + 1e-11)
+            assert "constraints.stiffness_budget set to the design's own value" in design.description
+        else:
+            with pytest.raises(ProblemFileError, match="constraints.stiffness_budget"):
+                load_problem(path)
