@@ -910,7 +910,7 @@ def certificate_document(certificate, *, metadata: dict[str, Any] | None = None)
 
 def _certificate_line(certificate) -> str:
     gap = "no NLP value to compare" if certificate.gap is None else f"gap (t* - NLP) / t* = {_g(certificate.gap, 3)}"
-    return (f"SDP certificate at the optimum's locations: {certificate.status}, t* = "
+    return (f"SDP certificate at the fixed locations and stiffness angles: {certificate.status}, t* = "
             f"{_g(certificate.min_eigenvalue, 6)} N/m; {gap}")
 
 
