@@ -4,7 +4,7 @@
 - :mod:`graspopt.study_store`: :class:`ResultStore` (the SQLite database), :class:`StudyLock`, the errors;
 - :mod:`graspopt.study_backends`: the local process pool and Dask;
 - :mod:`graspopt.study_worker`: :func:`run_chunk` (the worker side);
-- :mod:`graspopt.study_export`: :func:`export_csv`, :func:`sweep_series`.
+- :mod:`graspopt.study_export`: :func:`export_csv`, :func:`sweep_series` (1-D), :func:`sweep_grid` (2-D).
 
 The commands ``graspopt batch`` and ``graspopt export`` are in :mod:`graspopt.cli_study`; see docs/batch.md.
 """
@@ -12,7 +12,7 @@ The commands ``graspopt batch`` and ``graspopt export`` are in :mod:`graspopt.cl
 from __future__ import annotations
 
 from .conventions import Status
-from .study_export import export_csv, export_rows, sweep_series, user_float
+from .study_export import SweepGrid, export_csv, export_rows, sweep_grid, sweep_series, user_float
 from .study_runner import BatchSummary, run_study
 from .study_store import (
     DATABASE_NAME,
@@ -24,7 +24,7 @@ from .study_store import (
     StudyBusyError,
     StudyLock,
 )
-from .study_worker import design_values, run_chunk
+from .study_worker import design_values, quality_values, run_chunk
 
 __all__ = [
     "BatchError",
@@ -37,9 +37,12 @@ __all__ = [
     "run_study",
     "run_chunk",
     "design_values",
+    "quality_values",
     "export_csv",
     "export_rows",
     "sweep_series",
+    "sweep_grid",
+    "SweepGrid",
     "user_float",
     "DATABASE_NAME",
     "LOCK_NAME",

@@ -19,7 +19,7 @@ from .keypaths import parse_path
 from .problem_file import ProblemFileError
 from .results_io import results_dir, save_figure_atomic
 from .study import MAX_CASES, StudyPlan, load_study
-from .study_export import export_csv, sweep_series
+from .study_export import export_csv, sweep_grid, sweep_series
 from .study_runner import run_study
 from .study_store import DATABASE_NAME, BatchError, ResultStore
 
@@ -47,21 +47,48 @@ def _file_stem(label: str) -> str:
 
 
 def write_sweep_figures(plan: StudyPlan, rows: Sequence[Mapping[str, Any]], directory: str | Path) -> list[Path]:
-    """``sweep_<parameter>.png`` in ``directory`` for every numeric swept parameter with a successful case
-    (:func:`graspopt.study_export.sweep_series`, drawn by :func:`graspopt.plot.plot_sweep`); written atomically.
-    Returns the files."""
+    """The study's figures in ``directory``, drawn from its stored rows and written atomically; returns the files.
+
+    - a grid over exactly two numeric parameters (:func:`graspopt.study_export.sweep_grid`):
+      ``sweep_grid_<x>_<y>.png``, a heat map per mode, and ``sweep_lines_<x>_<y>.png``, lambda_min against x with
+      one line per value of y (:func:`graspopt.plot.plot_sweep_grid`);
+    - otherwise ``sweep_<parameter>.png`` for every numeric swept parameter with a successful case
+      (:func:`graspopt.study_export.sweep_series`, :func:`graspopt.plot.plot_sweep`; modes without data left out);
+    - ``quality_scatter.png``: lambda_min against Q1 over the cases (:func:`graspopt.plot.plot_quality_scatter`)
+      when some case has both.
+    """
     import matplotlib.pyplot as plt
 
-    from .plot import plot_sweep
+    from . import plot
+    from .plot_charts import quality_class
 
+    ids = {c.id for c in plan.cases}
+    rows = [r for r in rows if r["id"] in ids]
+    figures: list[tuple[Any, str]] = []
+    grid = sweep_grid(plan, rows)
+    if grid is not None:
+        values = {m: v for m, v in grid.values.items() if any(math.isfinite(x) for line in v for x in line)}
+        if values:
+            labels = {"xlabel": _axis_label(grid.x_label, grid.x_path),
+                      "ylabel": _axis_label(grid.y_label, grid.y_path)}
+            stem = f"{_file_stem(grid.x_label)}_{_file_stem(grid.y_label)}"
+            figures.append((plot.plot_sweep_grid(grid.x, grid.y, values, kind="heatmap", **labels),
+                            f"sweep_grid_{stem}.png"))
+            figures.append((plot.plot_sweep_grid(grid.x, grid.y, values, kind="lines", **labels),
+                            f"sweep_lines_{stem}.png"))
+    else:
+        by_label = {p.label: p for p in plan.study.parameters}
+        for label, series in sweep_series(plan, rows).items():
+            series = {m: s for m, s in series.items() if not all(math.isnan(b) for b in s[1])}
+            if series:
+                figures.append((plot.plot_sweep(None, series, xlabel=_axis_label(label, by_label[label].path)),
+                                f"sweep_{_file_stem(label)}.png"))
+    if any(quality_class(r) is not None and r.get("epsilon_l1") is not None for r in rows):
+        figures.append((plot.plot_quality_scatter(rows), "quality_scatter.png"))
     files = []
-    by_label = {p.label: p for p in plan.study.parameters}
-    for label, series in sweep_series(plan, rows).items():
-        if all(all(math.isnan(b) for b in s[1]) for s in series.values()):
-            continue
-        fig = plot_sweep(None, dict(series), xlabel=_axis_label(label, by_label[label].path))
+    for fig, name in figures:
         try:
-            files.append(save_figure_atomic(fig, Path(directory) / f"sweep_{_file_stem(label)}.png"))
+            files.append(save_figure_atomic(fig, Path(directory) / name))
         finally:
             plt.close(fig)
     return files

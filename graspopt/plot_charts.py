@@ -1,5 +1,5 @@
-"""Charts: eigenvalue bars, sensitivities, error budget, sweeps (1-D bands, 2-D heat maps) and the
-rolling-against-sliding comparison.
+"""Charts: eigenvalue bars, sensitivities, error budget, sweeps (1-D bands, 2-D heat maps), stability against
+wrench-space quality over a study, and the rolling-against-sliding comparison.
 
 Part of :mod:`graspopt.plot`, which re-exports the public names; the conventions are stated there.
 """
@@ -521,6 +521,96 @@ def plot_sweep_grid(x, y, values_by_mode: Mapping[str, Any], *, xlabel: str, yla
 # ----------------------------------------------------------------------------------------------------------
 # Rolling against sliding
 # ----------------------------------------------------------------------------------------------------------
+
+
+#: The classes of :func:`plot_quality_scatter`: name -> (legend text, colour, marker).
+QUALITY_CLASSES = {
+    "stable-closure": ("stable, force closure", OKABE_ITO["blue"], "o"),
+    "stable-no-closure": ("stable, NOT force closure", OKABE_ITO["vermillion"], "^"),
+    "unstable-closure": ("NOT stable, force closure", OKABE_ITO["orange"], "s"),
+    "unstable-no-closure": ("NOT stable, NOT force closure", OKABE_ITO["purple"], "D"),
+    "failed": ("solve unsuccessful", "0.45", "x"),
+}
+_EPSILON_LABELS = {"epsilon_l1": r"Ferrari-Canny $Q_1$ ($\epsilon_{L1}$, dimensionless)",
+                   "epsilon_linf": r"$Q_\infty$ ($\epsilon_{L\infty}$, dimensionless)"}
+
+
+def quality_class(row: Mapping[str, Any]) -> str | None:
+    """The class of a study row in :func:`plot_quality_scatter` (a key of :data:`QUALITY_CLASSES`), or None
+    when the row has no point to draw (no ``min_eigenvalue``, or no quality or stability stored)."""
+    if row.get("min_eigenvalue") is None or row.get("force_closure") is None:
+        return None
+    if not row.get("success"):
+        return "failed"
+    if row.get("stable") is None:
+        return None
+    return (f"{'stable' if row['stable'] else 'unstable'}-"
+            f"{'closure' if row['force_closure'] else 'no-closure'}")
+
+
+@styled
+def plot_quality_scatter(rows: Sequence[Mapping[str, Any]], *, metric: str = "epsilon_l1",
+                         ax: Axes | None = None) -> Figure:
+    """Stiffness stability against wrench-space quality over a study's cases: ``lambda_min`` of ``D H D`` (N/m,
+    y) against the Ferrari-Canny epsilon of the same design (x), one point per case.
+
+    Args:
+        rows: the study's rows (:meth:`graspopt.study_store.ResultStore.rows`: ``min_eigenvalue``, ``success``,
+            ``stable``, ``force_closure`` and ``metric`` read from each).
+        metric: ``"epsilon_l1"`` (Q1) or ``"epsilon_linf"`` (Q-infinity).
+        ax: axes to draw into.
+
+    Points are drawn per class (:data:`QUALITY_CLASSES`, gid ``quality-<class>``, legend right of the axes with
+    the count): successful cases by whether they are stable (:attr:`SolveResult.stable`) and in force closure,
+    unsuccessful solves grey crosses. The two classes where the measures disagree (stable but not in force
+    closure: the springs hold what friction alone cannot; in force closure but not stable) are named on the
+    figure with their counts (gid ``quality-disagreement``); cases without a point are counted there too.
+
+    Returns:
+        The figure.
+    """
+    if metric not in _EPSILON_LABELS:
+        raise GraspInputError("metric", metric, 'expected "epsilon_l1" or "epsilon_linf"')
+    if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence):
+        raise GraspInputError("rows", type(rows).__name__, "expected a sequence of study rows")
+    fig, ax = _figure_and_axes(ax, (5.6, 3.6))
+    points: dict[str, list[tuple[float, float]]] = {name: [] for name in QUALITY_CLASSES}
+    skipped = 0
+    for row in rows:
+        if not isinstance(row, Mapping):
+            raise GraspInputError("rows", type(row).__name__, "expected mappings (study rows)")
+        cls = quality_class(row)
+        eps = row.get(metric)
+        if cls is None or eps is None:
+            skipped += 1
+            continue
+        points[cls].append((float(eps), float(row["min_eigenvalue"])))
+    for name, (label, colour, marker) in QUALITY_CLASSES.items():
+        if not points[name]:
+            continue
+        xy = np.asarray(points[name], dtype=float)
+        collection = ax.scatter(xy[:, 0], xy[:, 1], c=colour, marker=marker, s=22,
+                                linewidths=1.2 if marker == "x" else 0.4,
+                                edgecolors=None if marker == "x" else "white",
+                                label=f"{label} ({len(xy)})", zorder=3)
+        collection.set_gid(f"quality-{name}")
+    ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
+    ax.axvline(0.0, color="0.6", lw=0.8, zorder=0)
+    ax.set_xlabel(_EPSILON_LABELS[metric])
+    ax.set_ylabel(r"$\lambda_{min}$ of $DHD$ (N/m)")
+    n_stable_open, n_closed_unstable = len(points["stable-no-closure"]), len(points["unstable-closure"])
+    note = (f"measures disagree: {n_stable_open} stable but not force closure, {n_closed_unstable} force "
+            "closure but not stable")
+    if skipped:
+        note += f"; {skipped} cases without a point"
+    ax.text(0.0, 1.02, note, transform=ax.transAxes, ha="left", va="bottom", fontsize=7,
+            gid="quality-disagreement")
+    if any(points.values()):
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no case with a point", transform=ax.transAxes, ha="center", va="center",
+                gid="no-data")
+    return fig
 
 
 def _comparison_designs(comparison):

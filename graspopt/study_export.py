@@ -2,7 +2,9 @@
 
 CSV columns (one row per stored case, plan order): ``id``; one column per varied value (its label), written as
 the user would write it (``0.3``, not ``0.30000000000000004``); ``mode``, ``status``, ``success``, ``stable``,
-``min_eigenvalue`` and ``eigenvalues[0..2]`` (N/m, eigenvalues of D H D); one column per free design variable
+``min_eigenvalue`` and ``eigenvalues[0..2]`` (N/m, eigenvalues of D H D); ``worst_case_min_eigenvalue`` (N/m, the
+guaranteed worst case of a ``[robust]`` case, else empty); the wrench-space quality of the design,
+``force_closure`` (0/1), ``epsilon_l1`` and ``epsilon_linf`` (dimensionless); one column per free design variable
 named by its key path (``fingers[1].stiffness[0]``, ``fingers[0].location``, ...; SI units); the multi-start
 summary, timings, worker, attempts and the error's last line.
 """
@@ -16,6 +18,7 @@ import os
 import stat
 import sys
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,9 +26,10 @@ from .results_io import atomic_open
 from .study import StudyPlan, _canonical_value
 from .study_store import BatchError, ResultStore, database_path, unreadable
 
-__all__ = ["export_csv", "export_rows", "sweep_series", "user_float"]
+__all__ = ["SweepGrid", "export_csv", "export_rows", "sweep_grid", "sweep_series", "user_float"]
 
 _LEADING = ("mode", "status", "success", "stable", "min_eigenvalue")
+_QUALITY = ("worst_case_min_eigenvalue", "force_closure", "epsilon_l1", "epsilon_linf")
 _TRAILING = ("n_starts", "n_reached_best", "starts_min", "starts_max", "solve_time", "build_time", "case_time",
              "worker", "finished_at", "attempts", "error")
 _N_EIGENVALUES = 3
@@ -86,7 +90,7 @@ def export_rows(meta: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> t
         design.extend(k for k in (row.get("design") or {}) if k not in design)
     formatters = {p: _varied_formatter([r["params"].get(p) for r in rows]) for p in paths}
     header = ["id", *[labels.get(p, p) for p in paths], *_LEADING,
-              *[f"eigenvalues[{i}]" for i in range(_N_EIGENVALUES)], *design, *_TRAILING]
+              *[f"eigenvalues[{i}]" for i in range(_N_EIGENVALUES)], *_QUALITY, *design, *_TRAILING]
     out = []
     for row in rows:
         error = (row.get("error") or "").strip().splitlines()
@@ -95,6 +99,7 @@ def export_rows(meta: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> t
         eig += [None] * (_N_EIGENVALUES - len(eig))
         out.append([row["id"], *[formatters[p](row["params"].get(p)) if p in row["params"] else "" for p in paths],
                     *[_cell(values.get(c)) for c in _LEADING], *[_cell(v) for v in eig[:_N_EIGENVALUES]],
+                    *[_cell(values.get(c)) for c in _QUALITY],
                     *[_cell((row.get("design") or {}).get(k)) for k in design],
                     *[_cell(values.get(c)) for c in _TRAILING]])
     return header, out
@@ -156,18 +161,69 @@ def export_csv(db_or_dir: str | os.PathLike, out: str | os.PathLike | None = Non
     return target
 
 
+def _varied(plan: StudyPlan) -> list:
+    """The study's parameters with at least two distinct values, in file order."""
+    return [p for p in plan.study.parameters if len({json.dumps(_canonical_value(v)) for v in p.values}) >= 2]
+
+
+def _numeric(parameter) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in parameter.values)
+
+
+@dataclass(frozen=True)
+class SweepGrid:
+    """A two-parameter grid study's best ``lambda_min`` per cell, what :func:`graspopt.plot.plot_sweep_grid` draws.
+
+    Attributes:
+        x_label, x_path, y_label, y_path: the two varied parameters (first and second in the file).
+        x, y: their distinct values, ascending.
+        values: mode -> ``len(y)`` rows of ``len(x)`` values: the largest min eigenvalue (N/m) of the successful
+            cases at ``(x[j], y[i])``, NaN where none succeeded.
+    """
+
+    x_label: str
+    x_path: str
+    y_label: str
+    y_path: str
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+    values: dict[str, tuple[tuple[float, ...], ...]]
+
+
+def sweep_grid(plan: StudyPlan, rows: Sequence[Mapping[str, Any]]) -> SweepGrid | None:
+    """The :class:`SweepGrid` of a ``combine = "grid"`` study with exactly two varied parameters, both numeric,
+    from the stored rows of the plan's cases; None for any other study (see :func:`sweep_series`)."""
+    varied = _varied(plan)
+    if plan.study.combine != "grid" or len(varied) != 2 or not all(_numeric(p) for p in varied):
+        return None
+    px, py = varied
+    ids = {c.id for c in plan.cases}
+    xs = tuple(sorted({float(v) for v in px.values}))
+    ys = tuple(sorted({float(v) for v in py.values}))
+    best: dict[tuple[str, float, float], float] = {}
+    for r in rows:
+        if r["id"] not in ids or not r.get("success") or r.get("min_eigenvalue") is None:
+            continue
+        key = (r["mode"], float(r["params"][px.path]), float(r["params"][py.path]))
+        best[key] = max(best.get(key, -math.inf), float(r["min_eigenvalue"]))
+    values = {mode: tuple(tuple(best.get((mode, x, y), math.nan) for x in xs) for y in ys)
+              for mode in plan.study.modes}
+    return SweepGrid(px.label, px.path, py.label, py.path, xs, ys, values)
+
+
 def sweep_series(plan: StudyPlan, rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, tuple[list, ...]]]:
     """Per swept parameter (label) with numeric values, per mode: ``(x, best, lo, hi)`` lists over the parameter's
     values, from the stored rows of the plan's cases. At each x: ``best`` = the largest min eigenvalue (N/m) of the
     successful cases there (over the other parameters' values), ``lo``/``hi`` = the lowest/highest min eigenvalue
-    reached by a successful start of any of those cases. NaN where no case at x succeeded."""
+    reached by a successful start of any of those cases. NaN where no case at x succeeded.
+
+    The series of a one-parameter (or ``zip``) study; in a grid over several parameters ``lo``/``hi`` span the
+    other parameters' values too, so two-parameter grids are drawn from :func:`sweep_grid` instead."""
     ids = {c.id for c in plan.cases}
     rows = [r for r in rows if r["id"] in ids]
     series: dict[str, dict[str, tuple[list, ...]]] = {}
-    for p in plan.study.parameters:
-        if len({json.dumps(_canonical_value(v)) for v in p.values}) < 2:
-            continue
-        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in p.values):
+    for p in _varied(plan):
+        if not _numeric(p):
             continue
         per_mode: dict[str, tuple[list, ...]] = {}
         for mode in plan.study.modes:

@@ -39,8 +39,9 @@ __all__ = [
 
 DATABASE_NAME = "study.sqlite"
 LOCK_NAME = "study.lock"
-#: 2: the ``stable``, ``design`` and ``eigenvalues`` columns (added in place to a version-1 database)
-SCHEMA_VERSION = 2
+#: 2: the ``stable``, ``design`` and ``eigenvalues`` columns; 3: ``force_closure``, ``epsilon_l1``,
+#: ``epsilon_linf`` and ``worst_case_min_eigenvalue`` (each added in place to an older database, NULL in its rows)
+SCHEMA_VERSION = 3
 
 
 class BatchError(Exception):
@@ -65,8 +66,9 @@ class CorruptStoreError(BatchError):
 
 #: Columns of the ``cases`` table written by a run, in order.
 CASE_COLUMNS = ("id", "case_index", "params", "mode", "status", "success", "stable", "min_eigenvalue",
-                "eigenvalues", "design", "n_starts", "n_reached_best", "starts_min", "starts_max", "solve_time",
-                "build_time", "case_time", "worker", "started_at", "finished_at", "error", "result", "run_id")
+                "worst_case_min_eigenvalue", "force_closure", "epsilon_l1", "epsilon_linf", "eigenvalues",
+                "design", "n_starts", "n_reached_best", "starts_min", "starts_max", "solve_time", "build_time",
+                "case_time", "worker", "started_at", "finished_at", "error", "result", "run_id")
 #: JSON columns decoded by :meth:`ResultStore.rows`.
 _JSON_COLUMNS = ("params", "eigenvalues", "design")
 
@@ -81,6 +83,10 @@ CREATE TABLE IF NOT EXISTS cases (
     success INTEGER,              -- 1 when the solve succeeded (graspopt.result.SolveResult.success)
     stable INTEGER,               -- 1 when the returned grasp is a stable equilibrium (SolveResult.stable)
     min_eigenvalue REAL,          -- N/m, lambda_min of D H D at the solution (NULL without a point)
+    worst_case_min_eigenvalue REAL, -- N/m, guaranteed worst case over the [robust] box (NULL: not robust)
+    force_closure INTEGER,        -- 1 when the design is in force closure (graspopt.quality.grasp_quality)
+    epsilon_l1 REAL,              -- Ferrari-Canny Q1 of the design (dimensionless; 0 without force closure)
+    epsilon_linf REAL,            -- Q-infinity of the design (dimensionless; 0 without force closure)
     eigenvalues TEXT,             -- JSON: ascending eigenvalues of D H D (N/m)
     design TEXT,                  -- JSON: key path of each free design variable -> its value (SI units)
     n_starts INTEGER,
@@ -105,8 +111,9 @@ CREATE TABLE IF NOT EXISTS runs (
     chunk_size INTEGER, planned INTEGER, pending INTEGER, stored INTEGER, failed INTEGER, outcome TEXT
 );
 """
-#: Columns added after schema version 1, with their SQL type.
-_ADDED_COLUMNS = {"stable": "INTEGER", "eigenvalues": "TEXT", "design": "TEXT"}
+#: Columns added after schema version 1, with their SQL type (added to an older database when opened).
+_ADDED_COLUMNS = {"stable": "INTEGER", "eigenvalues": "TEXT", "design": "TEXT", "worst_case_min_eigenvalue": "REAL",
+                  "force_closure": "INTEGER", "epsilon_l1": "REAL", "epsilon_linf": "REAL"}
 _TABLES = {"meta", "cases", "runs"}
 
 
@@ -273,12 +280,17 @@ class ResultStore:
     def rows(self, *, with_result: bool = False) -> list[dict[str, Any]]:
         """Every stored case in plan order: the ``cases`` columns, with ``params`` (key path -> value),
         ``design`` (key path of each free design variable -> value) and ``eigenvalues`` decoded from JSON;
-        ``result`` (the solve's JSON text) only with ``with_result``."""
+        ``result`` (the solve's JSON text) only with ``with_result``. A column that an older database opened
+        read-only lacks is None in every row."""
         columns = [c for c in (*CASE_COLUMNS, "attempts") if with_result or c != "result"]
         out = []
         with self._reading():
-            for values in self.conn.execute(f"SELECT {', '.join(columns)} FROM cases ORDER BY case_index, id"):
-                row = dict(zip(columns, values, strict=True))
+            have = {r[1] for r in self.conn.execute("PRAGMA table_info(cases)")}
+            missing = {c: None for c in columns if c not in have}  # an older database opened read-only
+            present = [c for c in columns if c in have]
+            for values in self.conn.execute(f"SELECT {', '.join(present)} FROM cases ORDER BY case_index, id"):
+                row = {**missing, **dict(zip(present, values, strict=True))}
+                row = {c: row[c] for c in columns}
                 for name in _JSON_COLUMNS:
                     if row[name] is not None:
                         row[name] = json.loads(row[name])

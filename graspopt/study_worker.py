@@ -27,7 +27,7 @@ from .keypaths import format_path
 from .problem_file import ProblemFileError
 from .study import Case, case_problem
 
-__all__ = ["run_chunk", "run_case", "design_values", "design_key_path", "solve_case_problem"]
+__all__ = ["run_chunk", "run_case", "design_values", "design_key_path", "quality_values", "solve_case_problem"]
 
 #: Worker-global cache: problem structure key -> GraspOptimizer (built once per worker process and structure).
 _OPTIMIZERS: dict[Any, Any] = {}
@@ -101,9 +101,38 @@ def _optimizer_for(problem) -> tuple[Any, float]:
 
 
 def solve_case_problem(problem, multistart: int | None):
-    """Solve one case's problem with the worker's cached optimizer: ``(SolveResult, build time in s)``."""
+    """Solve one case's problem: ``(SolveResult, build time in s)``. A problem with a ``[robust]`` table goes
+    through the dispatcher :func:`graspopt.solving.solve` (the worst-case design of :mod:`graspopt.robust`, its
+    NLP built per case: its build time is in the result's timings, 0 here); any other with the worker's cached
+    optimizer."""
+    if getattr(problem, "robust", None) is not None:
+        from .solving import solve
+
+        return solve(problem, multistart=multistart), 0.0
     opt, build_time = _optimizer_for(problem)
     return opt.solve(problem, multistart=multistart), build_time
+
+
+def quality_values(result) -> dict[str, Any]:
+    """``force_closure`` (0/1), ``epsilon_l1`` and ``epsilon_linf`` (dimensionless) of the returned design
+    (:func:`graspopt.quality.grasp_quality` with each contact's own friction coefficient, a sliding contact
+    contributing its normal only, and the result's L_c), as :func:`graspopt.analysis.analyze` reports them; all
+    None without contacts or when a rolling contact's friction coefficient is unknown."""
+    from .quality import grasp_quality
+
+    empty = {"force_closure": None, "epsilon_l1": None, "epsilon_linf": None}
+    contacts = result.contacts
+    if not contacts or any(c.friction is None and c.mode != "sliding" for c in contacts):
+        return empty
+    quality = grasp_quality(contacts, [c.friction or 0.0 for c in contacts],
+                            characteristic_length=result.characteristic_length)
+    return {"force_closure": int(bool(quality.force_closure)), "epsilon_l1": _finite_or_none(quality.epsilon_l1),
+            "epsilon_linf": _finite_or_none(quality.epsilon_linf)}
+
+
+def _robust_value(result) -> float | None:
+    robust = getattr(result, "robust", None)
+    return None if robust is None else _finite_or_none(robust.worst_case_min_eigenvalue)
 
 
 def design_key_path(finger: int, name: str, component: int | None = None) -> str:
@@ -174,6 +203,8 @@ def run_case(context: Mapping[str, Any], case: Mapping[str, Any]) -> dict[str, A
             success=int(bool(result.success)),
             stable=int(bool(result.stable)),
             min_eigenvalue=_finite_or_none(result.min_eigenvalue),
+            worst_case_min_eigenvalue=_robust_value(result),
+            **quality_values(result),
             eigenvalues=_json([_finite_or_none(v) for v in result.eigenvalues]),
             design=_json(design_values(result)),
             n_starts=int(ms.n_starts),
@@ -186,7 +217,8 @@ def run_case(context: Mapping[str, Any], case: Mapping[str, Any]) -> dict[str, A
             error=None if result.success else (result.diagnosis or result.message or None),
         )
     except Exception as exc:  # noqa: BLE001 - a failing case is recorded with its traceback, the study goes on
-        for key in ("stable", "min_eigenvalue", "eigenvalues", "design", "result"):
+        for key in ("stable", "min_eigenvalue", "worst_case_min_eigenvalue", "force_closure", "epsilon_l1",
+                    "epsilon_linf", "eigenvalues", "design", "result"):
             row.pop(key, None)
         row.update(status=Status.FAILED.value, success=0, error="".join(traceback.format_exception(exc)).strip())
     finally:

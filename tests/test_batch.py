@@ -778,34 +778,41 @@ def test_export_out_replaces_only_a_regular_file(reference, tmp_path, capsys):
 # ----------------------------------------------------------------------------------------------------- figures
 
 def test_cli_draws_the_sweep_figures_from_the_stored_rows(study_file, reference, tmp_path, monkeypatch):
-    """The CLI asks graspopt.plot.plot_sweep for the figures; the numbers drawn are the stored ones (checked
-    against plain sqlite3 rows, by hand: the best min eigenvalue over the other parameter at each value)."""
+    """A grid over two parameters: the CLI asks graspopt.plot.plot_sweep_grid for a heat map (no band that would
+    span the other parameter); its cells are the stored values (plain sqlite3 rows, one case per cell and mode)."""
+    import numpy as np
+
     import graspopt.plot as plot
 
     _, _, ref_rows, ref_dir = reference
     shutil.copy(ref_dir / DATABASE_NAME, tmp_path / DATABASE_NAME)
     drawn = []
-    real = plot.plot_sweep
+    real = plot.plot_sweep_grid
 
     def spy(*args, **kwargs):
-        drawn.append(real(*args, **kwargs))
-        return drawn[-1]
+        drawn.append((kwargs["kind"], real(*args, **kwargs)))
+        return drawn[-1][1]
 
-    monkeypatch.setattr(plot, "plot_sweep", spy)
+    monkeypatch.setattr(plot, "plot_sweep_grid", spy)
     assert cli.main(["batch", str(study_file), "--out", str(tmp_path), "--quiet"]) == 0  # all stored: no solve
     names = sorted(p.name for p in tmp_path.glob("sweep_*.png"))
-    assert names == ["sweep_finger_defaults.friction.png", "sweep_object.semi_axes_1.png"]
+    stem = "finger_defaults.friction_object.semi_axes_1"
+    assert names == [f"sweep_grid_{stem}.png", f"sweep_lines_{stem}.png"]
     for name in names:
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert len(drawn) == 2
-    fig = drawn[0]  # finger_defaults.friction, the first parameter
-    lines = {line.get_gid(): line for ax in fig.axes for line in ax.get_lines() if line.get_gid()}
+    assert [k for k, _ in drawn] == ["heatmap", "lines"]
+    heat = drawn[0][1]
+    xs = sorted({json.loads(r["params"])["finger_defaults.friction"] for r in ref_rows.values()})
+    ys = [0.025, 0.03, 0.035]
     for mode in ("as_given", "sliding"):
-        line = lines[f"sweep-{mode}"]
-        xs = sorted({json.loads(r["params"])["finger_defaults.friction"] for r in ref_rows.values()})
-        expected = [max(r["min_eigenvalue"] for r in ref_rows.values() if r["mode"] == mode
-                        and json.loads(r["params"])["finger_defaults.friction"] == x) for x in xs]
-        assert list(line.get_xdata()) == xs and list(line.get_ydata()) == expected
+        [mesh] = [c for ax in heat.axes for c in ax.collections if c.get_gid() == f"sweep-grid-{mode}"]
+        expected = np.full((len(ys), len(xs)), np.nan)
+        for r in ref_rows.values():
+            if r["mode"] == mode:
+                p = json.loads(r["params"])
+                expected[ys.index(p["object.semi_axes[1]"]), xs.index(p["finger_defaults.friction"])] = \
+                    r["min_eigenvalue"]
+        assert np.array_equal(np.asarray(mesh.get_array()).reshape(expected.shape), expected)
 
 
 def test_a_version_1_database_gets_the_new_columns(reference, tmp_path):
@@ -832,7 +839,7 @@ def test_a_version_1_database_gets_the_new_columns(reference, tmp_path):
         else:
             assert row["stable"] == ref_rows[case.id]["stable"] and row["design"] == ref_rows[case.id]["design"]
     with ResultStore(database, readonly=True) as store:
-        assert store.meta()["schema_version"] == 2
+        assert store.meta()["schema_version"] == 3
 
 
 def test_study_modules_import_only_downwards():
