@@ -279,3 +279,29 @@ def test_quality_scatter_marks_disagreement_and_failures():
     with pytest.raises(GraspInputError, match="rows"):
         plot_quality_scatter({"a": 1})
     assert math.isfinite(sum(x for x, _ in got["quality-stable-closure"]))
+
+
+# ------------------------------------------------------------------------------------------------ robust cases
+
+def test_a_robust_case_is_solved_by_the_dispatcher():
+    """A study of a problem with [robust]: each case is the worst-case design of graspopt.solve (the dispatcher),
+    not the nominal optimum; its guaranteed worst case is stored."""
+    import graspopt
+    from graspopt.batch import run_chunk
+
+    root = Path(__file__).parents[1]
+    raw = tomllib.loads((root / "problems" / "robust_top_heavy.toml").read_text(encoding="utf-8"))
+    raw["robust"] = {"tolerances": {"stiffness_x": "5%", "stiffness_y": "5%"}, "n_samples": 200}
+    plan = plan_study(raw, study={"multistart": 1, "parameters": [{"path": "load.force[1]", "values": [-19.62]}]})
+    [row] = run_chunk({"problem": plan.problem, "multistart": 1}, [plan.cases[0].to_dict()])
+    problem = plan.problem_for(plan.cases[0])
+    assert problem.robust is not None
+    direct = graspopt.solve(problem, multistart=1)
+    assert direct.robust is not None
+    assert row["status"] == direct.status and row["success"] == 1
+    assert row["worst_case_min_eigenvalue"] == pytest.approx(direct.robust.worst_case_min_eigenvalue, rel=1e-9)
+    assert row["min_eigenvalue"] == pytest.approx(direct.min_eigenvalue, rel=1e-9)
+    # the nominal optimum of the same problem is another design: a larger nominal, a smaller worst case
+    nominal = graspopt.optimize.solve(problem.replace(robust=None), multistart=1)
+    assert nominal.min_eigenvalue > row["min_eigenvalue"] + 1.0
+    assert row["worst_case_min_eigenvalue"] < row["min_eigenvalue"]
