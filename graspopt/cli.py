@@ -35,7 +35,6 @@ import math
 import os
 import signal
 import sys
-import tempfile
 import tomllib
 import traceback
 from collections.abc import Callable, Iterator, Sequence
@@ -43,7 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from . import cli_study
+from . import cli_study, results_io
 from .keypaths import KeyPathError, parse_path
 from .model import GraspInputError
 from .problem_file import ProblemFile, ProblemFileError, load_problem_file, problem_to_toml
@@ -171,35 +170,12 @@ def _out_path(text: str) -> Path:
 
 
 def check_out_dir(directory: Path) -> None:
-    """Refuse (exit 2, naming the path) an output folder that cannot be written, before anything is solved: an
-    existing non-folder, a path below a file, a dangling symlink, a name component too long, a folder (or the
-    nearest existing parent) that is not writable or on a read-only file system."""
-    directory = Path(directory)
-    text = str(directory)
-
-    def fail(reason: str) -> None:
-        raise CommandError(f"--out {text}: {reason}", EXIT_INPUT)
-
-    for part in directory.parts:
-        if len(os.fsencode(part)) > 255:
-            fail(f"the name {part[:20]!r}... is {len(os.fsencode(part))} bytes long, more than a file system "
-                 "allows (255)")
-    node = directory
-    while not os.path.exists(node):
-        if os.path.islink(node):
-            fail(f"{node} is a symbolic link to {os.readlink(node)!r}, which does not exist")
-        if node.parent == node:
-            break
-        node = node.parent
-    if not node.is_dir():
-        fail("exists and is not a folder" if node == directory else f"{node} is a file, not a folder")
-    where = "the folder" if node == directory else str(node)
-    if not os.access(node, os.W_OK | os.X_OK):
-        fail(f"{where} is not writable (permissions or a read-only file system)")
-    try:  # access() says yes to root even where nothing can be created: try it
-        os.rmdir(tempfile.mkdtemp(dir=node, prefix=".graspopt-probe-"))
-    except OSError as exc:
-        fail(f"cannot create anything in {where}: {exc.strerror or exc}")
+    """Refuse (exit 2, naming the path) an output folder that cannot be written, before anything is solved
+    (:func:`graspopt.results_io.check_out_dir`)."""
+    try:
+        results_io.check_out_dir(directory)
+    except results_io.OutDirError as exc:
+        raise CommandError(str(exc), EXIT_INPUT) from None
 
 
 class _Terminated(BaseException):

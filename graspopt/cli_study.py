@@ -17,7 +17,7 @@ from typing import Any
 from .conventions import Status
 from .keypaths import parse_path
 from .problem_file import ProblemFileError
-from .results_io import results_dir, save_figure_atomic
+from .results_io import OutDirError, check_out_dir, results_dir, save_figure_atomic
 from .study import MAX_CASES, StudyPlan, load_study
 from .study_export import export_csv, sweep_grid, sweep_series
 from .study_runner import run_study
@@ -179,6 +179,11 @@ def _run_batch(args) -> int:
         _emit(args, {"ok": False, "command": "batch", **exc.to_dict()})
         return 2
     directory = results_dir(plan.study.name, args.out)
+    try:
+        if not args.dry_run:  # as solve's --out: refused before any case runs, exit 2 naming the path
+            check_out_dir(directory)
+    except OutDirError as exc:
+        return _fail(args, "batch", BatchError(str(exc)))
     try:
         if args.dry_run:
             return _dry_run(args, plan, directory)

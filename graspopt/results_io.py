@@ -28,6 +28,8 @@ import numpy as np
 
 __all__ = [
     "DEFAULT_RESULTS_ROOT",
+    "OutDirError",
+    "check_out_dir",
     "results_dir",
     "atomic_open",
     "write_bytes_atomic",
@@ -55,6 +57,45 @@ def results_dir(problem: Any, out: str | os.PathLike | None = None) -> Path:
     if not name or Path(name).name != name or name in (".", ".."):
         raise ValueError(f"problem name {name!r} cannot name a results folder")
     return DEFAULT_RESULTS_ROOT / name
+
+
+class OutDirError(ValueError):
+    """An output folder that cannot be written; the message names the path (``--out <path>: <reason>``)."""
+
+
+def check_out_dir(directory: str | os.PathLike) -> None:
+    """Refuse (:class:`OutDirError`, naming the path) an output folder that cannot be written, before anything is
+    solved: ``''``, an existing non-folder, a path below a file, a dangling symlink, a name component too long, a
+    folder (or the nearest existing parent) that is not writable or on a read-only file system. Creates nothing
+    (a probe folder is made and removed again)."""
+    text = os.fspath(directory)
+
+    def fail(reason: str) -> None:
+        raise OutDirError(f"--out {text}: {reason}")
+
+    if not text:
+        fail("expected a folder path, got ''")
+    directory = Path(directory)
+    for part in directory.parts:
+        if len(os.fsencode(part)) > 255:
+            fail(f"the name {part[:20]!r}... is {len(os.fsencode(part))} bytes long, more than a file system "
+                 "allows (255)")
+    node = directory
+    while not os.path.exists(node):
+        if os.path.islink(node):
+            fail(f"{node} is a symbolic link to {os.readlink(node)!r}, which does not exist")
+        if node.parent == node:
+            break
+        node = node.parent
+    if not node.is_dir():
+        fail("exists and is not a folder" if node == directory else f"{node} is a file, not a folder")
+    where = "the folder" if node == directory else str(node)
+    if not os.access(node, os.W_OK | os.X_OK):
+        fail(f"{where} is not writable (permissions or a read-only file system)")
+    try:  # access() says yes to root even where nothing can be created: try it
+        os.rmdir(tempfile.mkdtemp(dir=node, prefix=".graspopt-probe-"))
+    except OSError as exc:
+        fail(f"cannot create anything in {where}: {exc.strerror or exc}")
 
 
 def _umask() -> int:

@@ -519,6 +519,8 @@ def test_out_is_validated_before_solving(tmp_path, capsys, no_solving):
 
 def test_out_not_writable_is_refused(tmp_path, capsys, no_solving, monkeypatch):
     """A read-only file system (or a folder without write permission) answers no to creating anything."""
+    import graspopt.results_io
+
     good = write(tmp_path, GOOD, "good.toml")
     folder = tmp_path / "ro"
     folder.mkdir()
@@ -526,7 +528,7 @@ def test_out_not_writable_is_refused(tmp_path, capsys, no_solving, monkeypatch):
     def read_only(*args, **kwargs):
         raise OSError(30, "Read-only file system")
 
-    monkeypatch.setattr(cli.tempfile, "mkdtemp", read_only)
+    monkeypatch.setattr(graspopt.results_io.tempfile, "mkdtemp", read_only)  # check_out_dir lives there
     status, _, err = in_process(capsys, "solve", good, "--out", folder / "sub")
     assert status == 2 and f"--out {folder / 'sub'}" in err and "Read-only file system" in err
     monkeypatch.setattr(cli.os, "access", lambda *args, **kwargs: False)

@@ -305,3 +305,43 @@ def test_a_robust_case_is_solved_by_the_dispatcher():
     nominal = graspopt.optimize.solve(problem.replace(robust=None), multistart=1)
     assert nominal.min_eigenvalue > row["min_eigenvalue"] + 1.0
     assert row["worst_case_min_eigenvalue"] < row["min_eigenvalue"]
+
+
+# ------------------------------------------------------------------------------------------------ batch --out
+
+def test_batch_out_is_validated_before_any_case_runs(tmp_path, capsys, monkeypatch):
+    from graspopt import cli as cli_module
+    from graspopt import study_worker
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("a case ran before --out was validated")
+
+    monkeypatch.setattr(study_worker, "run_chunk", forbidden)
+    monkeypatch.setattr("graspopt.study_runner.run_study", forbidden)
+    monkeypatch.setattr("graspopt.cli_study.run_study", forbidden)
+    study_file = tmp_path / "grid.toml"
+    study_file.write_text(PROBLEM + GRID, encoding="utf-8")
+    a_file = tmp_path / "a_file"
+    a_file.write_text("keep me\n")
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "nowhere")
+    cases = {
+        str(a_file): "exists and is not a folder",
+        str(a_file / "below"): "is a file, not a folder",
+        str(dangling): "which does not exist",
+        str(tmp_path / ("x" * 300)): "more than a file system allows",
+    }
+    for out, fragment in cases.items():
+        status = cli_module.main(["batch", str(study_file), "--out", out])
+        err = capsys.readouterr().err
+        assert status == 2, (out, err)
+        assert f"--out {out}" in err and fragment in err and "Traceback" not in err, err
+    assert cli_module.main(["batch", str(study_file), "--out", ""]) == 2
+    assert a_file.read_text() == "keep me\n" and not (tmp_path / "nowhere").exists()
+    # the function is the io layer's, and still importable from graspopt.cli
+    from graspopt.results_io import OutDirError, check_out_dir
+
+    with pytest.raises(OutDirError, match="exists and is not a folder"):
+        check_out_dir(a_file)
+    with pytest.raises(cli_module.CommandError):
+        cli_module.check_out_dir(a_file)
