@@ -55,6 +55,7 @@ cluster-projected derivative ``V_c^T D dH D V_c``) are reported instead.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -64,8 +65,12 @@ import casadi as ca
 import numpy as np
 
 from .conventions import default_characteristic_length, scaling_matrix
+from .keypaths import format_path
 from .mechanics import contact_terms, is_symbolic, load_terms, sliding_margin_terms, to_casadi
 from .model import Contact, GraspInputError, Load
+
+#: the older spelling of a finger's row label, ``finger[k].`` (read by :meth:`GraspSensitivity.index`)
+_OLD_FINGER_LABEL = re.compile(r"^finger\[(\d+)\]\.")
 
 __all__ = [
     "PARAMETERS",
@@ -361,7 +366,8 @@ def _eigen_clusters(eigenvalues: np.ndarray, tolerance: float) -> list[list[int]
 class GraspSensitivity:
     """Sensitivities of a grasp's G, H, each finger's s'22 and the eigenvalues of ``D H D``.
 
-    Rows are the parameters: every applicable parameter of every finger (label ``finger[k].<name>``), then the
+    Rows are the parameters: every applicable parameter of every finger (label ``fingers[k].<name>``, 0-based, the
+    key-path spelling of the problem files, :func:`graspopt.keypaths.format_path`), then the
     load's (``load.<name>``, names of :data:`LOAD_PARAMETERS` without the ``load_`` prefix).
 
     Attributes:
@@ -409,8 +415,10 @@ class GraspSensitivity:
         return bool(self.repeated[0])
 
     def index(self, label: str) -> int:
+        """The row of ``label`` (``fingers[k].<name>``; the older ``finger[k].<name>`` is read as the same row)."""
         try:
-            return self.labels.index(label)
+            return self.labels.index(_OLD_FINGER_LABEL.sub(r"fingers[\1].", label) if isinstance(label, str)
+                                     else label)
         except ValueError:
             raise GraspInputError("label", label, "no such sensitivity row") from None
 
@@ -479,7 +487,7 @@ def grasp_sensitivities(contacts: Sequence[Contact], load: Load | None = None, *
         G += sens.G
         H += sens.H
         for i, name in enumerate(sens.parameters):
-            labels.append(f"finger[{k}].{name}")
+            labels.append(format_path("fingers", k, name))
             fingers.append(k)
             names.append(name)
             values.append(sens.values[i])

@@ -112,7 +112,7 @@ def test_report_serializes_to_strict_json_and_text_has_units():
     back = json.loads(text)
     assert back["stable"] is False and back["min_eigenvalue_N_per_m"] == pytest.approx(report.min_eigenvalue)
     assert back["characteristic_length_m"] == pytest.approx(0.03)
-    assert back["sensitivities"]["rows"][0]["label"] == "finger[0].object_curvature"
+    assert back["sensitivities"]["rows"][0]["label"] == "fingers[0].object_curvature"
     assert back["error_budget"]["monte_carlo"]["n_samples"] == 200
     assert len(back["fingers"]) == 2 and back["fingers"][1]["sliding_ok"] is True
     txt = report.to_text()
@@ -241,15 +241,15 @@ def test_error_budget_hand_case():
     v_x and, exactly, lambda_min(s_x0 + delta) = 400 + delta while x stays the minimum. A +-10 % tolerance on
     finger 0's s_x (20 N/m) therefore loses exactly 20 N/m in the worst case, linearly."""
     grasp, load = block(sx=200.0, sy=300.0)
-    budget = error_budget(grasp, load, tolerances={"finger[0].stiffness_x": "10%"}, n_samples=500, seed=3)
+    budget = error_budget(grasp, load, tolerances={"fingers[0].stiffness_x": "10%"}, n_samples=500, seed=3)
     assert budget.min_eigenvalue == pytest.approx(400.0, rel=1e-13)
-    assert len(budget.items) == 1 and budget.items[0].label == "finger[0].stiffness_x"
+    assert len(budget.items) == 1 and budget.items[0].label == "fingers[0].stiffness_x"
     assert budget.items[0].tolerance == pytest.approx(20.0) and budget.items[0].derivative == pytest.approx(1.0)
     assert budget.worst_case_loss == pytest.approx(20.0, rel=1e-12)
     assert budget.predicted_std == pytest.approx(20.0 / math.sqrt(3), rel=1e-12)
     assert budget.mc_loss_max <= 20.0 * (1 + 1e-12) and budget.mc_loss_max >= 19.0
     assert budget.mc_linearization_error <= 1e-9
-    assert budget.n_invalid == 0 and budget.dominant == ("finger[0].stiffness_x",)
+    assert budget.n_invalid == 0 and budget.dominant == ("fingers[0].stiffness_x",)
 
 
 @pytest.mark.parametrize("modes", [("rolling", "rolling", "rolling"), ("rolling", "sliding", "rolling")])
@@ -301,9 +301,9 @@ def test_error_budget_invalid_samples_and_tolerance_specs():
     budget = error_budget(grasp, load, n_samples=300, seed=0)
     assert 0 < budget.n_invalid < 300
     assert budget.tolerances == dict(DEFAULT_TOLERANCES)
-    override = error_budget(grasp, load, tolerances={"force_x": 0.1, "finger[1].force_x": 0.2}, n_samples=0)
+    override = error_budget(grasp, load, tolerances={"force_x": 0.1, "fingers[1].force_x": 0.2}, n_samples=0)
     tol = {item.label: item.tolerance for item in override.items}
-    assert tol == {"finger[0].force_x": 0.1, "finger[1].force_x": 0.2}
+    assert tol == {"fingers[0].force_x": 0.1, "fingers[1].force_x": 0.2}
     with pytest.raises(graspopt.GraspInputError, match="tolerances"):
         error_budget(grasp, load, tolerances={"stiffness": 1.0})
     with pytest.raises(graspopt.GraspInputError, match="percentage"):

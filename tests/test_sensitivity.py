@@ -251,7 +251,9 @@ def test_grasp_sensitivities_are_sums_and_load_rows_match_hand_derivation():
     for k, c in enumerate(grasp):
         cs = contact_sensitivities(c)
         for name in cs.parameters:
-            i = sens.index(f"finger[{k}].{name}")
+            i = sens.index(f"fingers[{k}].{name}")
+            assert sens.labels[i] == f"fingers[{k}].{name}"  # the key-path spelling of the problem files
+            assert sens.index(f"finger[{k}].{name}") == i  # the older spelling names the same row
             assert np.array_equal(sens.dG[i], cs.get(name)[0]) and np.array_equal(sens.dH[i], cs.get(name)[1])
     assert len(sens.labels) == 12 + 11 + 12 + len(LOAD_PARAMETERS)
     # G_e = -(F_x, F_y, q x F + M), H_e = (F . q) v_z v_z^T, differentiated by hand
@@ -306,7 +308,7 @@ def test_repeated_minimum_eigenvalue_is_flagged_with_one_sided_derivatives():
     assert np.allclose(sens.eigenvalues[:2], 2 * s) and sens.repeated[0] and sens.repeated[1]
     assert not sens.repeated[2] and sens.min_eigenvalue_repeated
     assert np.all(np.isnan(sens.d_eigenvalues[:, :2]))
-    i = sens.index("finger[0].stiffness_x")
+    i = sens.index("fingers[0].stiffness_x")
     # d(D H D)/ds_x of finger 0 = X_1 X_1^T with X_1 = W Rot(pi) u1 = (1, 0, 0): moves only the x eigenvalue
     assert sens.d_min_eigenvalue_up[i] == pytest.approx(0.0, abs=1e-12)
     assert sens.d_min_eigenvalue_down[i] == pytest.approx(1.0, rel=1e-12)
