@@ -1,7 +1,7 @@
 """The study commands of the command line: ``graspopt batch FILE`` and ``graspopt export DB_OR_DIR``.
 
 Face layer: parses, calls :func:`graspopt.study_runner.run_study` / :func:`graspopt.study_export.export_csv`,
-prints, and asks :func:`graspopt.plot.plot_sweep` for the sweep figures. :mod:`graspopt.cli` registers these
+prints, and asks :mod:`graspopt.plot` for the study's figures (:func:`write_sweep_figures`). :mod:`graspopt.cli` registers these
 commands (:func:`register`); nothing here is registered at import time. See docs/batch.md.
 """
 

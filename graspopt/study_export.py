@@ -1,4 +1,5 @@
-"""What a study's stored rows say: the CSV export and the sweep series that :func:`graspopt.plot.plot_sweep` draws.
+"""What a study's stored rows say: the CSV export, the sweep series that :func:`graspopt.plot.plot_sweep` draws
+(one varied parameter) and the grid that :func:`graspopt.plot.plot_sweep_grid` draws (two).
 
 CSV columns (one row per stored case, plan order): ``id``; one column per varied value (its label), written as
 the user would write it (``0.3``, not ``0.30000000000000004``); ``mode``, ``status``, ``success``, ``stable``,

@@ -345,3 +345,28 @@ def test_batch_out_is_validated_before_any_case_runs(tmp_path, capsys, monkeypat
         check_out_dir(a_file)
     with pytest.raises(cli_module.CommandError):
         cli_module.check_out_dir(a_file)
+
+
+def test_quality_scatter_layout_legend_and_note_inside_the_figure():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from graspopt.plot import plot_quality_scatter
+
+    rows = [{"success": 1, "stable": int(lam > 0), "force_closure": int(q > 0), "epsilon_l1": q,
+             "min_eigenvalue": lam} for q, lam in ((0.0, 1.0e4), (0.31, 250.0), (0.12, -40.0), (0.0, -3.0))]
+    fig = plot_quality_scatter(rows)
+    FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    ax = fig.axes[0]
+    for axis in (ax.xaxis, ax.yaxis):
+        boxes = [t.get_window_extent(renderer) for t in axis.get_ticklabels() if t.get_visible() and t.get_text()]
+        for i, first in enumerate(boxes):
+            for second in boxes[i + 1:]:
+                inter = first.intersection(first, second)
+                assert inter is None or inter.width * inter.height <= 1.0
+    [note] = [t for t in ax.texts if t.get_gid() == "quality-disagreement"]
+    for box in (ax.get_legend().get_window_extent(renderer), note.get_window_extent(renderer)):
+        assert page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1 and page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1
+    assert "(N/m)" in ax.get_ylabel() and "dimensionless" in ax.get_xlabel()
