@@ -1,8 +1,8 @@
 """The study commands of the command line: ``graspopt batch FILE`` and ``graspopt export DB_OR_DIR``.
 
 Face layer: parses, calls :func:`graspopt.study_runner.run_study` / :func:`graspopt.study_export.export_csv`,
-prints, and asks :mod:`graspopt.plot` for the study's figures (:func:`write_sweep_figures`). :mod:`graspopt.cli` registers these
-commands (:func:`register`); nothing here is registered at import time. See docs/batch.md.
+prints, and asks :mod:`graspopt.plot` for the study's figures (:func:`write_sweep_figures`). :mod:`graspopt.cli`
+registers these commands (:func:`register`); nothing here is registered at import time. See docs/batch.md.
 """
 
 from __future__ import annotations
