@@ -370,3 +370,65 @@ def test_quality_scatter_layout_legend_and_note_inside_the_figure():
     for box in (ax.get_legend().get_window_extent(renderer), note.get_window_extent(renderer)):
         assert page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1 and page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1
     assert "(N/m)" in ax.get_ylabel() and "dimensionless" in ax.get_xlabel()
+
+
+# ------------------------------------------------------------------------------------------------ sweep_grid
+
+@pytest.fixture(scope="module")
+def grid_plan():
+    raw = tomllib.loads(PROBLEM)
+    return plan_study(raw, study={"modes": ["as_given", "sliding"], "parameters": [
+        {"path": "load.force[1]", "values": [-1.0, -3.0, -2.0]},
+        {"path": "finger_defaults.friction", "values": [0.6, 0.3]}]})
+
+
+def test_sweep_grid_cells_are_each_cases_value(grid_plan):
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from graspopt.batch import sweep_grid, sweep_series
+
+    plan = grid_plan
+    n = len(plan.cases)
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.lists(st.tuples(st.booleans(), st.floats(-1e4, 1e4, allow_nan=False)), min_size=n, max_size=n))
+    def check(outcomes):
+        rows = [{"id": c.id, "mode": c.mode, "params": c.params, "success": int(ok), "min_eigenvalue": lam,
+                 "starts_min": lam, "starts_max": lam} for c, (ok, lam) in zip(plan.cases, outcomes, strict=True)]
+        rows.append({"id": "not-of-this-plan", "mode": "as_given", "params": plan.cases[0].params, "success": 1,
+                     "min_eigenvalue": 1e9})
+        grid = sweep_grid(plan, rows)
+        assert grid.x_path == "load.force[1]" and grid.y_path == "finger_defaults.friction"
+        assert grid.x == (-3.0, -2.0, -1.0) and grid.y == (0.3, 0.6)
+        for c, (ok, lam) in zip(plan.cases, outcomes, strict=True):
+            i, j = grid.y.index(c.params["finger_defaults.friction"]), grid.x.index(c.params["load.force[1]"])
+            cell = grid.values[c.mode][i][j]
+            assert cell == lam if ok else math.isnan(cell)
+        # the 1-D series of the same rows folds the other parameter in: the best over it at each x
+        xs, best, _, _ = sweep_series(plan, rows)["load.force[1]"]["as_given"]
+        for j, x in enumerate(xs):
+            assert x == grid.x[j]
+            column = [grid.values["as_given"][i][j] for i in range(2)]
+            finite = [v for v in column if not math.isnan(v)]
+            assert best[j] == max(finite) if finite else math.isnan(best[j])
+
+    check()
+
+
+def test_sweep_grid_only_for_two_varied_numeric_parameters_in_a_grid():
+    from graspopt.batch import sweep_grid
+
+    raw = tomllib.loads(PROBLEM)
+    one = plan_study(raw, study={"parameters": [{"path": "load.force[1]", "values": [-1.0, -2.0]},
+                                                {"path": "finger_defaults.friction", "values": [0.4]}]})
+    zipped = plan_study(raw, study={"combine": "zip", "parameters": [
+        {"path": "load.force[1]", "values": [-1.0, -2.0]}, {"path": "finger_defaults.friction", "values": [0.3, 0.6]}]})
+    three = plan_study(raw, study={"parameters": [
+        {"path": "load.force[1]", "values": [-1.0, -2.0]}, {"path": "finger_defaults.friction", "values": [0.3, 0.6]},
+        {"path": "finger_defaults.tip_radius", "values": [0.01, 0.02]}]})
+    modes = plan_study(raw, study={"parameters": [
+        {"path": "load.force[1]", "values": [-1.0, -2.0]},
+        {"path": "fingers[1].mode", "values": ["rolling", "sliding"]}]})
+    for plan in (one, zipped, three, modes):
+        assert sweep_grid(plan, []) is None
