@@ -35,7 +35,6 @@ import math
 import os
 import signal
 import sys
-import tempfile
 import tomllib
 import traceback
 from collections.abc import Callable, Iterator, Sequence
@@ -43,7 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from . import cli_study
+from . import cli_study, results_io
 from .keypaths import KeyPathError, parse_path
 from .model import GraspInputError
 from .problem_file import (
@@ -185,35 +184,12 @@ def _out_path(text: str) -> Path:
 
 
 def check_out_dir(directory: Path) -> None:
-    """Refuse (exit 2, naming the path) an output folder that cannot be written, before anything is solved: an
-    existing non-folder, a path below a file, a dangling symlink, a name component too long, a folder (or the
-    nearest existing parent) that is not writable or on a read-only file system."""
-    directory = Path(directory)
-    text = str(directory)
-
-    def fail(reason: str) -> None:
-        raise CommandError(f"--out {text}: {reason}", EXIT_INPUT)
-
-    for part in directory.parts:
-        if len(os.fsencode(part)) > 255:
-            fail(f"the name {part[:20]!r}... is {len(os.fsencode(part))} bytes long, more than a file system "
-                 "allows (255)")
-    node = directory
-    while not os.path.exists(node):
-        if os.path.islink(node):
-            fail(f"{node} is a symbolic link to {os.readlink(node)!r}, which does not exist")
-        if node.parent == node:
-            break
-        node = node.parent
-    if not node.is_dir():
-        fail("exists and is not a folder" if node == directory else f"{node} is a file, not a folder")
-    where = "the folder" if node == directory else str(node)
-    if not os.access(node, os.W_OK | os.X_OK):
-        fail(f"{where} is not writable (permissions or a read-only file system)")
-    try:  # access() says yes to root even where nothing can be created: try it
-        os.rmdir(tempfile.mkdtemp(dir=node, prefix=".graspopt-probe-"))
-    except OSError as exc:
-        fail(f"cannot create anything in {where}: {exc.strerror or exc}")
+    """Refuse (exit 2, naming the path) an output folder that cannot be written, before anything is solved
+    (:func:`graspopt.results_io.check_out_dir`)."""
+    try:
+        results_io.check_out_dir(directory)
+    except results_io.OutDirError as exc:
+        raise CommandError(str(exc), EXIT_INPUT) from None
 
 
 class _Terminated(BaseException):
@@ -746,10 +722,14 @@ def _quality_line(quality: Any) -> str:
 
 def _solve_text(result, *, markdown: bool = False, quality: Any = None, certificate: Any = None) -> str:
     ms = result.multistart
-    stable = ("stable" if result.stable else
-              "NOT STABLE: the optimum is not a stable grasp (equilibrium, s'22 > 0 and H positive definite by the "
-              "scale-free rule, docs/analysis.md)")
-    lines = [f"status: {result.status}{' (success)' if result.success else ' (NOT successful)'}; {stable}",
+    if not result.success:
+        verdict = " (NOT successful); " + ("stable" if result.stable else "not stable")
+    elif result.stable:
+        verdict = " (success); stable"
+    else:
+        verdict = (", NOT STABLE: the NLP converged but its optimum is not a stable grasp (equilibrium, s'22 > 0 and "
+                   "H positive definite by the scale-free rule, docs/analysis.md)")
+    lines = [f"status: {result.status}{verdict}",
              f"seed {result.seed}, multistart {ms.n_starts}: {ms.n_reached_best}/{ms.n_starts} starts reached the "
              f"best",
              f"min eigenvalue of D H D: {_g(result.min_eigenvalue, 6)} N/m"]
@@ -845,8 +825,8 @@ def _run_solve(args) -> int:
     info(args, _solve_text(result, quality=quality, certificate=certificate))
     info(args, "")
     info(args, f"files in {_rel(directory)}/: " + ", ".join(f.name for f in files))
-    summary = {"ok": bool(result.success and result.stable), "command": "solve", "name": problem.name, "status": result.status,
-               "success": bool(result.success), "stable": bool(result.stable),
+    summary = {"ok": bool(result.success and result.stable), "command": "solve", "name": problem.name,
+               "status": result.status, "success": bool(result.success), "stable": bool(result.stable),
                "min_eigenvalue": result.min_eigenvalue, "eigenvalues": result.eigenvalues,
                "out": str(directory), "files": [str(f) for f in files]}
     if certificate is not None:
@@ -1110,7 +1090,7 @@ def _plot_sources(path: Path, data: Any) -> tuple[str, Callable[[Any], list[tupl
 
 
 def _study_figures(args, folder: Path, directory: Path) -> list[Path]:
-    """The sweep figures of a study folder (``graspopt.batch.write_sweep_figures``), from its results database:
+    """The figures of a study folder (:func:`graspopt.cli_study.write_sweep_figures`), from its results database:
     the plan is rebuilt from the problem and the ``[study]`` table the database records."""
     batch = importlib.import_module("graspopt.batch")
     from .study import plan_study
@@ -1126,7 +1106,7 @@ def _study_figures(args, folder: Path, directory: Path) -> list[Path]:
     except (KeyError, TypeError, ValueError, OSError) as exc:
         raise CommandError(f"{database}: cannot read the study: {type(exc).__name__}: {exc}", EXIT_INPUT) from None
     check_out_dir(directory)
-    return batch.write_sweep_figures(plan, rows, directory)
+    return cli_study.write_sweep_figures(plan, rows, directory)
 
 
 def _run_plot(args) -> int:

@@ -1,8 +1,8 @@
 """The study commands of the command line: ``graspopt batch FILE`` and ``graspopt export DB_OR_DIR``.
 
 Face layer: parses, calls :func:`graspopt.study_runner.run_study` / :func:`graspopt.study_export.export_csv`,
-prints, and asks :func:`graspopt.plot.plot_sweep` for the sweep figures. :mod:`graspopt.cli` registers these
-commands (:func:`register`); nothing here is registered at import time. See docs/batch.md.
+prints, and asks :mod:`graspopt.plot` for the study's figures (:func:`write_sweep_figures`). :mod:`graspopt.cli`
+registers these commands (:func:`register`); nothing here is registered at import time. See docs/batch.md.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from typing import Any
 from .conventions import Status
 from .keypaths import parse_path
 from .problem_file import ProblemFileError
-from .results_io import results_dir, save_figure_atomic
+from .results_io import OutDirError, check_out_dir, results_dir, save_figure_atomic
 from .study import MAX_CASES, StudyPlan, load_study
-from .study_export import export_csv, sweep_series
+from .study_export import export_csv, sweep_grid, sweep_series
 from .study_runner import run_study
 from .study_store import DATABASE_NAME, BatchError, ResultStore
 
@@ -47,23 +47,45 @@ def _file_stem(label: str) -> str:
 
 
 def write_sweep_figures(plan: StudyPlan, rows: Sequence[Mapping[str, Any]], directory: str | Path) -> list[Path]:
-    """``sweep_<parameter>.png`` in ``directory`` for every numeric swept parameter with a successful case
-    (:func:`graspopt.study_export.sweep_series`, drawn by :func:`graspopt.plot.plot_sweep`); written atomically.
-    Returns the files."""
-    import matplotlib.pyplot as plt
+    """The study's figures in ``directory``, drawn from its stored rows and written atomically; returns the files.
 
-    from .plot import plot_sweep
+    - a grid over exactly two numeric parameters (:func:`graspopt.study_export.sweep_grid`):
+      ``sweep_grid_<x>_<y>.png``, a heat map per mode, and ``sweep_lines_<x>_<y>.png``, lambda_min against x with
+      one line per value of y (:func:`graspopt.plot.plot_sweep_grid`);
+    - otherwise ``sweep_<parameter>.png`` for every numeric swept parameter with a successful case
+      (:func:`graspopt.study_export.sweep_series`, :func:`graspopt.plot.plot_sweep`; modes without data left out);
+    - ``quality_scatter.png``: lambda_min against Q1 over the cases (:func:`graspopt.plot.plot_quality_scatter`)
+      when some case has both.
+    """
+    from . import plot
+    from .plot_charts import quality_class
 
+    ids = {c.id for c in plan.cases}
+    rows = [r for r in rows if r["id"] in ids]
+    figures: list[tuple[Any, str]] = []
+    grid = sweep_grid(plan, rows)
+    if grid is not None:
+        values = {m: v for m, v in grid.values.items() if any(math.isfinite(x) for line in v for x in line)}
+        if values:
+            labels = {"xlabel": _axis_label(grid.x_label, grid.x_path),
+                      "ylabel": _axis_label(grid.y_label, grid.y_path)}
+            stem = f"{_file_stem(grid.x_label)}_{_file_stem(grid.y_label)}"
+            figures.append((plot.plot_sweep_grid(grid.x, grid.y, values, kind="heatmap", **labels),
+                            f"sweep_grid_{stem}.png"))
+            figures.append((plot.plot_sweep_grid(grid.x, grid.y, values, kind="lines", **labels),
+                            f"sweep_lines_{stem}.png"))
+    else:
+        by_label = {p.label: p for p in plan.study.parameters}
+        for label, series in sweep_series(plan, rows).items():
+            series = {m: s for m, s in series.items() if not all(math.isnan(b) for b in s[1])}
+            if series:
+                figures.append((plot.plot_sweep(None, series, xlabel=_axis_label(label, by_label[label].path)),
+                                f"sweep_{_file_stem(label)}.png"))
+    if any(quality_class(r) is not None and r.get("epsilon_l1") is not None for r in rows):
+        figures.append((plot.plot_quality_scatter(rows), "quality_scatter.png"))
     files = []
-    by_label = {p.label: p for p in plan.study.parameters}
-    for label, series in sweep_series(plan, rows).items():
-        if all(all(math.isnan(b) for b in s[1]) for s in series.values()):
-            continue
-        fig = plot_sweep(None, dict(series), xlabel=_axis_label(label, by_label[label].path))
-        try:
-            files.append(save_figure_atomic(fig, Path(directory) / f"sweep_{_file_stem(label)}.png"))
-        finally:
-            plt.close(fig)
+    for fig, name in figures:  # Figures built without pyplot: nothing to close
+        files.append(save_figure_atomic(fig, Path(directory) / name))
     return files
 
 
@@ -152,6 +174,11 @@ def _run_batch(args) -> int:
         _emit(args, {"ok": False, "command": "batch", **exc.to_dict()})
         return 2
     directory = results_dir(plan.study.name, args.out)
+    try:
+        if not args.dry_run:  # as solve's --out: refused before any case runs, exit 2 naming the path
+            check_out_dir(directory)
+    except OutDirError as exc:
+        return _fail(args, "batch", BatchError(str(exc)))
     try:
         if args.dry_run:
             return _dry_run(args, plan, directory)

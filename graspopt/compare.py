@@ -369,6 +369,7 @@ class RobustComparison:
         return out
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values: per design the nominal and worst-case lambda_min and sample quantiles (N/m)."""
         return json_ready({"designs": self.rows(), "n_samples": self.n_samples, "seed": self.seed,
                       "n_invalid": dict(self.n_invalid),
                       "worst_deviation": {"nominal": self.nominal_worst.deviation,
@@ -376,6 +377,7 @@ class RobustComparison:
                       "robust": None if self.robust.robust is None else self.robust.robust.to_dict()})
 
     def to_text(self) -> str:
+        """A few lines for humans: both designs side by side (N/m)."""
         rows = self.rows()
         lines = [f"Nominal against robust optimum under the tolerance box ({self.n_samples} samples, seed "
                  f"{self.seed}; lambda_min of D H D in N/m):"]

@@ -46,6 +46,7 @@ class WorstCase:
     sliding_u: np.ndarray | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (N/m, N; NaN -> None, inf -> "inf")."""
         return {"min_eigenvalue_N_per_m": _num(self.min_eigenvalue), "u": [float(x) for x in self.u],
                 "deviation": {k: float(v) for k, v in self.deviation.items()}, "n_samples": self.n_samples,
                 "n_vertices": self.n_vertices, "seed": self.seed, "n_refined": self.n_refined,
@@ -55,6 +56,7 @@ class WorstCase:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> WorstCase:
+        """Inverse of :meth:`to_dict` (the refined minima are not stored)."""
         return cls(min_eigenvalue=_float(data["min_eigenvalue_N_per_m"]), u=np.array(data["u"], dtype=float),
                    deviation=dict(data["deviation"]), n_samples=data["n_samples"], n_vertices=data["n_vertices"],
                    seed=data["seed"], n_refined=data["n_refined"], refined=(),
@@ -114,6 +116,7 @@ class RobustResult:
     message: str = ""
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (N/m, s; NaN -> None, inf -> "inf")."""
         return {"worst_case_min_eigenvalue_N_per_m": _num(self.worst_case_min_eigenvalue),
                 "nominal_min_eigenvalue_N_per_m": _num(self.nominal_min_eigenvalue),
                 "epigraph_N_per_m": _num(self.epigraph),
@@ -125,6 +128,7 @@ class RobustResult:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RobustResult:
+        """Inverse of :meth:`to_dict`."""
         return cls(worst_case_min_eigenvalue=_float(data["worst_case_min_eigenvalue_N_per_m"]),
                    nominal_min_eigenvalue=_float(data["nominal_min_eigenvalue_N_per_m"]),
                    epigraph=_float(data["epigraph_N_per_m"]), worst_deviation=dict(data["worst_deviation"]),
@@ -136,6 +140,7 @@ class RobustResult:
                    message=data.get("message", ""))
 
     def to_text(self) -> str:
+        """One line for humans: the guarantee, the scenarios and the verification."""
         v = self.verification
         return (f"robust: worst-case lambda_min {self.worst_case_min_eigenvalue:.6g} N/m over the box "
                 f"(nominal {self.nominal_min_eigenvalue:.6g} N/m; the ordinary optimum: "

@@ -136,12 +136,14 @@ class RobustSpec:
                                       f"finger {k} does not exist ({n_fingers} fingers, 0-based)")
 
     def to_dict(self) -> dict[str, Any]:
+        """The spec as the ``[robust]`` table of a problem file."""
         return {"tolerances": dict(self.tolerances), "n_samples": self.n_samples, "seed": self.seed,
                 "max_rounds": self.max_rounds, "vertex_limit": self.vertex_limit, "rtol": self.rtol,
                 "starts": self.starts}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RobustSpec:
+        """Inverse of :meth:`to_dict` (validated)."""
         return cls(**dict(data))
 
 

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: Commands whose examples live in modules this test does not cover yet (graspopt.batch is being restructured;
 #: its examples still name problems/study-friction.toml and results/friction-sweep, which do not exist).
-KNOWN_BROKEN = {"batch", "export"}
+KNOWN_BROKEN: set[str] = set()  # commands whose help examples are known not to run (none)
 
 
 def help_text(*args: str) -> str:
@@ -103,16 +103,6 @@ def test_every_example_names_existing_files_and_runs(tmp_path, monkeypatch, caps
     assert not failures, "\n".join(failures)
 
 
-@pytest.mark.parametrize("name", sorted(KNOWN_BROKEN))
-@pytest.mark.xfail(strict=True, reason="graspopt/batch.py's help examples name files that do not exist")
-def test_batch_examples_name_existing_files(name):
-    if name not in commands():
-        pytest.skip(f"no {name} command")
-    missing = [f for words in examples(help_text(name)) for f in _files(words[1:])
-               if words[words.index(f) - 1] != "--out" and not (ROOT / f).exists()]
-    assert not missing, missing
-
-
 def test_compare_help_names_the_file_it_writes(tmp_path):
     text = help_text("compare")
     assert "compare.json" in text and "comparison.json" not in text
@@ -122,7 +112,7 @@ def test_compare_help_names_the_file_it_writes(tmp_path):
 # ------------------------------------------------------------------------------------------------ docstrings
 
 #: Modules whose public methods this test does not cover yet: graspopt.batch is being restructured.
-UNDOCUMENTED_MODULES = {"graspopt.batch"}
+UNDOCUMENTED_MODULES: set[str] = set()  # modules allowed undocumented public methods (none)
 
 
 def undocumented() -> dict[str, list[str]]:
@@ -167,12 +157,6 @@ def test_the_walker_sees_a_missing_docstring(monkeypatch):
 
     monkeypatch.setattr(SolveResult.summary, "__doc__", None)
     assert "SolveResult.summary" in undocumented()["graspopt.result"]
-
-
-@pytest.mark.xfail(strict=True, reason="graspopt/batch.py: public methods of ResultStore and BatchSummary lack "
-                                       "docstrings (its owner is restructuring it)")
-def test_batch_methods_have_docstrings():
-    assert not {m: n for m, n in undocumented().items() if m in UNDOCUMENTED_MODULES}
 
 
 # ------------------------------------------------------------------------------------- command lines in the docs

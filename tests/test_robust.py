@@ -494,7 +494,7 @@ def test_cli_compare_robust_and_solve(tmp_path):
     proc = run("compare", path, "--robust", "--out", tmp_path / "cmp", "--json")
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
-    assert {p.split("/")[-1] for p in summary["files"]} == {"robust.json", "robust.md", "problem.toml",
+    assert {p.split("/")[-1] for p in summary["files"]} == {"robust.json", "robust.md", "robust_problem.toml",
                                                               "robust_distributions.png"}
     designs = summary["robust"]["designs"]
     assert designs["robust"]["worst_case_min_eigenvalue"] >= designs["nominal"]["worst_case_min_eigenvalue"]
