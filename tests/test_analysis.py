@@ -317,3 +317,17 @@ def test_error_budget_invalid_samples_and_tolerance_specs():
     data = json.loads(json.dumps(budget.to_dict(), allow_nan=False))
     assert data["monte_carlo"]["n_invalid"] == budget.n_invalid
     assert "Monte Carlo" in budget.to_text()
+
+
+def test_tolerance_labels_read_the_key_path_and_the_older_spelling_alike():
+    """Row labels are key paths (fingers[k].name); a tolerance keyed finger[k].name means the same row."""
+    from graspopt.problem import initial_contacts
+    from graspopt.problem_file import load_problem
+
+    problem = load_problem(os.path.join(os.path.dirname(__file__), "..", "problems", "block.toml"))
+    contacts = initial_contacts(problem)
+    new = error_budget(contacts, problem.load, tolerances={"fingers[0].force_x": 0.3}, n_samples=0)
+    old = error_budget(contacts, problem.load, tolerances={"finger[0].force_x": 0.3}, n_samples=0)
+    assert new.worst_case_loss == old.worst_case_loss > 0
+    with pytest.raises(graspopt.GraspInputError, match=r"fingers\[0\]\.force_x"):
+        error_budget(contacts, problem.load, tolerances={"fingers[0].nonsense": 0.3}, n_samples=0)
