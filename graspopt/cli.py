@@ -224,8 +224,19 @@ _SIGNALLED: list[int] = []  # SIGTERM seen during the current command (CasADi ma
 
 
 def _on_sigterm(signum, frame) -> None:
-    _SIGNALLED.append(signum)
+    """SIGTERM: raise :class:`_Terminated`, and keep raising it every 50 ms (SIGALRM) until it reaches
+    :func:`main`: native code (CasADi calls) can swallow one exception raised inside it."""
+    if signum == signal.SIGTERM:
+        _SIGNALLED.append(signum)
+        with contextlib.suppress(ValueError, OSError):
+            signal.signal(signal.SIGALRM, _on_sigterm)
+            signal.setitimer(signal.ITIMER_REAL, 0.05, 0.05)
     raise _Terminated()
+
+
+def _stop_repeating() -> None:
+    with contextlib.suppress(ValueError, OSError):
+        signal.setitimer(signal.ITIMER_REAL, 0)
 
 
 @contextlib.contextmanager
@@ -327,7 +338,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     with contextlib.suppress(ValueError):  # not the main thread: no handler
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return int(command.run(args))
+        try:
+            status = int(command.run(args))
+        finally:
+            _stop_repeating()
+        if _SIGNALLED:  # the command ended although a SIGTERM arrived (an exception swallowed on the way)
+            raise _Terminated()
+        return status
     except _Terminated:
         _error("terminated (SIGTERM); temporary files were removed")
         return 143
@@ -353,6 +370,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_FAILURE
     except Exception as exc:  # noqa: BLE001 - last resort: a message, not a traceback (unless --debug)
+        if _SIGNALLED:  # native code turned the SIGTERM exception into its own error
+            _error("terminated (SIGTERM); temporary files were removed")
+            return 143
         if getattr(args, "debug", False):
             traceback.print_exc()
         if getattr(args, "json", False):
@@ -361,8 +381,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                + ("" if getattr(args, "debug", False) else "\n(run again with --debug for the traceback)"))
         return EXIT_FAILURE
     finally:
+        _stop_repeating()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(signal.SIGALRM, signal.SIG_DFL)
 
 
 # ---------------------------------------------------------------------------------------------------- output
