@@ -1,6 +1,7 @@
 """Build tests/data/global_reference.json: brute-force best values over the free contact locations.
 
-For every problem of the catalog (``problems/*.toml`` without a ``[study]`` table) and of ``problems/hard/``:
+For every problem of the catalog (``problems/*.toml`` without a ``[study]`` or ``[robust]`` table) and of
+``problems/hard/``:
 
 1. **Grid.** Each free contact location takes ``n`` evenly spaced values over its range (its ``min``/``max``
    intersected with the smooth piece of its initial value on piecewise shapes, as the NLP bounds it); at every
@@ -42,7 +43,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 import graspopt
-from graspopt.certify import FixedLocationSDP
+from graspopt.certify import FORCE_RTOL, FixedLocationSDP
 from graspopt.problem import Variable
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,8 +55,10 @@ MULTISTART_SEED = 1000
 
 
 def problem_files() -> list[Path]:
-    """Catalog problems (no [study] table) and the hard set, in a fixed order."""
-    catalog = [p for p in sorted((ROOT / "problems").glob("*.toml")) if "study" not in tomllib.loads(p.read_text())]
+    """Catalog problems (no [study] table, no [robust] table: a robust solve maximizes another objective) and the
+    hard set, in a fixed order."""
+    catalog = [p for p in sorted((ROOT / "problems").glob("*.toml"))
+               if not {"study", "robust"} & set(tomllib.loads(p.read_text()))]
     return catalog + sorted((ROOT / "problems" / "hard").glob("*.toml"))
 
 
@@ -268,6 +271,7 @@ def main(argv=None) -> int:
               f"{entry.get('grid_reaches_reference', '-')}  {entry['time_s']:.1f} s", flush=True)
     data.update({
         "generated_by": "benchmarks/build_global_reference.py", "max_grid": args.max_grid,
+        "sdp_force_rtol": FORCE_RTOL,
         "candidates": args.candidates, "multistart_starts": args.starts,
         "generated_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "versions": {"graspopt": graspopt.__version__, "python": sys.version.split()[0]},

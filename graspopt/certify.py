@@ -28,12 +28,13 @@ fixed geometry; :func:`graspopt.constraints.affine_coefficients` evaluates it at
 
 Force rows (bounds, friction cones, force budget, normal-force limits) are relaxed by ``force_rtol`` times the
 problem's own force scale F (N, the largest force value, bound, normal-force limit or load component; default
-``force_rtol`` 1e-9): with three sliding fingers, fixing the locations fixes the normal forces by equilibrium, and
+``force_rtol`` 1e-8): with three sliding fingers, fixing the locations fixes the normal forces by equilibrium, and
 a point where the NLP sits on a force bound would otherwise read as infeasible. The relaxation is relative so that
 scaling all stiffnesses and forces by c scales t* by c exactly (an absolute 1e-8 N certified 2 % above the
 reachable value at c = 1e-8). Measured on random problems with F of 1-10 N, a relaxation of 1e-6 N lifts t* by up
-to 5e-6 relative where |t*| is small (the relaxation is a real one), while 1e-8 N (1e-9 to 1e-8 of F) never turned
-a feasible NLP point infeasible: the NLP returns points within 1e-10 relative of its force bounds
+to 5e-6 relative where |t*| is small (the relaxation is a real one), while 1e-8 to 1e-7 N (1e-8 of F) never turned
+a feasible NLP point infeasible (1e-9 of F did, once: Clarabel's "infeasible_inaccurate" at the degenerate
+optimum of flagship_sliding, where three sliding fingers fix the normal forces on their bounds): the NLP returns points within 1e-10 relative of its force bounds
 (``bound_relax_factor`` 1e-10) and polishes equilibrium to ~1e-16 relative (see docs/optimizer.md).
 """
 
@@ -91,7 +92,7 @@ def __getattr__(name: str) -> Any:
 
 
 #: default relaxation of the certificate's force rows, relative to the problem's force scale
-FORCE_RTOL = 1e-9
+FORCE_RTOL = 1e-8
 
 _CLARABEL = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9, "tol_ktratio": 1e-7,
              "max_iter": 200}
