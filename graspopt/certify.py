@@ -35,7 +35,8 @@ reachable value at c = 1e-8). Measured on random problems with F of 1-10 N, a re
 to 5e-6 relative where |t*| is small (the relaxation is a real one), while 1e-8 to 1e-7 N (1e-8 of F) never turned
 a feasible NLP point infeasible (1e-9 of F did, once: Clarabel's "infeasible_inaccurate" at the degenerate
 optimum of flagship_sliding, where three sliding fingers fix the normal forces on their bounds): the NLP
-returns points within 1e-10 relative of its force bounds (``bound_relax_factor`` 1e-10) and polishes equilibrium to ~1e-16 relative (see docs/optimizer.md).
+returns points within 1e-10 relative of its force bounds (``bound_relax_factor`` 1e-10) and polishes
+equilibrium to ~1e-16 relative (see docs/optimizer.md).
 """
 
 from __future__ import annotations
