@@ -1,9 +1,10 @@
-"""Reliability and wall time of the prototype global strategies (graspopt/global_search.py) per problem.
+"""Reliability and wall time of the global strategies (graspopt/search.py) per problem.
 
 For every problem of tests/data/global_reference.json with free locations and every strategy, runs seeds
 0..N-1 and prints how many seeds reach the brute-force reference within 1e-6 relative, the median and total
-wall time, and the time relative to today's default (``graspopt.solve(problem, seed=s)``, the "multistart"
-row). A markdown table (for docs/global-search-draft.md) and, with ``--json``, the raw figures are written.
+wall time, and the time relative to the earlier default (IPOPT on exactly ``[solver] multistart`` starts, the
+first row); the "default" row is ``graspopt.solve(problem, seed=s)`` as it is now. A markdown table (for
+docs/performance.md) and, with ``--json``, the raw figures are written.
 
 Run: python benchmarks/bench_global_search.py [--seeds 30] [--only NAME ...] [--json PATH]
 """
@@ -11,17 +12,15 @@ Run: python benchmarks/bench_global_search.py [--seeds 30] [--only NAME ...] [--
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
 import statistics
 import time
 from pathlib import Path
 
+from graspopt import search as gs
 from graspopt.optimize import solve
 from graspopt.problem_file import load_problem
-
-gs = importlib.import_module("graspopt.global_search")  # the package also exports a function of that name
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE_FILE = ROOT / "tests" / "data" / "global_reference.json"
@@ -29,7 +28,8 @@ HARD = ROOT / "problems" / "hard"
 RTOL = 1e-6
 
 STRATEGIES = {
-    "multistart (today)": lambda p, s: gs.multistart(p, s, check_sdp=False),
+    "multistart (IPOPT, 20)": lambda p, s: gs.multistart(p, s, check_sdp=False),
+    "default (auto, adaptive)": lambda p, s: gs.default(p, s),
     "multistart x2": lambda p, s: gs.multistart(p, s, n_starts=2 * p.solver.multistart, check_sdp=False),
     "screen 64 + refine 3..8": lambda p, s: gs.screen_and_refine(p, s),
     "hopping 5 + 15": lambda p, s: gs.basin_hopping(p, s, n_initial=5, n_hops=15),

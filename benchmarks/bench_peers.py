@@ -5,7 +5,7 @@ parameters: maximize t s.t. D H D / s_ref - t I = L L^T and the design constrain
 starts (the IPOPT path's seeded starts: t0 = lambda_min - 5 %, L0 = chol), in one interleaved run (for each start,
 every method in turn):
 
-* graspopt IPOPT: the optimizer's own nlpsol call; graspopt SQP: the fast path's sqpmethod (graspopt.fast_solve);
+* graspopt IPOPT: the optimizer's own nlpsol call; graspopt SQP: the fast method (GraspOptimizer.sqp_solver);
 * SciPy SLSQP with finite-difference gradients, SciPy SLSQP with exact CasADi gradients and Jacobians, SciPy
   trust-constr with exact CasADi first derivatives (BFGS Hessians);
 * pydrake MathematicalProgram with IPOPT and with SNOPT (constraints evaluated by CasADi with exact Jacobians
@@ -14,7 +14,7 @@ every method in turn):
 Printed per method: the median wall time of one solve call (ms), the ratio to graspopt IPOPT's median, how many
 starts end feasible (scaled violation <= 1e-6) at the best value graspopt reached (1e-6 relative), and the best
 feasible value (N/m). A method's ratio counts only where it reaches that optimum. Also printed: whole
-``graspopt.solve(multistart=K)`` and ``fast_solve.screen_and_polish`` calls per start.
+``graspopt.solve(multistart=K)`` and ``method="auto"`` calls per start.
 
 Run: python benchmarks/bench_peers.py [--starts 5] [--seed 0]
 """
@@ -30,10 +30,11 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from bench_sqp import prepare
 from scipy.optimize import BFGS, Bounds, NonlinearConstraint, minimize
 
 import graspopt
-from graspopt import fast_solve as fs
+from graspopt import multistart as ms
 from graspopt.optimize import _IDENTITY_ORDER, GraspOptimizer
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -46,7 +47,7 @@ class Nlp:
 
     def __init__(self, problem, opt: GraspOptimizer, starts: int, seed: int):
         self.problem, self.opt = problem, opt
-        context, designs, failed = fs._prepare(opt, problem, starts, seed)
+        context, designs, failed = prepare(opt, problem, starts, seed)
         if failed is not None:
             raise SystemExit(f"the problem cannot be solved: {failed.message}")
         self.context = context
@@ -166,7 +167,7 @@ def main(argv=None) -> None:
     problem = graspopt.load_problem(ROOT / "problems" / f"{args.problem}.toml")
     opt = GraspOptimizer(problem)
     nlp = Nlp(problem, opt, args.starts, args.seed)
-    sqp = fs.build_solver(opt, "sqpmethod", fs.DEFAULT_OPTIONS.nlpsol_options())
+    sqp = opt.sqp_solver(ms.IDENTITY_ORDER, ms.DEFAULT_SQP)
     dm = nlp.context._dm
 
     def via(solver):
@@ -184,7 +185,7 @@ def main(argv=None) -> None:
         solve(nlp.x0[0])
     times = {m: [] for m in methods}
     ends = {m: [] for m in methods}
-    whole = {"graspopt.solve (IPOPT path)": [], "graspopt auto (fast_solve)": []}
+    whole = {"graspopt.solve (IPOPT path)": [], "graspopt auto": []}
     for x0 in nlp.x0:  # interleaved: every method on this start, then the next start
         for name, solve in methods.items():
             start = time.perf_counter()
@@ -193,11 +194,11 @@ def main(argv=None) -> None:
             ends[name].append(nlp.value(x))
     for _ in range(3):
         start = time.perf_counter()
-        graspopt.solve(problem, multistart=args.starts, seed=args.seed)
+        graspopt.solve(problem, multistart=args.starts, seed=args.seed, method="ipopt", strategy="multistart")
         whole["graspopt.solve (IPOPT path)"].append((time.perf_counter() - start) / args.starts)
         start = time.perf_counter()
-        fs.screen_and_polish(opt, problem, args.starts, args.seed)
-        whole["graspopt auto (fast_solve)"].append((time.perf_counter() - start) / args.starts)
+        opt.solve(problem, multistart=args.starts, seed=args.seed, method="auto", strategy="multistart")
+        whole["graspopt auto"].append((time.perf_counter() - start) / args.starts)
     feasible = [v for m in ("graspopt IPOPT", "graspopt SQP (daqp, BFGS)") for v, viol in ends[m] if viol <= FEAS]
     top = max(feasible)
     ref = statistics.median(times["graspopt IPOPT"])

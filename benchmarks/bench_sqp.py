@@ -2,11 +2,12 @@
 
 Part 1, per problem (default: the flagship and four_fingers): every variant solves the same epigraph NLP
 (``GraspOptimizer._nlp_parts``) from the same N seeded starts as the IPOPT path (same parameters, bounds, start
-completion and pivot-order rule, graspopt.fast_solve.screen). Printed per variant: the median wall time of one
-solver call (ms), how many starts end successfully, how many reach IPOPT's best value (within 1e-6 relative), and
-the variant's best value relative to IPOPT's. The IPOPT row is ``graspopt.solve`` itself.
+completion and pivot-order rule: the optimizer's start loop, re-implemented here for any nlpsol plugin). Printed
+per variant: the median wall time of one solver call (ms), how many starts end successfully, how many reach
+IPOPT's best value (within 1e-6 relative), and the variant's best value relative to IPOPT's. The IPOPT row is
+``graspopt.solve(method="ipopt")`` itself.
 
-Part 2: "auto" (graspopt.fast_solve.screen_and_polish: SQP on every start, IPOPT polish of the best distinct end
+Part 2: "auto" (GraspOptimizer.solve(method="auto"): SQP on every start, IPOPT polish of the best distinct end
 points) against ``graspopt.solve`` (IPOPT on every start) at ``--multistart`` starts, interleaved (A B A B ...),
 after one warm-up call each: median wall time of the whole call, the ratio, the relative difference of the optima,
 and the starts reaching the best.
@@ -25,8 +26,11 @@ import sys
 import time
 from pathlib import Path
 
+import casadi as ca
+import numpy as np
+
 import graspopt
-from graspopt import fast_solve as fs
+from graspopt import multistart as ms
 from graspopt.conventions import is_success
 from graspopt.optimize import GraspOptimizer
 
@@ -53,10 +57,10 @@ def variants(opt: GraspOptimizer) -> list[tuple[str, str, dict]]:
     """(label, nlpsol plugin, options) of every measured choice."""
     quiet = {"print_time": False, "error_on_fail": False}
     def fo(**kw):  # sqpmethod options: BFGS(10), tol 1e-8 unless given
-        return fs.FastOptions(**{"lbfgs_memory": 10, "tol": 1e-8, **kw})
+        return ms.SQPOptions(**{"lbfgs_memory": 10, "tol": 1e-8, **kw})
 
     sqp = [
-        ("sqpmethod daqp BFGS(20) tol 1e-6 DEFAULT", fs.DEFAULT_OPTIONS),
+        ("sqpmethod daqp BFGS(20) tol 1e-6 DEFAULT", ms.DEFAULT_SQP),
         ("sqpmethod daqp BFGS(10)", fo()),
         ("sqpmethod daqp BFGS(20)", fo(lbfgs_memory=20)),
         ("sqpmethod daqp BFGS(40)", fo(lbfgs_memory=40)),
@@ -89,13 +93,52 @@ def variants(opt: GraspOptimizer) -> list[tuple[str, str, dict]]:
     return out
 
 
+def prepare(opt: GraspOptimizer, problem, n_starts: int, seed: int):
+    """The solve call's set-up (as GraspOptimizer.solve): context, start designs, or a failed SolveResult."""
+    from graspopt.optimize import _Context, _scales
+
+    sc = _scales(problem)
+    p = opt._parameters(problem, sc)
+    lo, hi, conflicts = opt._design_bounds(problem, sc)
+    lbg, ubg = opt._row_bounds(problem, sc)
+    context = _Context(opt, problem, sc, p, lo, hi, lbg, ubg, seed, time.perf_counter())
+    if conflicts:
+        return context, None, context.failed("infeasible", "contradictory bounds", "; ".join(conflicts))
+    return context, opt._start_designs(problem, lo, hi, n_starts, seed, None), None
+
+
+def screen(opt: GraspOptimizer, problem, starts: int, seed: int, plugin: str, options: dict) -> list:
+    """Every seeded start with an nlpsol ``plugin`` and ``options`` on the optimizer's NLP (pivot-order rule as
+    the optimizer's); the runs."""
+    context, designs, failed = prepare(opt, problem, starts, seed)
+    if failed is not None:
+        raise SystemExit(f"the problem cannot be solved: {failed.message}")
+    xv, pv, t, g, _, _ = opt._nlp_parts
+    solvers = {}
+    runs, order, best = [], ms.IDENTITY_ORDER, -math.inf
+    for z in designs:
+        if order not in solvers:
+            gv = ca.cse(ca.vertcat(*g, *opt._epigraph_rows(order)))
+            solvers[order] = ca.nlpsol("bench", plugin, {"x": xv, "p": pv, "f": -t, "g": gv}, options)
+        try:
+            x0 = opt._complete_start(z, context.p, context.lo, order)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            runs.append(context.no_start(str(exc)))
+            continue
+        run = context.run(x0, solvers[order])
+        runs.append(run)
+        if is_success(run.status) and run.value > best and run.M is not None:
+            best, order = run.value, ms.pivot_order(run.M)
+    return runs
+
+
 def rel(a: float, b: float) -> float:
     return (a - b) / abs(b) if math.isfinite(a) else math.nan
 
 
 def part1(name: str, problem, starts: int, seed: int) -> None:
     opt = GraspOptimizer(problem)
-    ref = graspopt.solve(problem, multistart=starts, seed=seed)
+    ref = graspopt.solve(problem, multistart=starts, seed=seed, method="ipopt", strategy="multistart")
     top = ref.min_eigenvalue
     print(f"\n## {name}: {starts} starts, seed {seed}; IPOPT best {top:.10g} N/m")
     print(f"| {'method':40s} | median ms/start | successful | reach best | best - IPOPT best (rel) |")
@@ -106,13 +149,11 @@ def part1(name: str, problem, starts: int, seed: int) -> None:
     for label, plugin, options in variants(opt):
         try:
             with quiet_stdout():
-                screening = fs.screen(opt, problem, multistart=starts, seed=seed, plugin=plugin,
-                                      plugin_options=options)
+                runs = screen(opt, problem, starts, seed, plugin, options)
         except RuntimeError as exc:
             reason = str(exc).strip().splitlines()[-1][:70]
             print(f"| {label:40s} | not available: {reason} |")
             continue
-        runs = screening.runs
         ok = [r.value for r in runs if is_success(r.status) and math.isfinite(r.value)]
         n_best = sum(1 for v in ok if abs(v - top) <= RTOL * abs(top))
         best = max(ok, default=math.nan)
@@ -122,17 +163,25 @@ def part1(name: str, problem, starts: int, seed: int) -> None:
               f"{n_best:10d} | {rel(best, top):23.2e} |{note}")
 
 
-def part2(name: str, problem, multistart: int, seed: int, repeat: int, options: fs.FastOptions) -> None:
+def part2(name: str, problem, multistart: int, seed: int, repeat: int, options: ms.SQPOptions) -> None:
     opt = GraspOptimizer(problem)
-    graspopt.solve(problem, multistart=multistart, seed=seed)  # warm-up: build the cached optimizer
-    fs.screen_and_polish(opt, problem, multistart, seed, options=options)  # warm-up: SQP and polish solvers
+
+    def auto_solve():
+        return opt.solve(problem, multistart=multistart, seed=seed, method="auto", strategy="multistart",
+                         sqp_options=options)
+
+    def ipopt_solve():
+        return opt.solve(problem, multistart=multistart, seed=seed, method="ipopt", strategy="multistart")
+
+    ipopt_solve()  # warm-up: the pivot-order solvers
+    auto_solve()  # warm-up: SQP and polish solvers
     t_auto, t_ipopt, auto, ipopt = [], [], None, None
     for _ in range(repeat):
         start = time.perf_counter()
-        auto = fs.screen_and_polish(opt, problem, multistart, seed, options=options)
+        auto = auto_solve()
         t_auto.append(time.perf_counter() - start)
         start = time.perf_counter()
-        ipopt = graspopt.solve(problem, multistart=multistart, seed=seed)
+        ipopt = ipopt_solve()
         t_ipopt.append(time.perf_counter() - start)
     ratio = statistics.median(b / a for a, b in zip(t_auto, t_ipopt, strict=True))
     print(f"\n## {name}: auto vs IPOPT, multistart {multistart}, seed {seed}, {repeat} interleaved pairs")
@@ -162,7 +211,7 @@ def main(argv=None) -> None:
         for name, problem in problems.items():
             part1(name, problem, args.starts, args.seed)
     for name, problem in problems.items():
-        part2(name, problem, args.multistart, args.seed, args.repeat, fs.DEFAULT_OPTIONS)
+        part2(name, problem, args.multistart, args.seed, args.repeat, ms.DEFAULT_SQP)
 
 
 if __name__ == "__main__":

@@ -12,10 +12,10 @@ For every problem of the catalog (``problems/*.toml`` without a ``[study]`` or `
    at most ``--candidates``.
 3. **SDP refinement.** From each candidate, Nelder-Mead on the SDP value itself over the free locations (clipped
    to their ranges): a search that never calls the NLP.
-4. **NLP refinement.** From each SDP-refined point, one NLP start (``graspopt.solve(..., multistart=1)``) with the
+4. **NLP refinement.** From each SDP-refined point, one IPOPT start (``graspopt.solve(..., multistart=1)``) with the
    SDP's optimal stiffnesses and forces as initial values, and the SDP re-solved at the NLP's locations.
 
-5. **Multistart cross-check.** One ``graspopt.solve(..., multistart=--starts)`` with a seed outside 0..29
+5. **Multistart cross-check.** One IPOPT ``graspopt.solve(..., multistart=--starts)`` with a seed outside 0..29
    (uniform random starts), so that a basin the grid missed still enters the reference.
 
 The reference value is the best of steps 3 to 5 (each an attained, feasible design), and its source is recorded,
@@ -198,7 +198,8 @@ def build_one(path: Path, max_grid: int, n_candidates: int, n_starts: int = 200)
         cell = np.array([g["axes"][j][i] for j, i in enumerate(idx)])
         x_sdp, v_sdp = refine_sdp(problem, sdp, free, g["ranges"], cell)
         _, cert = sdp_value(sdp, problem, free, x_sdp)
-        result = graspopt.solve(start_problem(problem, free, x_sdp, cert), multistart=1)
+        result = graspopt.solve(start_problem(problem, free, x_sdp, cert), multistart=1, method="ipopt",
+                                strategy="multistart")
         nlp_loc = [result.locations[k] for k in free] if result.contacts else None
         v_nlp = result.min_eigenvalue if result.success else None
         v_sdp_at_nlp = sdp_value(sdp, problem, free, nlp_loc)[0] if nlp_loc is not None else math.nan
@@ -215,7 +216,7 @@ def build_one(path: Path, max_grid: int, n_candidates: int, n_starts: int = 200)
         if c["nlp_value"] is not None and c["nlp_value"] > best_val:
             best_val, best_loc, source = c["nlp_value"], c["nlp_locations"], "nlp_from_sdp_refined"
     grid_best_value = best_val
-    ms = graspopt.solve(problem, multistart=n_starts, seed=MULTISTART_SEED)
+    ms = graspopt.solve(problem, multistart=n_starts, seed=MULTISTART_SEED, method="ipopt", strategy="multistart")
     ms_value = ms.min_eigenvalue if ms.success else None
     if ms_value is not None and ms_value > best_val:
         best_val, best_loc, source = ms_value, [ms.locations[k] for k in free], "nlp_multistart"

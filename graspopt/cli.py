@@ -70,6 +70,7 @@ from .cli_text import (  # noqa: F401 - part of graspopt.cli's names
 )
 from .keypaths import KeyPathError, parse_path
 from .model import GraspInputError
+from .problem import SOLVER_METHODS
 from .problem_file import (
     ProblemFile,
     ProblemFileError,
@@ -201,6 +202,20 @@ def _assignment(text: str) -> tuple[str, Any]:
     return key, parsed
 
 
+class _SolverKey(argparse.Action):
+    """``--method X`` / ``--global``: a ``--set solver.KEY=VALUE`` override (so every command that reads
+    overrides, batch included, honours it)."""
+
+    def __init__(self, option_strings, dest, key, const=None, **kwargs):
+        super().__init__(option_strings, dest, const=const, **kwargs)
+        self.key = key
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        items = list(getattr(namespace, self.dest, None) or [])
+        items.append((self.key, self.const if self.const is not None else values))
+        setattr(namespace, self.dest, items)
+
+
 def _out_path(text: str) -> Path:
     if not text:
         raise argparse.ArgumentTypeError("expected a folder path, got ''")
@@ -271,6 +286,10 @@ def _common_parent(problem_options: bool) -> argparse.ArgumentParser:
         group.add_argument("--seed", type=_integer, metavar="N", help="multi-start seed ([solver] seed)")
         group.add_argument("--multistart", type=_positive_int, metavar="N",
                            help="number of starts ([solver] multistart)")
+        group.add_argument("--method", dest="overrides", action=_SolverKey, key="solver.method",
+                           choices=SOLVER_METHODS, help="solver method ([solver] method; default auto)")
+        group.add_argument("--global", dest="overrides", action=_SolverKey, key="solver.strategy", nargs=0,
+                           const="global", help="exhaustive budgeted search ([solver] strategy = \"global\")")
         group.add_argument("--set", dest="overrides", action="append", type=_assignment, default=[],
                            metavar="KEY=VALUE",
                            help="override a value of the file by its key path (TOML value), e.g. "
@@ -644,6 +663,46 @@ def _configure_solve(parser: argparse.ArgumentParser) -> None:
 
 
 
+def _stop_on_sigterm(bar):
+    """A ``progress(done, total)`` that stops the solve after the start in which SIGTERM arrived (native code may
+    have swallowed the handler's exception) and draws ``bar`` (when not None)."""
+
+    def progress(done: int, total: int) -> None:
+        if _SIGNALLED:
+            raise _Terminated()
+        if bar is not None:
+            bar(done, total)
+
+    return progress
+
+
+class _StartsBar:
+    """A tqdm bar over the starts of a solve (``progress(done, total)``; the total grows with adaptive starts)."""
+
+    def __init__(self) -> None:
+        self.bar = None
+
+    @classmethod
+    def for_args(cls, args) -> _StartsBar | None:
+        """A bar on a terminal's stderr; None with --quiet, --json or when stderr is not a terminal."""
+        if getattr(args, "quiet", False) or getattr(args, "json", False) or not sys.stderr.isatty():
+            return None
+        return cls()
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="start", file=sys.stderr, leave=False, dynamic_ncols=True)
+        self.bar.total = total
+        self.bar.n = done
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def _run_solve(args) -> int:
     pf = load_problem_args(args)
     from . import solving
@@ -653,11 +712,20 @@ def _run_solve(args) -> int:
     check_out_dir(directory)
     info(args, f"solving {problem.name} ({len(problem.fingers)} fingers, {_count_free(problem)} free variables, "
                f"{problem.solver.multistart} starts, seed {problem.solver.seed}) ...")
+    bar = _StartsBar.for_args(args)
     try:
         with _stdout_to_stderr():
-            result = solving.solve(problem, multistart=problem.solver.multistart, seed=problem.solver.seed)
+            result = solving.solve(problem, multistart=problem.solver.multistart, seed=problem.solver.seed,
+                                   progress=_stop_on_sigterm(bar))
     except GraspInputError as exc:  # the problem file was valid, but the optimizer cannot take it
         raise CommandError(f"{pf.source}: cannot solve: {exc}", EXIT_INPUT) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    if problem.solver.strategy == "global":
+        from .search import check_sdp
+
+        result = check_sdp(result)
     metadata = run_metadata(command="solve", source=pf.source, seed=problem.solver.seed,
                             multistart=problem.solver.multistart)
     quality = _result_quality(result)

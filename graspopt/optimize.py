@@ -27,6 +27,7 @@ optimizers by structure key.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import datetime as _dt
 import math
@@ -43,10 +44,10 @@ import numpy as np
 
 from . import constraints as cons
 from . import degeneracy
+from .checks import ACTIVE_RTOL, FEASIBILITY_RTOL, ConstraintRow, _diagnosis, constraint_rows  # noqa: F401
 from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .mechanics import (
     ContactParameters,
-    contact_parameters,
     contact_terms,
     friction_direction_terms,
     grasp_gradient_hessian,
@@ -54,8 +55,25 @@ from .mechanics import (
     sliding_margin,
 )
 from .model import Contact, GraspInputError
-from .problem import Problem, characteristic_length
+from .multistart import BEST_RTOL, DEFAULT_SQP, IDENTITY_ORDER, Search, SQPOptions, make_plan, pivot_order
+from .problem import Problem
 from .result import MultistartSummary, SolveResult
+from .structure import (  # noqa: F401 - re-exported (tests, certify, benchmarks)
+    _ROW_MAKING,
+    _SIZE_FIELDS,
+    FingerStructure,
+    StructureError,
+    _describe_key_difference,
+    _finger_structure,
+    _location_bounds,
+    _parametric_shape,
+    _piece_offset,
+    _Scales,
+    _scales,
+    _shape_sizes,
+    _XSlot,
+    structure_key,
+)
 from .version import __version__
 
 __all__ = [
@@ -93,201 +111,12 @@ STATUS_TABLE: dict[str, Status] = {
     "Internal_Error": Status.ERROR,
 }
 
-#: A constraint counts as satisfied when its violation is at most this times the size of its bound.
-FEASIBILITY_RTOL = 1e-6
-#: Relative tolerance for "a start reached the best value".
-BEST_RTOL = 1e-6
-#: Constraints within this relative distance of a bound are reported active.
-ACTIVE_RTOL = 1e-6
-
 _TRI = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))
-_IDENTITY_ORDER = (0, 1, 2)
-
-
-class StructureError(ValueError):
-    """A problem given to :meth:`GraspOptimizer.solve` does not have the optimizer's structure."""
-
-
-# ----------------------------------------------------------------------------------------------- structure
-
-class FingerStructure(NamedTuple):
-    """What one finger contributes to the NLP's structure."""
-
-    location: str  # "free", "fixed" or "frame" (frame given directly)
-    stiffness_free: bool
-    force_free: bool
-    angle_free: bool
-    mode: str  # "rolling" or "sliding"
-
-    @property
-    def free_kinds(self) -> frozenset:
-        """The free-variable kinds of the finger (see :data:`graspopt.constraints.KINDS`)."""
-        flags = {"location": self.location == "free", "stiffness": self.stiffness_free, "force": self.force_free,
-                 "angle": self.angle_free}
-        return frozenset(kind for kind, free in flags.items() if free)
-
-
-class _XSlot(NamedTuple):
-    """What one NLP variable is: kind ("location", "stiffness", "force", "angle", "slack", "t", "L"), finger
-    (None for t and L) and component."""
-
-    kind: str
-    finger: int | None
-    component: int
-
-
-def _finger_structure(finger) -> FingerStructure:
-    if finger.frame is not None:
-        location = "frame"
-    else:
-        location = "free" if finger.location.is_free else "fixed"
-    return FingerStructure(location, finger.stiffness.is_free, finger.force.is_free, finger.stiffness_angle.is_free,
-                           finger.mode)
-
-
-#: optional constraints that add NLP rows: their presence is part of the structure
-_ROW_MAKING = tuple(spec for spec in cons.CONSTRAINTS if spec.variable_bound is None)
-
-
-#: Shapes whose size fields enter the NLP as parameters (exact types only; their formulas are plain arithmetic
-#: on these fields). Other shapes are part of the structure key with all their numbers.
-_SIZE_FIELDS: dict[str, tuple[str, ...]] = {"circle": ("radius",), "ellipse": ("semi_axes",),
-                                            "superellipse": ("semi_axes",)}
-
-
-def _parametric_shape(shape) -> bool:
-    from . import shapes
-
-    return type(shape) in (shapes.Circle, shapes.Ellipse, shapes.Superellipse)
-
-
-def _shape_sizes(shape) -> dict[str, float]:
-    """Size parameters of a parametric shape, flattened: {"shape.radius": r} or {"shape.semi_axes0": a, ...}."""
-    values = {}
-    for name in _SIZE_FIELDS[shape.kind]:
-        value = getattr(shape, name)
-        if isinstance(value, (tuple, list)):
-            values.update({f"shape.{name}{i}": float(v) for i, v in enumerate(value)})
-        else:
-            values[f"shape.{name}"] = float(value)
-    return values
-
-
-def _shape_key(shape) -> Any:
-    if shape is None:
-        return None
-    to_dict = getattr(shape, "to_dict", None)
-    if to_dict is None:  # a shape without to_dict: identity (an AttributeError inside to_dict propagates)
-        return (type(shape).__name__, id(shape))
-    data = dict(to_dict())
-    if _parametric_shape(shape):
-        for name in _SIZE_FIELDS[shape.kind]:
-            data.pop(name, None)
-        return (type(shape).__name__, "sizes are parameters", _freeze(data))
-    return (type(shape).__name__, _freeze(data))
-
-
-def _piece_indices(problem: Problem) -> tuple:
-    shape = problem.shape
-    if shape is None or not getattr(shape, "is_piecewise", False):
-        return ()
-    return tuple(shape.piece_index(f.location.value[0]) if f.location is not None and f.location.is_free
-                 else None for f in problem.fingers)
-
-
-def _freeze(value: Any) -> Any:
-    if isinstance(value, dict):
-        return tuple(sorted((k, _freeze(v)) for k, v in value.items()))
-    if isinstance(value, (list, tuple)):
-        return tuple(_freeze(v) for v in value)
-    if isinstance(value, np.ndarray):
-        return tuple(_freeze(v) for v in value.tolist())
-    return value
-
-
-def structure_key(problem: Problem) -> tuple:
-    """Hashable key of what the NLP's *structure* depends on (cheap: no CasADi).
-
-    Per finger: location free/fixed/frame-given, stiffness/force/stiffness-angle free or fixed, mode; the shape
-    (type and size: shape sizes are not NLP parameters); which optional constraints exist (stiffness budget,
-    force budget, minimum contact distance); IPOPT's tol and max_iter. Circle, Ellipse and Superellipse sizes are
-    NLP parameters (only the superellipse exponent is structure); other shapes enter with all their numbers, and
-    for piecewise shapes (RoundedRectangle) the piece of each free location's initial value. Two problems with the
-    same key are solved by the same :class:`GraspOptimizer`; every other number is a parameter or a bound.
-    """
-    c = problem.constraints
-    return (
-        tuple(_finger_structure(f) for f in problem.fingers),
-        _shape_key(problem.shape),
-        _piece_indices(problem),
-        tuple(spec.present(c) for spec in _ROW_MAKING),
-        problem.solver.tol,
-        problem.solver.max_iter,
-    )
-
-
-def _describe_key_difference(a: tuple, b: tuple) -> str:
-    labels = ("fingers (location/stiffness/force/angle free, mode)", "shape", "pieces of free locations",
-              "constraints present", "solver.tol", "solver.max_iter")
-    diffs = []
-    for label, x, y in zip(labels, a, b, strict=True):
-        if x == y:
-            continue
-        if label == "constraints present":
-            diffs.extend(f"{spec.name} present" for spec, u, v in zip(_ROW_MAKING, x, y, strict=True) if u != v)
-        else:
-            diffs.append(label)
-    return ", ".join(diffs)
-
-
-# ------------------------------------------------------------------------------------------------- scales
-
-@dataclass(frozen=True)
-class _Scales:
-    s_ref: float  # N/m
-    f_ref: float  # N
-    L_c: float  # m
-
-
-def _scales(problem: Problem) -> _Scales:
-    L_c = characteristic_length(problem)
-    stiff = []
-    forces = [problem.constraints.min_normal_force]
-    for f in problem.fingers:
-        stiff.extend(f.stiffness.value)
-        if f.stiffness.is_free:
-            stiff.extend(f.stiffness.upper)
-        forces.extend(abs(v) for v in f.force.value)
-        if f.force.is_free:
-            forces.extend(abs(v) for v in f.force.lower + f.force.upper)
-    s_ref = max(stiff)
-    if problem.constraints.stiffness_budget is not None:
-        s_ref = min(s_ref, problem.constraints.stiffness_budget)
-    load = problem.load
-    forces.extend([abs(load.force[0]), abs(load.force[1]), abs(load.moment) / L_c])
-    f_ref = max(max(forces), 1e-6)
-    return _Scales(s_ref=float(s_ref), f_ref=float(f_ref), L_c=float(L_c))
-
-
-# ---------------------------------------------------------------------------------------- piece bounds
-
-def _piece_offset(problem: Problem, index: int) -> float:
-    """Whole periods between a free location's initial value and the shape's base range ``[0, period)``."""
-    shape = problem.shape
-    t0 = problem.fingers[index].location.value[0]
-    return math.floor(t0 / shape.period) * shape.period
-
-
-def _location_bounds(problem: Problem, index: int) -> tuple[float, float]:
-    """Bounds of a free location, intersected with the shape piece of its initial value (piecewise shapes)."""
-    finger = problem.fingers[index]
-    lo, hi = finger.location.lower[0], finger.location.upper[0]
-    shape = problem.shape
-    if getattr(shape, "is_piecewise", False):
-        a, b = shape.piece_bounds(finger.location.value[0])
-        offset = _piece_offset(problem, index)
-        lo, hi = max(lo, float(a) + offset), min(hi, float(b) + offset)
-    return lo, hi
+_IDENTITY_ORDER = IDENTITY_ORDER
+#: IPOPT options of a warm start from a converged point of another method (see GraspOptimizer.warm_solver)
+_WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ipopt.warm_start_bound_push": 1e-9,
+         "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9}
+_pivot_order = pivot_order
 
 
 def _symbolic_shape(shape, p: _Slots):
@@ -546,6 +375,12 @@ class GraspOptimizer:
         values = ca.vertcat(*[ca.horzcat(*v, t_loc) for v, t_loc in zip(finger_values, locations, strict=True)])
         self._unpack = ca.Function("unpack", [xv, pv], [values], ["x", "p"], ["values"])
         self._sliding = tuple(k for k, s in enumerate(self._structure) if s.mode == "sliding")
+        self._sqp_solvers: dict[tuple, ca.Function] = {}
+        #: per finger (finger, x index of its free location or None)
+        self.location_slots = tuple((k, self._x_index.get(f"finger{k}.location")) for k in range(self._n))
+        #: True for the design entries of x (location, stiffness, force, angle), False for slacks, t and L
+        self.design_mask = np.array([slot.kind in ("location", "stiffness", "force", "angle")
+                                     for slot in self._x_kind])
 
     def _epigraph_rows(self, order: tuple[int, ...]) -> list:
         """Rows ``M_ab - t delta_ab - (L L^T)_{ij}`` for (a, b) in M's lower triangle, i = pos(a), j = pos(b).
@@ -575,6 +410,45 @@ class GraspOptimizer:
         if solver is None:
             start = time.perf_counter()
             solver = self._solvers[order] = self._make_solver(order)
+            self.order_build_time += time.perf_counter() - start
+        return solver
+
+    def sqp_solver(self, order: tuple[int, ...] = _IDENTITY_ORDER, options: SQPOptions = DEFAULT_SQP) -> ca.Function:
+        """The fast method (``sqpmethod``, :class:`graspopt.multistart.SQPOptions`) on the same NLP as IPOPT's
+        solver in pivot ``order`` (built on first use, cached per order and options)."""
+        key = (tuple(order), options)
+        solver = self._sqp_solvers.get(key)
+        if solver is None:
+            start = time.perf_counter()
+            xv, pv, t, g, _, _ = self._nlp_parts
+            gv = ca.cse(ca.vertcat(*g, *self._epigraph_rows(tuple(order))))
+            solver = self._sqp_solvers[key] = ca.nlpsol("graspopt_sqp", "sqpmethod",
+                                                        {"x": xv, "p": pv, "f": -t, "g": gv},
+                                                        options.nlpsol_options())
+            self.order_build_time += time.perf_counter() - start
+        return solver
+
+    def ipopt_solver(self, order: tuple[int, ...] = _IDENTITY_ORDER) -> ca.Function:
+        """The IPOPT solver of pivot ``order`` (the interface :mod:`graspopt.multistart` runs starts through)."""
+        return self._solver_for(order)
+
+    def complete_start(self, z: np.ndarray, p: np.ndarray, lo: np.ndarray,
+                       order: tuple[int, ...] = _IDENTITY_ORDER) -> np.ndarray:
+        """A start design ``z`` completed into an NLP point (slacks, t0, L0; see :meth:`_complete_start`)."""
+        return self._complete_start(z, p, lo, order)
+
+    def warm_solver(self, order: tuple[int, ...] = _IDENTITY_ORDER) -> ca.Function:
+        """IPOPT in pivot ``order`` for warm starts (primal point and multipliers given): the optimizer's options
+        with ``warm_start_init_point`` and barrier parameter and bound pushes small, so IPOPT stays in the basin
+        of the given point (built on first use)."""
+        key = ("warm", tuple(order))
+        solver = self._sqp_solvers.get(key)
+        if solver is None:
+            start = time.perf_counter()
+            xv, pv, t, g, _, _ = self._nlp_parts
+            gv = ca.cse(ca.vertcat(*g, *self._epigraph_rows(tuple(order))))
+            solver = self._sqp_solvers[key] = ca.nlpsol("graspopt_warm", "ipopt", {"x": xv, "p": pv, "f": -t,
+                                                                                   "g": gv}, {**self._opts, **_WARM})
             self.order_build_time += time.perf_counter() - start
         return solver
 
@@ -664,6 +538,11 @@ class GraspOptimizer:
 
     def _start_designs(self, problem: Problem, lo, hi, n_starts: int, seed: int, warm_start):
         """Design part of x0 (scaled) for every start: start 0 = the problem's values (or the warm start)."""
+        return self._start_stream(problem, lo, hi, seed, warm_start)(n_starts)
+
+    def _start_stream(self, problem: Problem, lo, hi, seed: int, warm_start):
+        """``take(n)``: the first n start designs (scaled), drawn on demand from one seeded stream (start 0 = the
+        problem's values or the warm start, then uniform over the bounds), so longer searches extend shorter ones."""
         sc = _scales(problem)
         design = [i for i, (kind, _, _) in enumerate(self._x_kind) if kind in ("location", "stiffness", "force",
                                                                                  "angle")]
@@ -689,13 +568,17 @@ class GraspOptimizer:
             base[i] = min(max(value, lo[i]), hi[i])
         rng = np.random.default_rng(seed)
         starts = [base]
-        for _ in range(1, n_starts):
-            z = base.copy()
-            u = rng.random(len(design))
-            for j, i in enumerate(design):
-                z[i] = lo[i] + u[j] * (hi[i] - lo[i])
-            starts.append(z)
-        return starts
+
+        def take(n: int) -> list[np.ndarray]:
+            # rows of len(design) uniforms drawn in order: the same stream as one draw per start
+            if n > len(starts):
+                u = rng.random((n - len(starts), len(design)))
+                z = np.tile(base, (len(u), 1))
+                z[:, design] = lo[design] + u * (hi[design] - lo[design])
+                starts.extend(z)
+            return starts[:n]
+
+        return take
 
     def _complete_start(self, z: np.ndarray, p: np.ndarray, lo: np.ndarray,
                         order: tuple[int, ...] = _IDENTITY_ORDER) -> np.ndarray:
@@ -727,16 +610,22 @@ class GraspOptimizer:
 
     # ---- solving
     def solve(self, problem: Problem, *, multistart: int | None = None, seed: int | None = None,
-              warm_start: SolveResult | None = None) -> SolveResult:
-        """Solve ``problem`` (same structure as the optimizer's) from ``multistart`` seeded starts.
+              warm_start: SolveResult | None = None, method: str | None = None, strategy: str | None = None,
+              progress=None, sqp_options: SQPOptions | None = None) -> SolveResult:
+        """Solve ``problem`` (same structure as the optimizer's) from seeded starts.
 
         Args:
             problem: a :class:`Problem` with ``structure_key(problem) == self.key``.
-            multistart: number of starts (default ``problem.solver.multistart``); start 0 is the problem's own
-                initial guess (or ``warm_start``'s solution), the others uniform over the bounds.
+            multistart: number of starts (default ``problem.solver.multistart``; the "adaptive" and "global"
+                strategies may run more, see docs/optimizer.md); start 0 is the problem's own initial guess (or
+                ``warm_start``'s solution), the others uniform over the bounds.
             seed: seed of the start generator (default ``problem.solver.seed``); same seed, same result.
             warm_start: a previous :class:`SolveResult` of a problem of this structure whose solution is used as
-                start 0 (sweeps).
+                start 0 (sweeps); exactly ``multistart`` starts run then.
+            method: "auto", "ipopt" or "sqp" (default ``problem.solver.method``).
+            strategy: "adaptive", "multistart" or "global" (default ``problem.solver.strategy``).
+            progress: optional callable ``progress(done, total)`` called after each start.
+            sqp_options: the fast method's settings (:class:`graspopt.multistart.SQPOptions`; default its defaults).
 
         Returns:
             :class:`SolveResult`; failures are reported through its status, never raised (except a structure
@@ -750,6 +639,8 @@ class GraspOptimizer:
         seed = problem.solver.seed if seed is None else seed
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise GraspInputError("seed", seed, "must be an integer")
+        if progress is not None and not callable(progress):
+            raise GraspInputError("progress", type(progress).__name__, "must be callable as progress(done, total)")
         n_starts, seed = int(n_starts), int(seed)
         if warm_start is not None:
             if not isinstance(warm_start, SolveResult) or len(warm_start.contacts) != self._n:
@@ -758,6 +649,10 @@ class GraspOptimizer:
             for k, f in enumerate(problem.fingers):
                 if f.location is not None and f.location.is_free and warm_start.locations[k] is None:
                     raise GraspInputError(f"warm_start.locations[{k}]", None, "finger has a free location")
+        plan = make_plan(problem.solver.method if method is None else method,
+                         problem.solver.strategy if strategy is None else strategy, n_starts,
+                         problem.solver.max_starts, free_locations=any(i is not None for _, i in self.location_slots),
+                         warm=warm_start is not None)
         sc = _scales(problem)
         p = self._parameters(problem, sc)
         lo, hi, conflicts = self._design_bounds(problem, sc)
@@ -767,40 +662,32 @@ class GraspOptimizer:
         # infeasible before any solve: contradictory bounds or violated constraints nothing can change
         if conflicts:
             return context.failed(Status.INFEASIBLE, "contradictory bounds", "bounds: " + "; ".join(conflicts))
-        starts = self._start_designs(problem, lo, hi, n_starts, seed, warm_start)
-        pre = context.constant_violations(starts[0])
+        starts = self._start_stream(problem, lo, hi, seed, warm_start)
+        pre = context.constant_violations(starts(1)[0])
         if pre:
             return context.failed(Status.INFEASIBLE, "a constraint no free variable can change is violated", pre,
-                                  x=starts[0])
+                                  x=starts(1)[0])
         null = degeneracy.null_directions(problem)  # lambda_min <= 0 for every design: nothing to solve
         if null:
             failed = context.failed(Status.DEGENERATE, "every admissible design has a zero-stiffness direction",
-                                    "; ".join(d.describe() for d in null), x=starts[0])
+                                    "; ".join(d.describe() for d in null), x=starts(1)[0])
             return dataclasses.replace(failed, null_directions=tuple(d.direction for d in null))
-        runs = []
         # Cholesky pivot order: M's own order until a start succeeds (so start 0, warm or not, is solved as
         # before), then the diagonal-pivoting order of M* - t* I at the best point so far (its near-null
         # directions last; see docs/optimizer.md)
-        order, best_value = _IDENTITY_ORDER, -math.inf
         built_before = self.order_build_time
-        for z in starts:
-            try:
-                x0 = self._complete_start(z, p, lo, order)
-            except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
-                runs.append(_Run(None, None, None, Status.ERROR, f"no start point: {exc}", 0, 0.0, math.nan, math.inf,
-                                 traceback=_traceback_text(exc)))
-                continue
-            run = context.run(x0, self._solver_for(order))
-            runs.append(run)
-            if run.status in SUCCESS_STATUSES and run.value > best_value and run.M is not None:
-                best_value, order = run.value, _pivot_order(run.M)
+        if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
+            raise GraspInputError("sqp_options", type(sqp_options).__name__, "expected a multistart.SQPOptions")
+        search = Search(self, context, starts, plan, progress, sqp_options)
+        outcome = search.execute()
         context.order_build_time = self.order_build_time - built_before
         try:
-            return context.finish(runs)
+            result = context.finish(outcome.reported)
         except (GraspInputError, np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
             failed = context.failed(Status.ERROR, f"{type(exc).__name__}: {exc}",
-                                    "the solution could not be evaluated", runs=runs)
+                                    "the solution could not be evaluated", runs=outcome.runs)
             return dataclasses.replace(failed, traceback=_traceback_text(exc))
+        return context.annotate(result, search, outcome)
 
 
 def _traceback_text(exc: BaseException) -> str:
@@ -874,6 +761,43 @@ class _Context:
         iterations = int(iterations)
         return _Run(x, np.asarray(sol["lam_g"], dtype=float).ravel(), np.asarray(sol["lam_x"], dtype=float).ravel(),
                     status, message, iterations, elapsed, value, violation, M)
+
+    def with_multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray) -> _Context:
+        """This call's numbers with initial multipliers (warm-started IPOPT polish of an SQP end point)."""
+        ctx = copy.copy(self)
+        ctx._dm = {**self._dm, "lam_x0": ca.DM(lam_x), "lam_g0": ca.DM(lam_g)}
+        return ctx
+
+    def no_start(self, message: str, exc: BaseException | None = None) -> _Run:
+        """The run of a start that could not be completed into an NLP point (``exc``'s traceback kept)."""
+        return _Run(None, None, None, Status.ERROR, message, 0, 0.0, math.nan, math.inf,
+                    traceback="" if exc is None else _traceback_text(exc))
+
+    def annotate(self, result: SolveResult, search: Search, outcome) -> SolveResult:
+        """The result with the search's multi-start summary (every start, the local optima)."""
+        runs, plan = outcome.runs, search.plan
+        ms = result.multistart
+        best = ms.best_index if outcome.best_index is None else outcome.best_index
+        if outcome.best_index is None and outcome.index_map is not None and best >= 0:
+            best = outcome.index_map[best]
+        n_best = ms.n_reached_best
+        if outcome.best_index is not None:  # auto: IPOPT's best polish among every start's runs
+            top, scale = runs[best].value, 1e-9 * self.sc.s_ref
+            n_best = sum(1 for r in runs if r.status in SUCCESS_STATUSES and math.isfinite(r.value)
+                         and abs(r.value - top) <= BEST_RTOL * max(abs(top), scale))
+        values = tuple(outcome.values if outcome.values is not None else (r.value for r in runs))
+        summary = MultistartSummary(
+            n_starts=len(runs), n_reached_best=n_best, values=values,
+            statuses=tuple(r.status for r in runs), iterations=tuple(r.iterations for r in runs),
+            solve_times=tuple(outcome.solve_times or (r.time for r in runs)), best_index=best, rtol=BEST_RTOL,
+            method=plan.method, strategy=plan.strategy, local_optima=search.optima(runs, values))
+        timings = dict(result.timings)
+        timings.update(outcome.timings)
+        timings["solve"] = sum(summary.solve_times)
+        if outcome.best_index is not None:
+            timings["best_start"] = outcome.reported[0].time
+        timings["total"] = time.perf_counter() - self.t_start
+        return dataclasses.replace(result, multistart=summary, timings=timings)
 
     # ---- contacts from an NLP point
     def design_values(self, x: np.ndarray) -> np.ndarray:
@@ -1057,145 +981,6 @@ class _Context:
             message=message, diagnosis=diagnosis, **self._common())
 
 
-def _pivot_order(A: np.ndarray) -> tuple[int, ...]:
-    """Diagonal-pivoting (pivoted Cholesky) order of ``A - lambda_min(A) I``: largest remaining pivot first.
-
-    Factorizing the epigraph slack in this order puts the (near-)null directions of ``M* - t* I`` last, so
-    the ill-determined entries of L are confined to its trailing block.
-    """
-    A = 0.5 * (A + A.T)
-    B = A - np.linalg.eigvalsh(A)[0] * np.eye(len(A))
-    order, remaining = [], list(range(len(A)))
-    while remaining:
-        k = max(remaining, key=lambda i: B[i, i])
-        order.append(k)
-        remaining.remove(k)
-        if B[k, k] > 0:
-            v = B[:, k] / math.sqrt(B[k, k])
-            B = B - np.outer(v, v)
-    return tuple(order)
-
-
-def _diagnosis(rows, status: str) -> str:
-    bad = [r for r in rows if r.relative_violation > FEASIBILITY_RTOL]
-    if not bad:
-        return f"status {status}; no constraint is violated at the returned point"
-    groups: dict[str, ConstraintRow] = {}
-    for r in bad:
-        if r.group not in groups or r.relative_violation > groups[r.group].relative_violation:
-            groups[r.group] = r
-    parts = [f"{g} (worst {r.name}: violated by {r.violation:.3g} {r.unit})" for g, r in groups.items()]
-    text = "violated at the least-infeasible point: " + "; ".join(parts)
-    active = [r.name for r in rows if r.active]
-    if active:
-        text += "; active there: " + ", ".join(active)
-    return text
-
-
-# ------------------------------------------------------------------------------------ constraint check
-
-@dataclass(frozen=True)
-class ConstraintRow:
-    """One constraint evaluated at contacts: ``lower <= value <= upper`` (units ``unit``).
-
-    ``scale`` is the bound's size used for relative violations and activity.
-    """
-
-    name: str
-    group: str
-    value: float
-    lower: float
-    upper: float
-    scale: float
-    unit: str
-
-    @property
-    def violation(self) -> float:
-        return max(self.lower - self.value, self.value - self.upper, 0.0)
-
-    @property
-    def relative_violation(self) -> float:
-        return self.violation / self.scale
-
-    @property
-    def active(self) -> bool:
-        if self.lower == self.upper:
-            return False  # equalities are always active: not reported
-        gap = min(abs(self.value - self.lower), abs(self.value - self.upper))
-        return gap <= ACTIVE_RTOL * self.scale
-
-
-def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scales | None = None
-                    ) -> list[ConstraintRow]:
-    """Every constraint of the design problem evaluated at physical contacts (independent of the NLP).
-
-    Rows: "bounds" (each free variable within its own bounds), then every declared constraint of
-    :data:`graspopt.constraints.CONSTRAINTS` present in ``problem.constraints`` ("equilibrium": G_x, G_y in N,
-    G_zeta / L_c in N, eq. (12); "min_normal_force", "max_normal_force", "friction_cone" (rolling, the most
-    binding of its two rows), "sliding_margin" (sliding, eq. (20)), "stiffness_budget", "force_budget",
-    "min_contact_distance"), evaluated on floats. ``locations``: per finger the location parameter (None for
-    frame fingers).
-    """
-    sc = _scales(problem) if scales is None else scales
-    c = problem.constraints
-    refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
-    rows: list[ConstraintRow] = []
-    locations = locations if locations is not None else [None] * len(contacts)
-    params = [contact_parameters(contact) for contact in contacts]
-    G, _ = grasp_gradient_hessian(contacts, problem.load)
-    for k, (contact, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
-        tag = f"finger{k}"
-
-        def bound(name, value, lo, hi, unit, tag=tag):
-            scale = max(abs(lo), abs(hi), 1e-12)
-            rows.append(ConstraintRow(f"{tag}.{name}", "bounds", float(value), lo, hi, scale, unit))
-
-        if finger.location is not None and finger.location.is_free and locations[k] is not None:
-            lo, hi = _location_bounds(problem, k)
-            bound("location", locations[k], lo, hi, "")
-        if finger.stiffness.is_free:
-            for comp, axis in enumerate("xy"):
-                bound(f"stiffness_{axis}", contact.stiffness[comp], finger.stiffness.lower[comp],
-                      finger.stiffness.upper[comp], "N/m")
-        if finger.force.is_free:
-            for comp, axis in enumerate("xy" if finger.mode == "rolling" else "x"):
-                bound(f"force_{axis}", contact.force[comp], finger.force.lower[comp], finger.force.upper[comp], "N")
-        if finger.stiffness_angle.is_free:
-            bound("stiffness_angle", contact.stiffness_angle, finger.stiffness_angle.lower[0],
-                  finger.stiffness_angle.upper[0], "rad")
-
-    def add(spec, name, value, lo, hi, scale):
-        floor = 1e-9 * refs[spec.reference]
-        if spec.squared:
-            value, lo, hi, scale = (math.sqrt(max(a, 0.0)) for a in (value, lo, hi, scale))
-        rows.append(ConstraintRow(name, spec.name, float(value), lo, hi, max(scale, floor), spec.unit))
-
-    for spec in cons.CONSTRAINTS:
-        if not spec.present(c):
-            continue
-        lo, hi = spec.bounds(c)
-        size = max((abs(b) for b in (lo, hi) if math.isfinite(b)), default=0.0)
-        if spec.scope == cons.GRASP:
-            for label, value in zip(spec.labels, spec.pieces(G, sc.L_c, 1.0), strict=True):
-                rows.append(ConstraintRow(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
-        elif spec.scope == cons.FINGER:
-            for k, (v, finger) in enumerate(zip(params, problem.fingers, strict=True)):
-                if cons.applies(spec, finger):
-                    scale = spec.scale(v, finger, c) if spec.scale is not None else size
-                    add(spec, f"finger{k}.{spec.name}", cons.check_value(spec, spec.pieces(v, finger), c), lo, hi,
-                        scale)
-        elif spec.scope == cons.TOTAL:
-            terms = [spec.pieces(v, f) for v, f in zip(params, problem.fingers, strict=True) if cons.applies(spec, f)]
-            total = [sum(float(t[i]) for t in terms) for i in range(len(spec.labels))]
-            add(spec, spec.name, cons.check_value(spec, total, c), lo, hi, size)
-        elif spec.scope == cons.PAIR:
-            for i in range(len(contacts)):
-                for j in range(i + 1, len(contacts)):
-                    value = cons.check_value(spec, spec.pieces(contacts[i].position, contacts[j].position), c)
-                    add(spec, f"{spec.name}.{i}-{j}", value, lo, hi, size)
-    return rows
-
-
 # ------------------------------------------------------------------------------------------- versions
 
 _IPOPT_VERSION: list[str | None] = []
@@ -1259,7 +1044,8 @@ def clear_cache() -> None:
     _CACHE.clear()
 
 
-def solve(problem: Problem, *, multistart: int | None = None, seed: int | None = None) -> SolveResult:
+def solve(problem: Problem, *, multistart: int | None = None, seed: int | None = None, method: str | None = None,
+          strategy: str | None = None, progress=None) -> SolveResult:
     """Maximize the minimum eigenvalue of the scaled grasp stiffness ``D H D`` (N/m) of ``problem``.
 
     One-shot form of ``GraspOptimizer(problem).solve(problem, ...)``; optimizers are cached by
@@ -1269,10 +1055,15 @@ def solve(problem: Problem, *, multistart: int | None = None, seed: int | None =
         problem: the :class:`graspopt.problem.Problem`.
         multistart: number of seeded starts (default ``problem.solver.multistart``).
         seed: start-generator seed (default ``problem.solver.seed``).
+        method: "auto" (SQP screening, IPOPT polish), "ipopt" or "sqp" (default ``problem.solver.method``).
+        strategy: "adaptive" (more starts while unseen optima are expected), "multistart" (exactly
+            ``multistart``) or "global" (exhaustive, budgeted) (default ``problem.solver.strategy``).
+        progress: optional ``progress(done, total)`` called after each start.
 
     The nominal design: a ``problem.robust`` spec is ignored here; :func:`graspopt.solve`
     (:mod:`graspopt.solving`) dispatches robust problems to :func:`graspopt.robust.solve_robust`.
     """
     if not isinstance(problem, Problem):
         raise TypeError(f"solve needs a graspopt.problem.Problem, got {type(problem).__name__}")
-    return _CACHE.get(problem).solve(problem, multistart=multistart, seed=seed)
+    return _CACHE.get(problem).solve(problem, multistart=multistart, seed=seed, method=method, strategy=strategy,
+                                     progress=progress)

@@ -275,6 +275,12 @@ class Constraints:
         return {name: getattr(self, name) for name in self.__dataclass_fields__}
 
 
+#: ``SolverOptions.method`` values (see :mod:`graspopt.multistart`)
+SOLVER_METHODS = ("auto", "ipopt", "sqp")
+#: ``SolverOptions.strategy`` values
+SOLVER_STRATEGIES = ("adaptive", "multistart", "global")
+
+
 @dataclass(frozen=True)
 class SolverOptions:
     """Options of the NLP solve (IPOPT through CasADi).
@@ -285,12 +291,22 @@ class SolverOptions:
         seed: seed of the start generator (deterministic for a seed).
         tol: IPOPT ``tol``.
         max_iter: IPOPT ``max_iter``.
+        method: "auto" (every start screened by the fast SQP method, the best polished by IPOPT: IPOPT's optimum,
+            multipliers and status), "ipopt" (every start with IPOPT) or "sqp" (every start with the fast method).
+        strategy: "adaptive" (``multistart`` starts, then more while unseen local optima are expected, up to
+            ``max_starts``), "multistart" (exactly ``multistart`` starts) or "global" (exhaustive, budgeted, with the
+            fixed-location SDP at the returned locations); see docs/optimizer.md.
+        max_starts: budget of the adaptive and global strategies (None: 10 resp. 50 times ``multistart``, at
+            least 100 resp. 500).
     """
 
     multistart: int = 10
     seed: int = 0
     tol: float = 1e-8
     max_iter: int = 500
+    method: str = "auto"
+    strategy: str = "adaptive"
+    max_starts: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("multistart", "max_iter"):
@@ -306,10 +322,20 @@ class SolverOptions:
         tol = _finite_scalar("tol", self.tol)
         if tol <= 0:
             raise GraspInputError("tol", tol, "must be > 0")
+        if self.method not in SOLVER_METHODS:
+            raise GraspInputError("method", self.method, f"must be one of {', '.join(SOLVER_METHODS)}")
+        if self.strategy not in SOLVER_STRATEGIES:
+            raise GraspInputError("strategy", self.strategy, f"must be one of {', '.join(SOLVER_STRATEGIES)}")
+        if self.max_starts is not None:
+            if isinstance(self.max_starts, bool) or not isinstance(self.max_starts, numbers.Integral) or \
+                    self.max_starts < 1:
+                raise GraspInputError("max_starts", self.max_starts, "must be an integer >= 1")
+            object.__setattr__(self, "max_starts", int(self.max_starts))
 
     def to_dict(self) -> dict[str, Any]:
-        """The solver options by name."""
-        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+        """The options by field name (``max_starts`` left out when None: TOML has no null)."""
+        return {name: getattr(self, name) for name in self.__dataclass_fields__
+                if not (name == "max_starts" and self.max_starts is None)}
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ In short (SI units throughout: m, rad, N, N/m, 1/m)::
     [finger_defaults]                         # mode, friction, tip_curvature | tip_radius, stiffness_angle, ...
     [[fingers]]                               # location (shape parameter) or position/angle/object_curvature
     [constraints]                             # min_normal_force, budgets, sliding_margin, min_contact_distance
-    [solver]                                  # multistart, seed, tol, max_iter
+    [solver]                                  # multistart, seed, tol, max_iter, method, strategy, max_starts
     [robust]                                  # tolerances = { stiffness_x = "10%", ... }: robust design
     [study]                                   # reserved for batch studies: kept raw, not validated here
 
@@ -41,6 +41,8 @@ from .model import MODES, GraspInputError, Load
 from .problem import (
     MAX_ITER_LIMIT,
     NAME_PATTERN,
+    SOLVER_METHODS,
+    SOLVER_STRATEGIES,
     Constraints,
     FingerSpec,
     Problem,
@@ -438,6 +440,11 @@ def _read_solver(reader: _Reader, data: Mapping[str, Any] | None) -> SolverOptio
                                             maximum=MAX_ITER_LIMIT)
     if "tol" in data:
         values["tol"] = reader.number(data["tol"], "solver.tol", minimum=0.0, strict_minimum=True)
+    for name, choices in (("method", SOLVER_METHODS), ("strategy", SOLVER_STRATEGIES)):
+        if name in data:
+            values[name] = reader.string(data[name], f"solver.{name}", choices=choices)
+    if "max_starts" in data:
+        values["max_starts"] = reader.integer(data["max_starts"], "solver.max_starts", minimum=1)
     if _BAD in values.values():
         return _BAD
     try:

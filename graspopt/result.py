@@ -26,8 +26,8 @@ from .model import Contact
 from .problem import Problem, Variable
 from .results_io import SCHEMA_VERSION, html_table, location_unit, wrap_angle
 
-__all__ = ["SolveResult", "MultistartSummary", "problem_to_dict", "problem_from_dict", "design_problem", "DESIGN_RTOL",
-           "STATUSES"]
+__all__ = ["SolveResult", "MultistartSummary", "LocalOptimum", "problem_to_dict", "problem_from_dict",
+           "design_problem", "DESIGN_RTOL", "STATUSES"]
 
 #: The status vocabulary of :class:`SolveResult` (mapped from IPOPT by ``graspopt.optimize.STATUS_TABLE``): the
 #: solver outcomes of :class:`graspopt.conventions.Status` (the study-only "invalid"/"failed" excluded).
@@ -186,6 +186,30 @@ def _array_from_json(data: Any) -> np.ndarray:
     return np.array(conv(data), dtype=float)
 
 
+@dataclass(frozen=True)
+class LocalOptimum:
+    """One distinct local optimum a multi-start search reached.
+
+    Attributes:
+        value: min eigenvalue (N/m) of the scaled grasp stiffness ``D H D`` there (IPOPT's value where a start
+            of it was polished, the fast method's otherwise).
+        locations: per finger the contact-location parameter (shape units; None for frame-given fingers).
+        n_starts: how many starts ended there.
+    """
+
+    value: float
+    locations: tuple[float | None, ...]
+    n_starts: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"value": _float_or_none(self.value), "locations": list(self.locations), "n_starts": self.n_starts}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LocalOptimum:
+        return cls(value=_to_float(data["value"]), n_starts=int(data["n_starts"]),
+                   locations=tuple(None if v is None else float(v) for v in data["locations"]))
+
+
 @dataclass(frozen=True, eq=False)
 class MultistartSummary:
     """Summary of a multi-start solve.
@@ -200,6 +224,12 @@ class MultistartSummary:
         solve_times: per start, wall time (s) of the IPOPT call.
         best_index: index of the start reported (the best successful one; the least infeasible if none).
         rtol: relative tolerance used for ``n_reached_best``.
+        method: "ipopt", "sqp" or "auto" (SQP screening, IPOPT polish; see docs/optimizer.md).
+        strategy: "multistart" (exactly the requested starts), "adaptive" or "global" (more starts while the
+            stopping rule expects unseen optima, up to a budget).
+        local_optima: the distinct optima reached, best first (:class:`LocalOptimum`).
+        sdp_value: the fixed-location SDP's optimum (N/m) at the returned locations (None when not computed).
+        sdp_agrees: whether that SDP value equals the returned one within ``rtol`` (None when not computed).
     """
 
     n_starts: int
@@ -210,11 +240,26 @@ class MultistartSummary:
     solve_times: tuple[float, ...]
     best_index: int
     rtol: float = 1e-6
+    method: str = "ipopt"
+    strategy: str = "multistart"
+    local_optima: tuple[LocalOptimum, ...] = ()
+    sdp_value: float | None = None
+    sdp_agrees: bool | None = None
 
     @property
     def fraction_reached_best(self) -> float:
         """``n_reached_best / n_starts`` (0 without starts)."""
         return self.n_reached_best / self.n_starts if self.n_starts else 0.0
+
+    def summary_line(self) -> str:
+        """"best of 3 local optima, reached from 9 of 20 starts" (and the SDP check when it ran)."""
+        n = len(self.local_optima)
+        text = (f"best of {n} local optim{'um' if n == 1 else 'a'}, " if n else "") + \
+            f"reached from {self.n_reached_best} of {self.n_starts} start{'' if self.n_starts == 1 else 's'}"
+        if self.sdp_agrees is not None:
+            text += "; the fixed-location SDP there " + ("agrees" if self.sdp_agrees else
+                                                          f"disagrees ({self.sdp_value:.10g} N/m)")
+        return text
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible dict (NaN -> None)."""
@@ -227,6 +272,11 @@ class MultistartSummary:
             "solve_times": list(self.solve_times),
             "best_index": self.best_index,
             "rtol": self.rtol,
+            "method": self.method,
+            "strategy": self.strategy,
+            "local_optima": [o.to_dict() for o in self.local_optima],
+            "sdp_value": _float_or_none(self.sdp_value) if self.sdp_value is not None else None,
+            "sdp_agrees": self.sdp_agrees,
         }
 
     @classmethod
@@ -241,6 +291,11 @@ class MultistartSummary:
             solve_times=tuple(float(t) for t in data["solve_times"]),
             best_index=int(data["best_index"]),
             rtol=float(data.get("rtol", 1e-6)),
+            method=str(data.get("method", "ipopt")),
+            strategy=str(data.get("strategy", "multistart")),
+            local_optima=tuple(LocalOptimum.from_dict(o) for o in data.get("local_optima", ())),
+            sdp_value=None if data.get("sdp_value") is None else float(data["sdp_value"]),
+            sdp_agrees=data.get("sdp_agrees"),
         )
 
 
@@ -362,10 +417,15 @@ class SolveResult:
         """(f_x, f_y) (N) in L_f per finger."""
         return tuple(c.force for c in self.contacts)
 
+    @property
+    def local_optima(self) -> tuple[LocalOptimum, ...]:
+        """The distinct local optima the multi-start search reached, best first (``multistart.local_optima``)."""
+        return self.multistart.local_optima
+
     def summary(self) -> str:
         """A few lines for humans."""
         lines = [f"status {self.status} ({self.message}); min eigenvalue {self.min_eigenvalue:.6g} N/m; "
-                 f"{self.multistart.n_reached_best}/{self.multistart.n_starts} starts reached the best"]
+                 f"{self.multistart.summary_line()}"]
         for i, c in enumerate(self.contacts):
             loc = "" if self.locations[i] is None else f"t={self.locations[i]:.6g} "
             lines.append(f"  finger {i} ({c.mode}): {loc}p=({c.position[0]:.6g}, {c.position[1]:.6g}) m, "

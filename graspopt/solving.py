@@ -26,9 +26,11 @@ def solve(problem: Problem, *, multistart: int | None = None, seed: int | None =
         problem: the :class:`graspopt.problem.Problem`.
         multistart: number of seeded starts (default ``problem.solver.multistart``).
         seed: start-generator seed (default ``problem.solver.seed``).
-        options: further keyword arguments of :func:`graspopt.optimize.solve` (nominal problems only).
+        options: further keyword arguments of :func:`graspopt.optimize.solve` (``method``, ``strategy``,
+            ``progress``; nominal problems only, ``progress`` is ignored for robust ones).
     """
     if isinstance(problem, Problem) and problem.robust is not None:
+        options.pop("progress", None)  # the robust solver reports no per-start progress
         if options:
             raise TypeError(f"solve: {sorted(options)} do not apply to a robust problem")
         return robust.solve_robust(problem, multistart=multistart, seed=seed)

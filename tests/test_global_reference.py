@@ -1,10 +1,11 @@
 """The brute-force global reference (tests/data/global_reference.json, built by
 benchmarks/build_global_reference.py: SDP product grids over the free locations, Nelder-Mead on the SDP value,
-NLP refinement) is reproducible, and how often today's default ``graspopt.solve(problem, seed=s)`` reaches it.
+NLP refinement) is reproducible, and how often the default ``graspopt.solve(problem, seed=s)`` (method "auto",
+strategy "adaptive": graspopt/multistart.py) reaches it.
 
-Issue 17's target is that every seed 0..29 reaches the reference within 1e-6 relative. Today it does not on
-every problem: those cases are ``xfail(strict=False)`` with the measured count, for the integration to flip.
-A seed that *beats* the reference means the reference is wrong: that check is strict.
+Issue 17's target is that every seed 0..29 reaches the reference within 1e-6 relative. Where the default does
+not, the case is ``xfail(strict=False)`` with the measured count. A seed that *beats* the reference means the
+reference is wrong: that check is strict.
 """
 
 from __future__ import annotations
@@ -34,9 +35,10 @@ _spec = importlib.util.spec_from_file_location("build_global_reference",
 builder = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(builder)
 
-#: Measured with today's default solve (seeds 0..29): name -> seeds reaching the reference.
-MEASURED_SHORTFALL: dict[str, int] = {"hard-rounded-rectangle": 25, "hard-superellipse-heavy": 9,
-                                      "hard-superellipse-sliding": 20}
+#: Measured with the default solve (seeds 0..29) where it falls short: name -> seeds reaching the reference. (Before
+#: the adaptive SQP search, IPOPT on exactly 20 starts: hard-rounded-rectangle 25, hard-superellipse-heavy 9,
+#: hard-superellipse-sliding 20.)
+MEASURED_SHORTFALL: dict[str, int] = {}
 
 
 def problem_of(name: str):
@@ -150,7 +152,7 @@ def test_no_seed_beats_the_reference(name):
 def _seed_cases():
     for name in sorted(REFERENCE):
         if name in MEASURED_SHORTFALL:
-            reason = (f"today's default solve reaches the reference from {MEASURED_SHORTFALL[name]} of 30 seeds "
+            reason = (f"the default solve reaches the reference from {MEASURED_SHORTFALL[name]} of 30 seeds "
                       "(issue 17)")
             yield pytest.param(name, marks=pytest.mark.xfail(strict=False, reason=reason))
         else:

@@ -1,9 +1,8 @@
-"""Prototype global strategies (graspopt/global_search.py): the building blocks against hand computations, and
+"""Prototype global strategies (graspopt/search.py): the building blocks against hand computations, and
 the strategies against the independent brute-force reference (tests/data/global_reference.json)."""
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
 from pathlib import Path
@@ -13,12 +12,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from graspopt import search as gs
 from graspopt.certify import FixedLocationSDP
 from graspopt.problem_file import load_problem
 from graspopt.shapes import RoundedRectangle
-
-# graspopt/__init__ exports the function certify.global_search under the same name as this module
-gs = importlib.import_module("graspopt.global_search")
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = json.loads((ROOT / "tests" / "data" / "global_reference.json").read_text())["problems"]

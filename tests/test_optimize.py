@@ -173,7 +173,7 @@ def test_exception_inside_ipopt_gives_status_error():
         raise RuntimeError("MUMPS exploded")
 
     opt._solver = broken
-    res = opt.solve(problem, multistart=2)
+    res = opt.solve(problem, multistart=2, method="ipopt")  # the IPOPT solver (auto polishes in another order)
     assert res.status == "error" and not res.success
     assert "MUMPS exploded" in res.message
 
@@ -323,7 +323,7 @@ def test_fully_fixed_problem_reports_the_grasp_itself():
 def test_warm_start_reaches_the_same_optimum_quickly():
     problem = flagship_problem(multistart=4)
     opt = GraspOptimizer(problem)
-    cold = opt.solve(problem)
+    cold = opt.solve(problem, method="ipopt", strategy="multistart")  # IPOPT iteration counts per start
     warm = opt.solve(problem, multistart=1, warm_start=cold)
     assert warm.status == "optimal"
     assert warm.min_eigenvalue == pytest.approx(cold.min_eigenvalue, rel=1e-7)
@@ -384,13 +384,13 @@ def test_every_pivot_order_gives_the_hand_derived_optimum(order):
 def test_multistart_switches_to_the_pivot_order_of_the_best_point():
     problem = flagship_problem(multistart=3, seed=0)
     opt = GraspOptimizer(problem)
-    res = opt.solve(problem)
+    res = opt.solve(problem, method="ipopt")  # the IPOPT solvers per order (auto: test_multistart.py)
     assert res.success
     # start 0 in M's own order; a new order was built after it (zeta, the largest direction at the optimum, first)
     assert res.eigenvalues[2] > res.eigenvalues[1] * 1.05
     assert list(opt._solvers) == [(2, 0, 1)]
     assert res.timings["build_orders"] > 0
-    again = opt.solve(problem)
+    again = opt.solve(problem, method="ipopt")
     assert again.timings["build_orders"] == 0.0  # reused
     assert again.min_eigenvalue == res.min_eigenvalue and again.contacts == res.contacts
 

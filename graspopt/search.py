@@ -1,10 +1,13 @@
-"""Prototype global strategies over the free contact locations (issue 17), built on public APIs only.
+"""Global strategies over the free contact locations measured for issue 17, built on public APIs only.
 
 Over free contact locations the max-min-eigenvalue design problem is nonconvex; at fixed locations it is a
 convex SDP (:class:`graspopt.certify.FixedLocationSDP`, global over stiffnesses and forces, eqs. (15), (17),
 (20), (22), (25), (28)). The strategies here combine the two:
 
-* :func:`multistart`: today's default, ``graspopt.solve(problem, seed=s)`` (uniform random starts);
+* :func:`default`: the default solve, ``graspopt.solve(problem, seed=s)`` ("auto" method, "adaptive" strategy:
+  :mod:`graspopt.multistart`);
+* :func:`multistart`: the earlier default, IPOPT on exactly ``problem.solver.multistart`` uniform random starts
+  (``method="ipopt", strategy="multistart"``);
 * :func:`screen_and_refine`: a scrambled Halton sample of location tuples over the free ranges, each scored by
   the fixed-location SDP (its value is attained, so it is a lower bound of the best basin it lies in); the
   best-scored tuples, kept apart by a minimum separation (one start per basin rather than many neighbours),
@@ -18,8 +21,9 @@ Every strategy returns a :class:`GlobalResult`: the best :class:`graspopt.result
 local optima found (value in N/m, locations, number of starts reaching each), the number of starts reaching the
 best, and whether the fixed-location SDP at the returned locations agrees with the returned value. Location
 parameters follow the shape's parametrization (rad for ellipses/superellipses/curves, arc length in m for
-rounded rectangles). This module is a draft for measurement (docs/global-search-draft.md); integration into
-``graspopt.solve`` follows.
+rounded rectangles). The measurements are in docs/performance.md ("Global search"); the strategy chosen for
+``graspopt.solve`` is explained in docs/optimizer.md. The NLP starts of the prototypes are IPOPT starts of
+exactly the requested number (``method="ipopt", strategy="multistart"``), as measured.
 """
 
 from __future__ import annotations
@@ -33,12 +37,12 @@ import numpy as np
 
 from .certify import FixedLocationSDP
 from .model import GraspInputError
-from .optimize import solve
+from .optimize import solve as _solve
 from .problem import Problem, Variable
 from .result import SolveResult
 
 __all__ = ["LocalOptimum", "GlobalResult", "free_location_ranges", "halton", "with_start", "cluster_optima",
-           "multistart", "screen_and_refine", "basin_hopping", "hybrid", "STRATEGIES", "RTOL"]
+           "check_sdp", "default", "multistart", "screen_and_refine", "basin_hopping", "hybrid", "STRATEGIES", "RTOL"]
 
 #: Relative tolerance of "two starts reached the same value" (the issue's target, as ``BEST_RTOL``).
 RTOL = 1e-6
@@ -225,6 +229,47 @@ def _better(a: SolveResult | None, b: SolveResult) -> SolveResult | None:
 
 # ------------------------------------------------------------------------------------------- strategies
 
+def solve(problem: Problem, *, multistart: int | None = None, seed: int | None = None) -> SolveResult:
+    """The prototypes' NLP call: IPOPT from exactly ``multistart`` starts (the path they were measured with)."""
+    return _solve(problem, multistart=multistart, seed=seed, method="ipopt", strategy="multistart")
+
+
+def check_sdp(result: SolveResult) -> SolveResult:
+    """``result`` with ``multistart.sdp_value``/``sdp_agrees`` set: the fixed-location SDP (global over stiffnesses
+    and forces, :class:`graspopt.certify.FixedLocationSDP`) at its locations and stiffness angles, and whether its
+    value (N/m) equals the result's within :data:`RTOL` (None, None when the result failed or the SDP did)."""
+    if not result.success or not result.contacts:
+        return result
+    try:
+        cert = FixedLocationSDP(result.problem).solve(result.locations, [c.stiffness_angle for c in result.contacts])
+    except (GraspInputError, ValueError, RuntimeError, ArithmeticError):
+        return result
+    if not cert.success or not math.isfinite(cert.min_eigenvalue):
+        return result
+    value = float(cert.min_eigenvalue)
+    agrees = abs(value - result.min_eigenvalue) <= RTOL * max(abs(value), 1e-12)
+    summary = dataclasses.replace(result.multistart, sdp_value=value, sdp_agrees=agrees)
+    return dataclasses.replace(result, multistart=summary)
+
+
+def default(problem: Problem, seed: int = 0, *, check_sdp: bool = False) -> GlobalResult:
+    """The default ``graspopt.solve(problem, seed=seed)``; its own local optima and counts."""
+    t0 = time.perf_counter()
+    result = _solve(problem, seed=seed)
+    ms = result.multistart
+    best = result if result.success else None
+    optima = tuple(LocalOptimum(o.value, o.locations, o.n_starts) for o in ms.local_optima)
+    sdp_value, agrees = ms.sdp_value, ms.sdp_agrees
+    if check_sdp and best is not None and agrees is None:
+        cert = FixedLocationSDP(problem).solve(best.locations, [c.stiffness_angle for c in best.contacts])
+        if cert.success:
+            sdp_value = cert.min_eigenvalue
+            agrees = abs(sdp_value - best.min_eigenvalue) <= RTOL * max(abs(sdp_value), 1e-12)
+    return GlobalResult(best=best, local_optima=optima, n_starts=ms.n_starts, n_reached_best=ms.n_reached_best,
+                        n_screened=0, sdp_value=sdp_value, sdp_agrees=agrees, strategy="default",
+                        time=time.perf_counter() - t0)
+
+
 def multistart(problem: Problem, seed: int = 0, *, n_starts: int | None = None, check_sdp: bool = True
                ) -> GlobalResult:
     """Today's default: ``graspopt.solve(problem, multistart=n_starts, seed=seed)`` (uniform random starts).
@@ -365,5 +410,5 @@ def hybrid(problem: Problem, seed: int = 0, *, n_starts: int | None = None, n_sc
 
 
 #: name -> strategy(problem, seed) with its default settings.
-STRATEGIES = {"multistart": multistart, "screen_and_refine": screen_and_refine, "basin_hopping": basin_hopping,
-              "hybrid": hybrid}
+STRATEGIES = {"default": default, "multistart": multistart, "screen_and_refine": screen_and_refine,
+              "basin_hopping": basin_hopping, "hybrid": hybrid}

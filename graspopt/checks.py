@@ -1,0 +1,143 @@
+"""The independent check of a design: every constraint evaluated at physical contacts, apart from the NLP.
+
+:func:`constraint_rows` evaluates the rows of :data:`graspopt.constraints.CONSTRAINTS` (equilibrium (12), normal
+forces (16), friction cones, sliding margins (20), budgets, contact distances) and the variables' own bounds on
+floats; the optimizer downgrades a point that violates one of them to "infeasible" (docs/optimizer.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from . import constraints as cons
+from .mechanics import contact_parameters, grasp_gradient_hessian
+from .problem import Problem
+from .structure import _location_bounds, _Scales, _scales
+
+__all__ = ["ConstraintRow", "constraint_rows", "FEASIBILITY_RTOL", "ACTIVE_RTOL"]
+
+#: A constraint counts as satisfied when its violation is at most this times the size of its bound.
+FEASIBILITY_RTOL = 1e-6
+#: Constraints within this relative distance of a bound are reported active.
+ACTIVE_RTOL = 1e-6
+
+
+def _diagnosis(rows, status: str) -> str:
+    bad = [r for r in rows if r.relative_violation > FEASIBILITY_RTOL]
+    if not bad:
+        return f"status {status}; no constraint is violated at the returned point"
+    groups: dict[str, ConstraintRow] = {}
+    for r in bad:
+        if r.group not in groups or r.relative_violation > groups[r.group].relative_violation:
+            groups[r.group] = r
+    parts = [f"{g} (worst {r.name}: violated by {r.violation:.3g} {r.unit})" for g, r in groups.items()]
+    text = "violated at the least-infeasible point: " + "; ".join(parts)
+    active = [r.name for r in rows if r.active]
+    if active:
+        text += "; active there: " + ", ".join(active)
+    return text
+
+
+# ------------------------------------------------------------------------------------ constraint check
+
+@dataclass(frozen=True)
+class ConstraintRow:
+    """One constraint evaluated at contacts: ``lower <= value <= upper`` (units ``unit``).
+
+    ``scale`` is the bound's size used for relative violations and activity.
+    """
+
+    name: str
+    group: str
+    value: float
+    lower: float
+    upper: float
+    scale: float
+    unit: str
+
+    @property
+    def violation(self) -> float:
+        return max(self.lower - self.value, self.value - self.upper, 0.0)
+
+    @property
+    def relative_violation(self) -> float:
+        return self.violation / self.scale
+
+    @property
+    def active(self) -> bool:
+        if self.lower == self.upper:
+            return False  # equalities are always active: not reported
+        gap = min(abs(self.value - self.lower), abs(self.value - self.upper))
+        return gap <= ACTIVE_RTOL * self.scale
+
+
+def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scales | None = None
+                    ) -> list[ConstraintRow]:
+    """Every constraint of the design problem evaluated at physical contacts (independent of the NLP).
+
+    Rows: "bounds" (each free variable within its own bounds), then every declared constraint of
+    :data:`graspopt.constraints.CONSTRAINTS` present in ``problem.constraints`` ("equilibrium": G_x, G_y in N,
+    G_zeta / L_c in N, eq. (12); "min_normal_force", "max_normal_force", "friction_cone" (rolling, the most
+    binding of its two rows), "sliding_margin" (sliding, eq. (20)), "stiffness_budget", "force_budget",
+    "min_contact_distance"), evaluated on floats. ``locations``: per finger the location parameter (None for
+    frame fingers).
+    """
+    sc = _scales(problem) if scales is None else scales
+    c = problem.constraints
+    refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
+    rows: list[ConstraintRow] = []
+    locations = locations if locations is not None else [None] * len(contacts)
+    params = [contact_parameters(contact) for contact in contacts]
+    G, _ = grasp_gradient_hessian(contacts, problem.load)
+    for k, (contact, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
+        tag = f"finger{k}"
+
+        def bound(name, value, lo, hi, unit, tag=tag):
+            scale = max(abs(lo), abs(hi), 1e-12)
+            rows.append(ConstraintRow(f"{tag}.{name}", "bounds", float(value), lo, hi, scale, unit))
+
+        if finger.location is not None and finger.location.is_free and locations[k] is not None:
+            lo, hi = _location_bounds(problem, k)
+            bound("location", locations[k], lo, hi, "")
+        if finger.stiffness.is_free:
+            for comp, axis in enumerate("xy"):
+                bound(f"stiffness_{axis}", contact.stiffness[comp], finger.stiffness.lower[comp],
+                      finger.stiffness.upper[comp], "N/m")
+        if finger.force.is_free:
+            for comp, axis in enumerate("xy" if finger.mode == "rolling" else "x"):
+                bound(f"force_{axis}", contact.force[comp], finger.force.lower[comp], finger.force.upper[comp], "N")
+        if finger.stiffness_angle.is_free:
+            bound("stiffness_angle", contact.stiffness_angle, finger.stiffness_angle.lower[0],
+                  finger.stiffness_angle.upper[0], "rad")
+
+    def add(spec, name, value, lo, hi, scale):
+        floor = 1e-9 * refs[spec.reference]
+        if spec.squared:
+            value, lo, hi, scale = (math.sqrt(max(a, 0.0)) for a in (value, lo, hi, scale))
+        rows.append(ConstraintRow(name, spec.name, float(value), lo, hi, max(scale, floor), spec.unit))
+
+    for spec in cons.CONSTRAINTS:
+        if not spec.present(c):
+            continue
+        lo, hi = spec.bounds(c)
+        size = max((abs(b) for b in (lo, hi) if math.isfinite(b)), default=0.0)
+        if spec.scope == cons.GRASP:
+            for label, value in zip(spec.labels, spec.pieces(G, sc.L_c, 1.0), strict=True):
+                rows.append(ConstraintRow(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
+        elif spec.scope == cons.FINGER:
+            for k, (v, finger) in enumerate(zip(params, problem.fingers, strict=True)):
+                if cons.applies(spec, finger):
+                    scale = spec.scale(v, finger, c) if spec.scale is not None else size
+                    add(spec, f"finger{k}.{spec.name}", cons.check_value(spec, spec.pieces(v, finger), c), lo, hi,
+                        scale)
+        elif spec.scope == cons.TOTAL:
+            terms = [spec.pieces(v, f) for v, f in zip(params, problem.fingers, strict=True) if cons.applies(spec, f)]
+            total = [sum(float(t[i]) for t in terms) for i in range(len(spec.labels))]
+            add(spec, spec.name, cons.check_value(spec, total, c), lo, hi, size)
+        elif spec.scope == cons.PAIR:
+            for i in range(len(contacts)):
+                for j in range(i + 1, len(contacts)):
+                    value = cons.check_value(spec, spec.pieces(contacts[i].position, contacts[j].position), c)
+                    add(spec, f"{spec.name}.{i}-{j}", value, lo, hi, size)
+    return rows

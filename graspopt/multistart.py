@@ -1,0 +1,395 @@
+"""Multi-start search of the optimizer: which starts run, with which nlpsol method, and which end point is returned.
+
+:meth:`graspopt.optimize.GraspOptimizer.solve` sets up one call (parameters, bounds, seeded start designs) and
+hands the starts to :class:`Search`, which runs them and picks the end point that becomes the
+:class:`graspopt.result.SolveResult` (see docs/optimizer.md, "Multi-start search"):
+
+* ``method`` (``[solver] method``): ``"ipopt"`` runs every start with IPOPT; ``"sqp"`` with the fast method
+  (CasADi ``sqpmethod``, dense QP solver DAQP, BFGS; :class:`SQPOptions`); ``"auto"`` screens every start with the
+  fast method and polishes the best distinct end points with IPOPT, so the returned optimum, its multipliers and
+  its status are IPOPT's;
+* ``strategy`` (``[solver] strategy``): ``"multistart"`` runs exactly the requested starts; ``"adaptive"`` runs
+  them, then more (same seeded generator) while the Boender-Rinnooy Kan estimate of the number of local optima
+  not yet seen is at least one half, up to a budget; ``"global"`` is the same with a larger budget, a stricter
+  threshold and more polishes (``graspopt.search.check_sdp`` adds the fixed-location SDP at the returned
+  locations; ``graspopt solve --global`` runs it).
+
+Every start goes through the Cholesky pivot-order rule of the epigraph slack: M's own order until a start
+succeeds, then the diagonal-pivoting order :func:`pivot_order` of the best point so far.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .conventions import is_success
+from .model import GraspInputError
+from .problem import SOLVER_METHODS, SOLVER_STRATEGIES
+from .result import LocalOptimum
+
+__all__ = ["METHODS", "STRATEGIES", "SQPOptions", "SearchPlan", "Search", "pivot_order", "estimated_unseen",
+           "cluster_optima", "BEST_RTOL", "IDENTITY_ORDER"]
+
+METHODS = SOLVER_METHODS
+STRATEGIES = SOLVER_STRATEGIES
+#: Relative tolerance for "a start reached the best value".
+BEST_RTOL = 1e-6
+#: Two end points are the same local optimum when their values agree to this relative tolerance (the fast
+#: method stops at tol 1e-6 on the scaled NLP: its values are accurate to ~1e-6). Locations do not tell optima
+#: apart: an optimum can be a ridge (the flagship's best value is attained along a curve of locations).
+OPTIMUM_RTOL = 1e-5
+IDENTITY_ORDER = (0, 1, 2)
+#: "auto": members of a value group polished at most until IPOPT confirms the group's value
+MAX_POLISH_TRIES = 3
+
+QP_SOLVERS = ("daqp", "qrqp", "osqp", "qpoases", "proxqp", "hpipm", "highs")
+HESSIANS = ("limited-memory", "exact")
+CONVEXIFY = (None, "regularize", "eigen-clip", "eigen-reflect")
+#: quiet options of each QP solver plugin (they print to stdout otherwise)
+_QP_QUIET: dict[str, dict] = {
+    "daqp": {},
+    "qrqp": {"print_iter": False, "print_header": False, "print_info": False},
+    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "polish": True}, "warm_start_primal": True},
+    "qpoases": {"printLevel": "none", "sparse": False},
+    "proxqp": {},
+    "hpipm": {},
+    "highs": {"highs": {"output_flag": False}},
+}
+
+
+@dataclass(frozen=True)
+class SQPOptions:
+    """The fast method: CasADi ``sqpmethod`` on the optimizer's own epigraph NLP (measured in docs/performance.md).
+
+    Attributes:
+        qpsol: QP solver plugin (one of :data:`QP_SOLVERS`; DAQP ships with CasADi 3.8).
+        hessian: "limited-memory" (BFGS) or "exact" (the Lagrangian Hessian; indefinite, needs ``convexify``).
+        lbfgs_memory: BFGS memory (20 reached the best from more starts than CasADi's default 10).
+        convexify: None or a ``convexify_strategy`` of sqpmethod.
+        max_iter: SQP iteration limit.
+        tol: ``tol_pr`` and ``tol_du`` (scaled NLP units; the IPOPT polish restores full accuracy).
+        polish: "auto": distinct best screening values (groups within BEST_RTOL) whose first end point IPOPT
+            polishes; when IPOPT improves on a group's value every member of the group is polished.
+        rerun_failures: "auto": solve every requested start whose SQP run failed again with IPOPT.
+    """
+
+    qpsol: str = "daqp"
+    hessian: str = "limited-memory"
+    lbfgs_memory: int = 20
+    convexify: str | None = None
+    max_iter: int = 100
+    tol: float = 1e-6
+    polish: int = 3
+    rerun_failures: bool = True
+
+    def __post_init__(self) -> None:
+        for name, value, allowed in (("qpsol", self.qpsol, QP_SOLVERS), ("hessian", self.hessian, HESSIANS),
+                                     ("convexify", self.convexify, CONVEXIFY)):
+            if value not in allowed:
+                raise GraspInputError(name, value, f"must be one of {allowed}")
+        for name in ("max_iter", "polish", "lbfgs_memory"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise GraspInputError(name, value, "must be an integer >= 1")
+        if isinstance(self.tol, bool) or not isinstance(self.tol, (int, float)) or not (
+                math.isfinite(self.tol) and self.tol > 0):
+            raise GraspInputError("tol", self.tol, "must be a positive number")
+
+    def nlpsol_options(self) -> dict:
+        """The ``sqpmethod`` options dict."""
+        opts = {"qpsol": self.qpsol, "qpsol_options": {"error_on_fail": False, **copy.deepcopy(_QP_QUIET[self.qpsol])},
+                "hessian_approximation": self.hessian, "max_iter": self.max_iter, "tol_pr": self.tol,
+                "tol_du": self.tol, "lbfgs_memory": self.lbfgs_memory, "print_header": False,
+                "print_iteration": False, "print_status": False, "print_time": False, "error_on_fail": False}
+        if self.convexify is not None:
+            opts["convexify_strategy"] = self.convexify
+        return opts
+
+
+DEFAULT_SQP = SQPOptions()
+
+
+def pivot_order(A: np.ndarray) -> tuple[int, ...]:
+    """Diagonal-pivoting (pivoted Cholesky) order of ``A - lambda_min(A) I``: largest remaining pivot first.
+
+    Factorizing the epigraph slack in this order puts the (near-)null directions of ``M* - t* I`` last, so
+    the ill-determined entries of L are confined to its trailing block.
+    """
+    A = 0.5 * (A + A.T)
+    B = A - np.linalg.eigvalsh(A)[0] * np.eye(len(A))
+    order, remaining = [], list(range(len(A)))
+    while remaining:
+        k = max(remaining, key=lambda i: B[i, i])
+        order.append(k)
+        remaining.remove(k)
+        if B[k, k] > 0:
+            v = B[:, k] / math.sqrt(B[k, k])
+            B = B - np.outer(v, v)
+    return tuple(order)
+
+
+def estimated_unseen(n: int, w: int) -> float:
+    """Expected number of local optima not yet seen after ``n`` successful starts reached ``w`` distinct ones.
+
+    Boender and Rinnooy Kan's Bayesian estimate of the total, ``w (n - 1) / (n - w - 2)``, minus ``w`` (uniform
+    prior on the number of optima, basins of unknown relative size); infinite while ``n <= w + 2``.
+    """
+    if w < 1:
+        return math.inf
+    if n <= w + 2:
+        return math.inf
+    return w * (n - 1) / (n - w - 2) - w
+
+
+def cluster_optima(points, *, rtol: float = OPTIMUM_RTOL) -> tuple[LocalOptimum, ...]:
+    """Group end points ``(value N/m, locations per finger)`` into distinct optima by value, best first.
+
+    Sorted by value, an end point joins the current optimum when its value is within ``rtol`` (relative) of that
+    optimum's best member, whose value and locations the optimum keeps.
+    """
+    optima: list[list] = []  # [value, locations, count]
+    for value, locations in sorted(points, key=lambda q: -q[0]):
+        if optima and abs(value - optima[-1][0]) <= rtol * max(abs(value), abs(optima[-1][0])):
+            optima[-1][2] += 1
+        else:
+            optima.append([value, tuple(locations), 1])
+    return tuple(LocalOptimum(value=float(v), locations=loc, n_starts=c) for v, loc, c in optima)
+
+
+@dataclass(frozen=True)
+class SearchPlan:
+    """How one solve call searches.
+
+    Attributes:
+        method: "auto", "ipopt" or "sqp".
+        strategy: "multistart", "adaptive" or "global".
+        n_min: starts always run (the requested multistart).
+        budget: most starts run (``n_min`` for "multistart" and warm-started solves).
+        unseen: stop once :func:`estimated_unseen` is below this.
+        polish: "auto": value groups polished by IPOPT, in multiples of ``SQPOptions.polish``.
+        batch: starts added between two checks of the stopping rule.
+    """
+
+    method: str
+    strategy: str
+    n_min: int
+    budget: int
+    unseen: float = 1.0
+    polish: int = 1
+    batch: int = 10
+
+
+def make_plan(method: str, strategy: str, n_min: int, max_starts: int | None, *, free_locations: bool,
+              warm: bool) -> SearchPlan:
+    """The plan of a solve call; ``max_starts`` None: 10 (adaptive) or 50 (global) times ``n_min``, at least 100
+    (adaptive) or 500 (global). Without free locations, or from a warm start, exactly ``n_min`` starts run; a
+    warm-started "auto" solve is an IPOPT solve."""
+    if method not in METHODS:
+        raise GraspInputError("solver.method", method, f"must be one of {METHODS}")
+    if strategy not in STRATEGIES:
+        raise GraspInputError("solver.strategy", strategy, f"must be one of {STRATEGIES}")
+    if warm and method == "auto":
+        method = "ipopt"  # a warm start is (near) an optimum already: IPOPT from it directly
+    if strategy == "multistart" or warm or not free_locations:
+        return SearchPlan(method, strategy, n_min, n_min)
+    factor, floor = (50, 500) if strategy == "global" else (10, 100)
+    budget = max(n_min, max_starts if max_starts is not None else max(factor * n_min, floor))
+    if strategy == "global":
+        return SearchPlan(method, strategy, n_min, budget, unseen=0.25, polish=2, batch=20)
+    return SearchPlan(method, strategy, n_min, budget, unseen=1.0)
+
+
+class Search:
+    """Runs the starts of one solve call (``context``: the call's numbers, see ``graspopt.optimize``).
+
+    ``opt`` (a ``GraspOptimizer``) provides ``complete_start``, ``ipopt_solver(order)``, ``warm_solver(order)``,
+    ``sqp_solver(order, options)``, ``location_slots`` and ``design_mask``; ``context`` provides ``run(x0,
+    solver)``, ``no_start(message)``, ``with_multipliers(lam_x, lam_g)``, ``problem``, ``lo``, ``hi``, ``p`` and
+    ``sc``. ``starts(n)`` gives the first n scaled start designs (one seeded stream); ``progress(done, total)`` is
+    called after each start; ``sqp`` configures the fast method.
+    """
+
+    def __init__(self, opt, context, starts, plan: SearchPlan, progress=None, sqp: SQPOptions | None = None):
+        self.opt, self.context, self.starts, self.plan, self.progress = opt, context, starts, plan, progress
+        self.sqp = DEFAULT_SQP if sqp is None else sqp
+        self.orders: list[tuple[int, ...]] = []
+        self._order, self._best = IDENTITY_ORDER, -math.inf
+        self.scale = 1e-9 * context.sc.s_ref
+
+    # ---- runs
+    def _solver(self, method: str, order):
+        if method == "ipopt":
+            return self.opt.ipopt_solver(order)
+        return self.opt.sqp_solver(order, self.sqp)
+
+    def _run_start(self, z, method: str):
+        self.orders.append(self._order)
+        try:
+            x0 = self.opt.complete_start(z, self.context.p, self.context.lo, self._order)
+        except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
+            return self.context.no_start(f"no start point: {exc}", exc)
+        run = self.context.run(x0, self._solver(method, self._order))
+        if is_success(run.status) and run.value > self._best and run.M is not None:
+            self._best, self._order = run.value, pivot_order(run.M)
+        return run
+
+    def locations(self, run) -> tuple[float | None, ...]:
+        """Per finger the location parameter at a run's end point (fixed: the problem's; frame: None)."""
+        problem = self.context.problem
+        out = []
+        for (_, i), finger in zip(self.opt.location_slots, problem.fingers, strict=True):
+            if i is not None:
+                out.append(float(run.x[i]))
+            else:
+                out.append(None if finger.frame is not None else float(finger.location.value[0]))
+        return tuple(out)
+
+    def optima(self, runs, values=None) -> tuple[LocalOptimum, ...]:
+        """The distinct optima the successful ``runs`` reached (``values``: per run, default the runs' own)."""
+        values = [r.value for r in runs] if values is None else values
+        points = [(v, self.locations(r)) for r, v in zip(runs, values, strict=True)
+                  if is_success(r.status) and math.isfinite(v) and r.x is not None]
+        return cluster_optima(points)
+
+    def screen(self, method: str) -> list:
+        """Run starts with ``method`` until the plan's stopping rule or budget says stop."""
+        plan, runs = self.plan, []
+        total = plan.n_min
+        while True:
+            for z in self.starts(total)[len(runs):]:
+                runs.append(self._run_start(z, method))
+                if self.progress is not None:
+                    self.progress(len(runs), total)
+            if len(runs) >= plan.budget:
+                return runs
+            ok = [r for r in runs if is_success(r.status) and math.isfinite(r.value)]
+            unseen = estimated_unseen(len(ok), len(self.optima(ok)))
+            if unseen < plan.unseen or (len(runs) == plan.n_min and math.isinf(unseen)):
+                # enough starts; or too few requested to estimate anything (a study or sweep asking for one or
+                # two starts per case): exactly those
+                return runs
+            total = min(plan.budget, len(runs) + plan.batch)
+
+    # ---- the method's runs -> the reported runs
+    def groups(self, runs) -> list[list[int]]:
+        """Successful runs grouped by value (within BEST_RTOL of the group's largest), the best few."""
+        ok = sorted((i for i, r in enumerate(runs) if is_success(r.status) and math.isfinite(r.value)
+                     and r.x is not None), key=lambda i: -runs[i].value)
+        groups: list[list[int]] = []
+        for i in ok:
+            head = runs[groups[-1][0]].value if groups else math.nan
+            if groups and abs(runs[i].value - head) <= BEST_RTOL * max(abs(head), self.scale):
+                groups[-1].append(i)
+            elif len(groups) == self.plan.polish * self.sqp.polish:
+                break
+            else:
+                groups.append([i])
+        return groups
+
+    def _polish(self, run, z, cold_first: bool = False):
+        """IPOPT from an SQP end point, two ways: warm (its point, clipped to the bounds, and its multipliers: IPOPT
+        stays in that basin) and cold (its design completed as a fresh start: IPOPT can climb out of a spurious
+        SQP stationary point). The first way tried (warm unless ``cold_first``) is kept when it succeeds at the SQP's
+        value or above; otherwise the other is run too and the better kept. (Measured: a cold start from a
+        converged point on location bounds can leave the best basin; a warm start from a spurious stationary point
+        stays at it.)"""
+        ctx, opt = self.context, self.opt
+        x = np.minimum(np.maximum(run.x, ctx.lo), ctx.hi)
+        order = pivot_order(run.M)
+        tol = BEST_RTOL * max(abs(run.value), self.scale)
+
+        def warm():
+            if run.lam_x is None or run.lam_g is None:
+                return None
+            return ctx.with_multipliers(run.lam_x, run.lam_g).run(x, opt.warm_solver(order))
+
+        def cold():
+            x0 = opt.complete_start(np.where(opt.design_mask, x, z), ctx.p, ctx.lo, order)
+            return ctx.run(x0, opt.ipopt_solver(order))
+
+        ways = (cold, warm) if cold_first else (warm, cold)
+        first = ways[0]()
+        if first is not None and is_success(first.status) and first.value >= run.value - tol:
+            return first
+        second = ways[1]()
+        done = [r for r in (first, second) if r is not None]
+        total = sum(r.time for r in done)
+        ok = [r for r in done if is_success(r.status)]
+        best = max(ok, key=lambda r: r.value) if ok else done[-1]
+        best.time = total  # both IPOPT calls count as the polish's time
+        return best
+
+    def execute(self) -> Outcome:
+        """Run the plan: the runs per start and the run(s) the result is built from."""
+        method = self.plan.method
+        if method in ("ipopt", "sqp"):
+            runs = self.screen(method)
+            return Outcome(runs, runs, None, {})
+        screened = self.screen("sqp")
+        starts = self.starts(len(screened))
+        groups = self.groups(screened)
+        if not groups:  # no SQP start succeeded: every screened start with IPOPT
+            self.orders, self._order, self._best = [], IDENTITY_ORDER, -math.inf
+            runs = [self._run_start(z, "ipopt") for z in self.starts(len(screened))]
+            return Outcome(runs, runs, None, {"screen": sum(r.time for r in screened)})
+        polished: dict[int, object] = {}
+        for rank, group in enumerate(groups):
+            head = screened[group[0]].value
+            tol = BEST_RTOL * max(abs(head), self.scale)
+            for n, i in enumerate(group):
+                # below the best group the SQP may have stopped at a stationary point that is no optimum: there
+                # the cold polish (which can climb out) goes first
+                polished[i] = run = self._polish(screened[i], starts[i], cold_first=rank > 0)
+                if is_success(run.status) and run.value - head > tol:
+                    # IPOPT left this SQP end point for a better one (a stationary point of the epigraph NLP that
+                    # is not a local optimum): polish the group's other members too
+                    for j in group[n + 1:]:
+                        polished[j] = self._polish(screened[j], starts[j], cold_first=True)
+                    break
+                if is_success(run.status) and run.value >= head - tol:
+                    break  # IPOPT confirms the group's value
+                if n + 1 >= MAX_POLISH_TRIES:
+                    break  # IPOPT drifted away from this value from every member tried
+        if self.sqp.rerun_failures:
+            for i, run in enumerate(screened[:self.plan.n_min]):
+                if not is_success(run.status):
+                    try:
+                        x0 = self.opt.complete_start(starts[i], self.context.p, self.context.lo,
+                                                      self.orders[i])
+                    except (np.linalg.LinAlgError, RuntimeError, ValueError):
+                        continue
+                    polished[i] = self.context.run(x0, self.opt.ipopt_solver(self.orders[i]))
+        best = max((i for i in polished if is_success(polished[i].status)), key=lambda i: polished[i].value,
+                   default=None)
+        merged = [polished.get(i, r) for i, r in enumerate(screened)]
+        top = polished[best].value if best is not None else math.nan
+        tol = BEST_RTOL * max(abs(top), self.scale)
+        # an unpolished SQP end point within BEST_RTOL above IPOPT's best is that optimum, feasible only to the SQP's
+        # 1e-6: it is recorded at IPOPT's value (otherwise the values would exceed the returned optimum by ~1e-9)
+        values = [top if (i not in polished and is_success(r.status) and top < r.value <= top + tol) else r.value
+                  for i, r in enumerate(merged)]
+        times = [screened[i].time + (polished[i].time if i in polished else 0.0) for i in range(len(screened))]
+        timings = {"screen": sum(r.time for r in screened), "polish": sum(r.time for r in polished.values())}
+        if best is None:  # IPOPT failed from every candidate: its verdict is reported (status, message)
+            order = sorted(polished)
+            return Outcome(merged, [polished[i] for i in order], None, timings, solve_times=times, index_map=order)
+        return Outcome(merged, [polished[best]], best, timings, solve_times=times, values=values)
+
+
+@dataclass
+class Outcome:
+    """What a :class:`Search` ran: ``runs`` per start (the polish's where a start was polished), ``reported``
+    (the runs the result is built from), ``best_index`` (into ``runs``; None: ``reported`` are the starts),
+    ``timings`` (s) and per-start ``solve_times`` (screening + polish)."""
+
+    runs: list
+    reported: list
+    best_index: int | None
+    timings: dict
+    solve_times: list | None = None
+    index_map: list | None = None  # reported[j] is runs[index_map[j]] (None: the same list)
+    values: list | None = None  # per start value (N/m) for the summary (None: the runs' values)
