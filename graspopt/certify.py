@@ -36,11 +36,15 @@ to 5e-6 relative where |t*| is small (the relaxation is a real one), while 1e-8 
 a feasible NLP point infeasible (1e-9 of F did, once: Clarabel's "infeasible_inaccurate" at the degenerate
 optimum of flagship_sliding, where three sliding fingers fix the normal forces on their bounds): the NLP
 returns points within 1e-10 relative of its force bounds (``bound_relax_factor`` 1e-10) and polishes
-equilibrium to ~1e-16 relative (see docs/optimizer.md).
+equilibrium to ~1e-16 relative (see docs/optimizer.md). Where Clarabel still fails (an error, or
+"infeasible_inaccurate" on a feasible set that is nearly one point), the SDP is solved again with the relaxation
+10x larger, up to 1e-6 of F, and the certificate's message says so (a looser relaxation only raises t*: the
+bound stays valid).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import math
@@ -286,6 +290,14 @@ class FixedLocationSDP:
                 cons_.append(Z[3 + j, 3 + i] == 0)
         self._problem = cp.Problem(cp.Maximize(tau), cons_)
 
+    def _looser(self) -> FixedLocationSDP | None:
+        """The same SDP with 10x the force relaxation (built once), or None past :data:`_MAX_RETRY_RTOL`."""
+        if self.force_rtol <= 0 or self.force_rtol * 10 > _MAX_RETRY_RTOL * (1 + 1e-9):
+            return None
+        if getattr(self, "_looser_sdp", None) is None:
+            self._looser_sdp = FixedLocationSDP(self.problem, force_rtol=self.force_rtol * 10)
+        return self._looser_sdp
+
     def solve(self, locations=None, stiffness_angles=None, *, nlp_value: float | None = None) -> Certificate:
         """Global optimum at the given locations (default: the problem's initial values) and stiffness angles.
 
@@ -351,6 +363,15 @@ class FixedLocationSDP:
                         for k, f in enumerate(problem.fingers))
                 except GraspInputError as exc:
                     message = (message + "; " if message else "") + f"no valid contact at the SDP optimum: {exc}"
+        if not message and (status == Status.ERROR or (status == Status.INFEASIBLE
+                                                       and solver_status.endswith("inaccurate"))):
+            retry = self._looser()
+            if retry is not None:  # Clarabel failed at a (near) single-point feasible set: relax 10x, say so
+                cert = retry.solve(locations, stiffness_angles, nlp_value=nlp_value)
+                note = (f"solved with force_rtol {retry.force_rtol:g} after {solver_status!r} at "
+                        f"{self.force_rtol:g}")
+                return dataclasses.replace(cert, message=f"{cert.message}; {note}" if cert.message else note,
+                                           solve_time=cert.solve_time + elapsed)
         gap = None
         if nlp_value is not None and math.isfinite(value):
             gap = (value - nlp_value) / max(abs(value), 1e-9 * self._s_ref)
@@ -358,6 +379,10 @@ class FixedLocationSDP:
                            contacts=contacts, locations=tuple(locations), stiffness_angles=tuple(stiffness_angles),
                            nlp_value=nlp_value, gap=gap, solver_status=solver_status, solve_time=elapsed,
                            message=message)
+
+
+#: the loosest relaxation a failed solve is retried with (each retry relaxes the force rows 10x more)
+_MAX_RETRY_RTOL = 1e-6
 
 
 def _check_rtol(force_rtol: Any) -> None:

@@ -92,10 +92,10 @@ def _shape_sizes(shape) -> dict[str, float]:
 def _shape_key(shape) -> Any:
     if shape is None:
         return None
-    try:
-        data = dict(shape.to_dict())
-    except AttributeError:  # a shape without to_dict: identity
+    to_dict = getattr(shape, "to_dict", None)
+    if to_dict is None:  # a shape without to_dict: identity (an AttributeError inside to_dict propagates)
         return (type(shape).__name__, id(shape))
+    data = dict(to_dict())
     if _parametric_shape(shape):
         for name in _SIZE_FIELDS[shape.kind]:
             data.pop(name, None)

@@ -46,7 +46,9 @@ def problem_of(name: str):
 
 
 def test_reference_covers_the_catalog_and_the_hard_set():
-    files = [p for p in sorted((ROOT / "problems").glob("*.toml")) if "study" not in tomllib.loads(p.read_text())]
+    # a [robust] problem maximizes the worst case, not the nominal value the reference is for
+    files = [p for p in sorted((ROOT / "problems").glob("*.toml"))
+             if not {"study", "robust"} & set(tomllib.loads(p.read_text()))]
     files += sorted((ROOT / "problems" / "hard").glob("*.toml"))
     assert len(list((ROOT / "problems" / "hard").glob("*.toml"))) >= 5
     names = {load_problem(p).name for p in files}

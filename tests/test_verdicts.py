@@ -529,7 +529,7 @@ def test_a_casadi_runtime_error_becomes_status_error_with_its_traceback(monkeypa
     problem = _block_problem(0.05)
     opt = GraspOptimizer(problem)
     monkeypatch.setattr(opt, "_solver_for", lambda order: _failing_solver(RuntimeError("Error in Function::call")))
-    result = opt.solve(problem)
+    result = opt.solve(problem, method="ipopt")  # the IPOPT path, whose solver the test replaces
     assert result.status == "error" and not result.success
     assert result.message == "RuntimeError: Error in Function::call"
     assert "Traceback (most recent call last)" in result.traceback and "_failing_solver" not in result.message
@@ -548,7 +548,7 @@ def test_programming_errors_are_raised_not_turned_into_a_status(monkeypatch, exc
     opt = GraspOptimizer(problem)
     monkeypatch.setattr(opt, "_solver_for", lambda order: _failing_solver(exc))
     with pytest.raises(type(exc)):
-        opt.solve(problem)
+        opt.solve(problem, method="ipopt")  # the IPOPT path, whose solver the test replaces
 
 
 def test_a_successful_solve_has_no_traceback_and_no_null_directions():
