@@ -190,7 +190,7 @@ def _solve_text(result, *, markdown: bool = False, quality: Any = None, certific
         verdict = (", NOT STABLE: the NLP converged but its optimum is not a stable grasp (equilibrium, s'22 > 0 and "
                    "H positive definite by the scale-free rule, docs/analysis.md)")
     lines = [f"status: {result.status}{verdict}",
-             f"seed {result.seed}: {ms.summary_line()}",
+             f"seed {result.seed}, multistart {ms.n_starts}: {ms.summary_line()}",
              f"min eigenvalue of D H D: {_g(result.min_eigenvalue, 6)} N/m"]
     eig = ", ".join(_g(v, 6) for v in result.eigenvalues)
     lc = result.characteristic_length

@@ -234,14 +234,21 @@ def _outline_pieces(data: GraspData, size: float) -> tuple[list[np.ndarray], boo
     return pieces, False
 
 
+#: the smallest drawing length (m)
+_MIN_SCENE = 1e-6
+
+
 def _scene_size(data: GraspData) -> float:
-    """A drawing length (m): the larger of L_c and the half-extent of the outline and contact points."""
+    """A drawing length (m): the largest of L_c, the half-extent of the outline and contact points and the smallest
+    fingertip radius, and at least 1 um (so that a grasp whose contacts nearly coincide still has a size to draw
+    at: drawn lengths far below that underflow in the squares of their norms)."""
     points = [np.asarray(c.position) for c in data.contacts]
     if data.shape is not None:
         points.extend(np.asarray(data.shape.outline(64), dtype=float).T)
     points = np.array(points)
     half = 0.5 * float(np.max(np.ptp(points, axis=0))) if len(points) > 1 else 0.0
-    return max(data.characteristic_length, half)
+    radii = [1.0 / abs(c.finger_curvature) for c in data.contacts if c.finger_curvature != 0]
+    return max(data.characteristic_length, half, min(radii) if radii else 0.0, _MIN_SCENE)
 
 
 class _Extent:

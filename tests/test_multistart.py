@@ -38,7 +38,7 @@ def catalog():
     """name -> (problem, optimizer, {seed: IPOPT-path result}) for every catalog problem."""
     out = {}
     for path in CATALOG:
-        problem = graspopt.load_problem(path)
+        problem = graspopt.load_problem(path).replace(robust=None)  # the nominal NLP ([robust] is another objective)
         refs = {seed: graspopt.solve(problem, multistart=MULTISTART, seed=seed, method="ipopt",
                                      strategy="multistart") for seed in SEEDS}
         out[path.stem] = (problem, GraspOptimizer(problem), refs)

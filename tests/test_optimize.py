@@ -442,7 +442,7 @@ def test_max_normal_force_equals_per_finger_force_bounds(X):
 def test_max_normal_force_in_the_sdp_certificate():
     """The fixed-location SDP honours the limit: its global optimum equals the hand-derived value and the SDP of
     the per-finger bound formulation; the unlimited SDP is strictly better."""
-    from graspopt.certify import certify
+    from graspopt.certify import FixedLocationSDP, certify
 
     X, B, R_f, L_c = 5.0, 200.0, 0.05, 0.06
     expected = (W**2 * B + 2 * (R_f - W) * X) / (L_c**2 + W**2)
@@ -450,7 +450,8 @@ def test_max_normal_force_in_the_sdp_certificate():
     cert = certify(result)
     other = certify(_with_force_lower(_wide_tip_block(), -X))
     assert cert.success and other.success
-    assert max(-f[0] for f in cert.forces) <= X + 2e-8
+    relax = FixedLocationSDP(result.problem).force_relaxation  # the SDP's documented relaxation of force rows (N)
+    assert max(-f[0] for f in cert.forces) <= X + 2 * relax
     assert cert.min_eigenvalue == pytest.approx(expected, rel=1e-6)
     assert cert.min_eigenvalue == pytest.approx(other.min_eigenvalue, rel=1e-6)
     assert abs(cert.gap) <= 1e-6
