@@ -13,6 +13,9 @@ nav:
   - Analysis and sensitivities: analysis.md
   - Batch studies: batch.md
   - Figures: figures.md
+  - Robust design: robust.md
+  - Wrench-space quality: quality.md
+  - Architecture: architecture.md
   - API reference:
       - Overview: reference/index.md
       - Contacts and mechanics: reference/mechanics.md
