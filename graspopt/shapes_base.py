@@ -252,3 +252,16 @@ class Shape(ABC):
         return self.geometry(t)
 
 
+def point_pairs(name: str, value: Any) -> np.ndarray:
+    """``value`` as a finite (N, 2) float array of [x, y] pairs (m), or a :class:`ShapeError` naming ``name``."""
+    if isinstance(value, (str, bytes, Mapping)):
+        raise ShapeError(name, value, "expected a sequence of [x, y] pairs (m)")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ShapeError(name, value, "expected a sequence of [x, y] pairs (m)") from None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ShapeError(name, value, f"expected a sequence of [x, y] pairs (m), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ShapeError(name, value, "must be finite (no NaN or infinity)")
+    return arr

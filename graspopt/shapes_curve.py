@@ -6,14 +6,14 @@ states the conventions.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any, ClassVar
 
 import numpy as np
 
-from .shapes_base import _NP, TWO_PI, Shape, ShapeError, _curvature, _normal_angle, _real
+from .shapes_base import _NP, TWO_PI, Shape, ShapeError, _curvature, _normal_angle, _real, point_pairs
 
 
 @dataclass(frozen=True)
@@ -152,17 +152,7 @@ def curve_through_points(points: Sequence[Sequence[float]], n_harmonics: int | N
 
 
 def _points_array(points: Any) -> np.ndarray:
-    if isinstance(points, (str, bytes, Mapping)):
-        raise ShapeError("points", points, "expected a sequence of [x, y] pairs (m)")
-    try:
-        arr = np.asarray(points, dtype=float)
-    except (TypeError, ValueError):
-        raise ShapeError("points", points, "expected a sequence of [x, y] pairs (m)") from None
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ShapeError("points", points, f"expected shape (N, 2), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ShapeError("points", points, "must be finite (no NaN or infinity)")
-    return arr
+    return point_pairs("points", points)
 
 
 def _clean_points(pts: np.ndarray) -> np.ndarray:

@@ -6,7 +6,6 @@ curvature -1/r), parameterized by arc length (m). Part of :mod:`graspopt.shapes`
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, NamedTuple
 
@@ -24,6 +23,7 @@ from .shapes_base import (
     _prepare,
     _scalar,
     _vector,
+    point_pairs,
 )
 from .shapes_curve import _self_intersects, _shoelace
 
@@ -224,16 +224,7 @@ class Polygon(Shape):
 
 def _polygon_vertices(vertices: Any) -> np.ndarray:
     """Vertices as an (N, 2) array, validated: N >= 3, finite, no repeated vertex, no self-intersection."""
-    if isinstance(vertices, (str, bytes, Mapping)):
-        raise ShapeError("vertices", vertices, "expected a sequence of [x, y] pairs (m)")
-    try:
-        pts = np.asarray(vertices, dtype=float)
-    except (TypeError, ValueError):
-        raise ShapeError("vertices", vertices, "expected a sequence of [x, y] pairs (m)") from None
-    if pts.ndim != 2 or pts.shape[1] != 2:
-        raise ShapeError("vertices", vertices, f"expected a sequence of [x, y] pairs (m), got shape {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise ShapeError("vertices", vertices, "must be finite (no NaN or infinity)")
+    pts = point_pairs("vertices", vertices)
     n = len(pts)
     if n < 3:
         raise ShapeError("vertices", vertices, f"a polygon needs at least 3 vertices, got {n}")
