@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import html
 import json
 import math
 import os
@@ -24,7 +25,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from .conventions import Status
-from .results_io import results_dir, versions
+from .results_io import html_table, results_dir, versions
 from .study import Case, StudyPlan
 from .study_backends import DaskBackend, LocalBackend
 from .study_progress import Progress
@@ -77,6 +78,21 @@ class BatchSummary:
         if self.interrupted:
             return 128 + (self.signal or signal.SIGINT)
         return 1 if self.failed_total or self.missing else 0
+
+    def __repr__(self) -> str:
+        state = "interrupted" if self.interrupted else "finished"
+        return (f"BatchSummary({self.study!r}, {state}: {self.stored}/{self.planned - self.skipped} cases stored, "
+                f"{self.succeeded} succeeded, {self.failed_total} failed, {self.missing} missing, "
+                f"{self.rate:.3g} cases/s)")
+
+    def _repr_html_(self) -> str:
+        """A compact table for Jupyter: the counts of the run and where its results are."""
+        rows = [[name, str(getattr(self, name))] for name in ("planned", "skipped", "run", "stored", "succeeded",
+                                                               "unsuccessful", "failed", "failed_total", "missing")]
+        rows += [["rate (cases/s)", f"{self.rate:.3g}"], ["elapsed (s)", f"{self.elapsed:.3g}"],
+                 ["database", str(self.database)]]
+        state = "interrupted" if self.interrupted else "finished"
+        return f"<p><b>Study</b> {html.escape(self.study)} ({state})</p>" + html_table(["", "value"], rows)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields, with ``exit_status``."""

@@ -200,6 +200,18 @@ def test_local_pool_stores_every_case(reference):
     assert not list(out.glob(".*.tmp"))
 
 
+def test_study_summary_repr_and_html_show_the_counts(reference):
+    import re
+
+    _, summary, _, _ = reference
+    text = repr(summary)
+    assert len(text) < 200 and f"{summary.stored}/{summary.planned} cases stored" in text
+    page = summary._repr_html_()
+    cells = dict(re.findall(r"<tr><td>([^<]*)</td><td>([^<]*)</td></tr>", page))
+    assert cells["planned"] == str(summary.planned) and cells["stored"] == str(summary.stored)
+    assert cells["failed_total"] == str(summary.failed_total) and cells["database"] == str(summary.database)
+
+
 def test_stored_results_are_those_of_bare_solves(reference):
     """The batch's values are those of solving each case's problem directly (same starts), and the stored
     solution is the solution of that case (its substituted values reached the solver)."""
