@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 from . import constraints as cons
+from .keypaths import format_path
 from .mechanics import contact_parameters, grasp_gradient_hessian
 from .problem import Problem
 from .structure import _location_bounds, _Scales, _scales
@@ -91,7 +92,7 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
     params = [contact_parameters(contact) for contact in contacts]
     G, _ = grasp_gradient_hessian(contacts, problem.load)
     for k, (contact, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
-        tag = f"finger{k}"
+        tag = format_path("fingers", k)
 
         def bound(name, value, lo, hi, unit, tag=tag):
             scale = max(abs(lo), abs(hi), 1e-12)
@@ -129,7 +130,7 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
             for k, (v, finger) in enumerate(zip(params, problem.fingers, strict=True)):
                 if cons.applies(spec, finger):
                     scale = spec.scale(v, finger, c) if spec.scale is not None else size
-                    add(spec, f"finger{k}.{spec.name}", cons.check_value(spec, spec.pieces(v, finger), c), lo, hi,
+                    add(spec, f"fingers[{k}].{spec.name}", cons.check_value(spec, spec.pieces(v, finger), c), lo, hi,
                         scale)
         elif spec.scope == cons.TOTAL:
             terms = [spec.pieces(v, f) for v, f in zip(params, problem.fingers, strict=True) if cons.applies(spec, f)]

@@ -46,6 +46,7 @@ from . import constraints as cons
 from . import degeneracy
 from .checks import ACTIVE_RTOL, FEASIBILITY_RTOL, ConstraintRow, _diagnosis, constraint_rows  # noqa: F401
 from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
+from .keypaths import format_path
 from .mechanics import (
     ContactParameters,
     contact_terms,
@@ -233,7 +234,7 @@ class GraspOptimizer:
         for k, finger in enumerate(problem.fingers):
             loc_mode, s_free, f_free, a_free, mode = self._structure[k]
             free_kinds = self._structure[k].free_kinds
-            tag = f"finger{k}"
+            tag = format_path("fingers", k)
             t_loc = ca.SX(math.nan)
             if loc_mode == "frame":
                 px, py, theta, kappa_o = (p.add(f"{tag}.{n}") for n in ("px", "py", "theta", "kappa_o"))
@@ -331,7 +332,7 @@ class GraspOptimizer:
                 # all finger constraints, present or not: presence of a variable bound is not part of the structure
                 if spec.scope == cons.FINGER and cons.applies(spec, finger) and not (
                         spec.changes_with & structure.free_kinds):
-                    constant.add(f"finger{k}.{spec.name}")
+                    constant.add(f"fingers[{k}].{spec.name}")
         self._constant_rows = frozenset(constant)
 
         # epigraph: D H D / s_ref - t I = P L L^T P^T (P: the pivot order, see _solver_for); rows "sdp.ab" are
@@ -377,7 +378,7 @@ class GraspOptimizer:
         self._sliding = tuple(k for k, s in enumerate(self._structure) if s.mode == "sliding")
         self._sqp_solvers: dict[tuple, ca.Function] = {}
         #: per finger (finger, x index of its free location or None)
-        self.location_slots = tuple((k, self._x_index.get(f"finger{k}.location")) for k in range(self._n))
+        self.location_slots = tuple((k, self._x_index.get(f"fingers[{k}].location")) for k in range(self._n))
         #: True for the design entries of x (location, stiffness, force, angle), False for slacks, t and L
         self.design_mask = np.array([slot.kind in ("location", "stiffness", "force", "angle")
                                      for slot in self._x_kind])
@@ -470,7 +471,7 @@ class GraspOptimizer:
                   "load.force_x": load.force[0], "load.force_y": load.force[1],
                   "load.point_x": load.point[0], "load.point_y": load.point[1], "load.moment": load.moment}
         for k, finger in enumerate(problem.fingers):
-            tag = f"finger{k}"
+            tag = format_path("fingers", k)
             if finger.frame is not None:
                 (px, py), theta, kappa_o = finger.frame
                 values.update({f"{tag}.px": px, f"{tag}.py": py, f"{tag}.theta": theta, f"{tag}.kappa_o": kappa_o})

@@ -391,7 +391,7 @@ class _ScenarioNLP:
             frows = [r for r in box if r.finger == k and r.name in ("force_x", "force_y")]
             if not frows:
                 continue
-            mu = pv[idx[f"finger{k}.friction"]]
+            mu = pv[idx[f"fingers[{k}].friction"]]
             for corner in itertools.product((-1.0, 1.0), repeat=len(frows)):
                 deltas = {r.name: (r.absolute + r.relative * getattr(v, r.name)) * sgn
                           for r, sgn in zip(frows, corner, strict=True)}

@@ -175,5 +175,5 @@ def test_compare_honours_max_normal_force():
         if not design.result.contacts:
             continue
         assert max(-c.force[0] for c in design.result.contacts) <= X * (1 + 1e-9)
-        assert {f"finger{k}.max_normal_force" for k in range(3)} <= set(design.result.residuals)
+        assert {f"fingers[{k}].max_normal_force" for k in range(3)} <= set(design.result.residuals)
     assert comparison.designs["rolling"].result.success

@@ -435,8 +435,8 @@ def test_max_normal_force_equals_per_finger_force_bounds(X):
     assert limited.min_eigenvalue == pytest.approx(expected, rel=1e-6)
     assert limited.min_eigenvalue == pytest.approx(bounded.min_eigenvalue, rel=1e-6)
     assert [-f[0] for f in limited.forces] == pytest.approx([X, X], rel=1e-6)
-    assert {"finger0.max_normal_force", "finger1.max_normal_force"} <= set(limited.active_constraints)
-    assert max(limited.residuals[f"finger{k}.max_normal_force"] for k in range(2)) == 0.0
+    assert {"fingers[0].max_normal_force", "fingers[1].max_normal_force"} <= set(limited.active_constraints)
+    assert max(limited.residuals[f"fingers[{k}].max_normal_force"] for k in range(2)) == 0.0
 
 
 def test_max_normal_force_in_the_sdp_certificate():
@@ -464,7 +464,7 @@ def test_max_normal_force_violated_by_fixed_forces_is_infeasible():
     problem = problem.replace(fingers=fixed, constraints=replace(problem.constraints, max_normal_force=1.0))
     res = solve(problem, multistart=1)
     assert res.status == "infeasible"
-    assert "finger0.max_normal_force violated by 1" in res.diagnosis
+    assert "fingers[0].max_normal_force violated by 1" in res.diagnosis
 
 
 @pytest.mark.parametrize("kwargs, reason", [({"max_normal_force": 0.0}, "must be > 0"),
