@@ -24,7 +24,7 @@ from .conventions import EQUILIBRIUM_RTOL, Status, force_scale, is_positive_defi
 from .mechanics import sliding_margin
 from .model import Contact
 from .problem import Problem, Variable
-from .results_io import SCHEMA_VERSION, html_table, location_unit, wrap_angle
+from .results_io import SCHEMA_VERSION, html_table, json_number, location_unit, number_from_json, wrap_angle
 
 __all__ = ["SolveResult", "MultistartSummary", "LocalOptimum", "problem_to_dict", "problem_from_dict",
            "design_problem", "DESIGN_RTOL", "STATUSES"]
@@ -152,36 +152,16 @@ def _design_constraints(result: SolveResult):
     return (replace(cons, **changes) if changes else cons), tuple(f"constraints.{k}" for k in changes)
 
 
-def _float_or_none(value: float) -> float | None:
-    """JSON has no NaN/inf: store them as None / strings."""
-    value = float(value)
-    if math.isnan(value):
-        return None
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return value
-
-
-def _to_float(value: Any) -> float:
-    if value is None:
-        return math.nan
-    if value == "inf":
-        return math.inf
-    if value == "-inf":
-        return -math.inf
-    return float(value)
-
-
 def _array_to_json(array: np.ndarray) -> Any:
     array = np.asarray(array, dtype=float)
     if array.ndim == 0:
-        return _float_or_none(array)
+        return json_number(array)
     return [_array_to_json(a) for a in array]
 
 
 def _array_from_json(data: Any) -> np.ndarray:
     def conv(d):
-        return [conv(x) for x in d] if isinstance(d, list) else _to_float(d)
+        return [conv(x) for x in d] if isinstance(d, list) else number_from_json(d)
 
     return np.array(conv(data), dtype=float)
 
@@ -202,11 +182,11 @@ class LocalOptimum:
     n_starts: int
 
     def to_dict(self) -> dict[str, Any]:
-        return {"value": _float_or_none(self.value), "locations": list(self.locations), "n_starts": self.n_starts}
+        return {"value": json_number(self.value), "locations": list(self.locations), "n_starts": self.n_starts}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> LocalOptimum:
-        return cls(value=_to_float(data["value"]), n_starts=int(data["n_starts"]),
+        return cls(value=number_from_json(data["value"]), n_starts=int(data["n_starts"]),
                    locations=tuple(None if v is None else float(v) for v in data["locations"]))
 
 
@@ -266,7 +246,7 @@ class MultistartSummary:
         return {
             "n_starts": self.n_starts,
             "n_reached_best": self.n_reached_best,
-            "values": [_float_or_none(v) for v in self.values],
+            "values": [json_number(v) for v in self.values],
             "statuses": list(self.statuses),
             "iterations": list(self.iterations),
             "solve_times": list(self.solve_times),
@@ -275,7 +255,7 @@ class MultistartSummary:
             "method": self.method,
             "strategy": self.strategy,
             "local_optima": [o.to_dict() for o in self.local_optima],
-            "sdp_value": _float_or_none(self.sdp_value) if self.sdp_value is not None else None,
+            "sdp_value": json_number(self.sdp_value) if self.sdp_value is not None else None,
             "sdp_agrees": self.sdp_agrees,
         }
 
@@ -285,7 +265,7 @@ class MultistartSummary:
         return cls(
             n_starts=int(data["n_starts"]),
             n_reached_best=int(data["n_reached_best"]),
-            values=tuple(_to_float(v) for v in data["values"]),
+            values=tuple(number_from_json(v) for v in data["values"]),
             statuses=tuple(data["statuses"]),
             iterations=tuple(int(i) for i in data["iterations"]),
             solve_times=tuple(float(t) for t in data["solve_times"]),
@@ -457,7 +437,7 @@ class SolveResult:
                         "position": [float(c.position[0]), float(c.position[1])], "angle": wrap_angle(c.angle),
                         "stiffness_angle": wrap_angle(c.stiffness_angle),
                         "stiffness": [float(v) for v in c.stiffness], "force": [float(v) for v in c.force],
-                        "sliding_margin": _float_or_none(margin), "free": free})
+                        "sliding_margin": json_number(margin), "free": free})
         return out
 
     def active_multipliers(self) -> dict[str, float | None]:
@@ -466,7 +446,7 @@ class SolveResult:
         out: dict[str, float | None] = {}
         for name in self.active_constraints:
             value = self.multipliers.get(name, self.multipliers.get(f"bound:{name}"))
-            out[name] = None if value is None else _float_or_none(value)
+            out[name] = None if value is None else json_number(value)
         return out
 
     def __repr__(self) -> str:
@@ -512,11 +492,11 @@ class SolveResult:
             elif f.name == "problem":
                 value = problem_to_dict(value)
             elif f.name in ("residuals", "residual_groups", "multipliers", "timings"):
-                value = {k: _float_or_none(v) for k, v in value.items()}
+                value = {k: json_number(v) for k, v in value.items()}
             elif f.name in ("min_eigenvalue", "characteristic_length", "epigraph", "equilibrium_residual"):
-                value = _float_or_none(value)
+                value = json_number(value)
             elif f.name in ("sliding_margins",):
-                value = [_float_or_none(v) for v in value]
+                value = [json_number(v) for v in value]
             elif f.name in ("active_constraints",):
                 value = list(value)
             elif f.name == "versions":
@@ -547,11 +527,11 @@ class SolveResult:
             elif f.name == "problem":
                 value = problem_from_dict(value)
             elif f.name in ("residuals", "residual_groups", "multipliers", "timings"):
-                value = {k: _to_float(v) for k, v in value.items()}
+                value = {k: number_from_json(v) for k, v in value.items()}
             elif f.name in ("min_eigenvalue", "characteristic_length", "epigraph", "equilibrium_residual"):
-                value = _to_float(value)
+                value = number_from_json(value)
             elif f.name == "sliding_margins":
-                value = tuple(_to_float(v) for v in value)
+                value = tuple(number_from_json(v) for v in value)
             elif f.name == "active_constraints":
                 value = tuple(value)
             elif f.name == "robust" and value is not None:

@@ -46,6 +46,10 @@ __all__ = [
     "save_figure_atomic",
     "read_json",
     "json_ready",
+    "json_number",
+    "number_from_json",
+    "json_number",
+    "number_from_json",
     "run_metadata",
     "versions",
 ]
@@ -201,6 +205,29 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     return Path(path)
 
 
+def json_number(value: Any) -> float | str | None:
+    """A float for JSON: NaN -> None, +-inf -> "inf"/"-inf" (strict JSON has neither).
+
+    Inverse: :func:`number_from_json`."""
+    value = float(value)
+    if math.isnan(value):
+        return None
+    if math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return value
+
+
+def number_from_json(value: Any) -> float:
+    """Inverse of :func:`json_number`: None -> NaN, "inf"/"-inf" -> +-inf."""
+    if value is None:
+        return math.nan
+    if value == "inf":
+        return math.inf
+    if value == "-inf":
+        return -math.inf
+    return float(value)
+
+
 def json_ready(value: Any) -> Any:
     """A JSON-compatible copy: numpy arrays/scalars to lists/numbers, tuples to lists, Paths to strings,
     NaN to None and +-inf to "inf"/"-inf" (the convention of :mod:`graspopt.result`; strict JSON has neither)."""
@@ -213,11 +240,7 @@ def json_ready(value: Any) -> Any:
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float):
-        if math.isnan(value):
-            return None
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return value
+        return json_number(value)
     if isinstance(value, os.PathLike):
         return os.fspath(value)
     if value is None or isinstance(value, (str, int, bool)):

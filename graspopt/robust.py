@@ -45,7 +45,7 @@ from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .mechanics import ContactParameters, contact_parameters, contact_terms, friction_direction_terms, load_terms
 from .problem import Problem, characteristic_length
 from .result import SolveResult
-from .robust_result import RobustResult, WorstCase, _float, _num  # noqa: F401 - re-exported
+from .robust_result import RobustResult, WorstCase  # noqa: F401 - re-exported
 from .sensitivity import LOAD_PARAMETERS, deviated_frame_terms
 from .tolerances import BoxRow, RobustSpec, tolerance_box
 

@@ -12,6 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from .results_io import json_number as _num  # NaN -> None, +-inf -> strings
+from .results_io import number_from_json as _float
+
 __all__ = ["RobustResult", "WorstCase"]
 
 
@@ -65,17 +68,6 @@ class WorstCase:
                    sampled_min_eigenvalue=_float(data["sampled_min_eigenvalue_N_per_m"]))
 
 
-def _num(x: float) -> float | None | str:
-    x = float(x)
-    if math.isnan(x):
-        return None
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return x
-
-
-def _float(x: Any) -> float:
-    return math.nan if x is None else float(x)
 
 
 @dataclass(frozen=True)
