@@ -226,16 +226,22 @@ def _local_search(modes, box) -> _LocalSearch:
     return _SEARCHES[key]
 
 
+def _force_corners(box, k: int, v: ContactParameters, sliding: bool):
+    """Finger ``k``'s parameters at every corner of its force deviations (the force rows are linear in the force,
+    so their extremes over the box are at these corners); works on numbers and CasADi symbols."""
+    rows = [r for r in box if r.finger == k and r.name in ("force_x", "force_y")]
+    for corner in itertools.product((-1.0, 1.0), repeat=len(rows)):
+        deltas = {r.name: (r.absolute + r.relative * getattr(v, r.name)) * sign
+                  for r, sign in zip(rows, corner, strict=True)}
+        yield deviated_parameters(v, deltas, sliding=sliding)
+
+
 def _force_slack(problem: Problem, values, box) -> float:
     """Smallest slack (N) of the force constraints of the table at the corners of each finger's force box."""
     c = problem.constraints
     worst = math.inf
     for k, (v, finger) in enumerate(zip(values, problem.fingers, strict=True)):
-        rows = [r for r in box if r.finger == k and r.name in ("force_x", "force_y")]
-        for corner in itertools.product((-1.0, 1.0), repeat=len(rows)):
-            deltas = {r.name: (r.absolute + r.relative * getattr(v, r.name)) * s
-                      for r, s in zip(rows, corner, strict=True)}
-            w = deviated_parameters(v, deltas, sliding=finger.mode == "sliding")
+        for w in _force_corners(box, k, v, finger.mode == "sliding"):
             for spec in _FORCE_SPECS:
                 if not (spec.present(c) and cons.applies(spec, finger)):
                     continue
@@ -388,14 +394,10 @@ class _ScenarioNLP:
         # force constraints of the table at the corners of every finger's force deviations (exact: linear)
         force_rows = []
         for k, (v, finger) in enumerate(zip(values, problem.fingers, strict=True)):
-            frows = [r for r in box if r.finger == k and r.name in ("force_x", "force_y")]
-            if not frows:
+            if not any(r.finger == k and r.name in ("force_x", "force_y") for r in box):
                 continue
             mu = pv[idx[f"fingers[{k}].friction"]]
-            for corner in itertools.product((-1.0, 1.0), repeat=len(frows)):
-                deltas = {r.name: (r.absolute + r.relative * getattr(v, r.name)) * sgn
-                          for r, sgn in zip(frows, corner, strict=True)}
-                w = deviated_parameters(v, deltas, sliding=finger.mode == "sliding")
+            for w in _force_corners(box, k, v, finger.mode == "sliding"):
                 for spec in _FORCE_SPECS:
                     if not (spec.present(c) and cons.applies(spec, finger)):
                         continue
