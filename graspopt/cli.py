@@ -433,10 +433,6 @@ def emit(args: argparse.Namespace, summary: dict[str, Any]) -> None:
         print(json.dumps(json_ready(summary), indent=2, allow_nan=False))
 
 
-
-
-
-
 def _rel(path: Path) -> str:
     """The path relative to the working directory when it is inside it, else absolute."""
     try:
@@ -528,16 +524,6 @@ def _input_dir(args: argparse.Namespace, problem) -> Path:
     return results_dir(problem, args.out)
 
 
-
-
-
-
-
-
-
-
-
-
 def _write_problem_toml(directory: Path, pf: ProblemFile, args, name: str = "problem.toml") -> Path | None:
     """The problem as the command read it (overrides applied), re-readable by every command. Each command
     writes its own file (``problem.toml`` by solve, ``analysis_problem.toml``, ``compare_problem.toml``)."""
@@ -565,14 +551,6 @@ def _write_design_toml(directory: Path, result, args) -> Path | None:
     header = (f"# The design found by graspopt solve (status {result.status}), every optimized value fixed.\n"
               f"# Solve, analyze or compare it: graspopt analyze design.toml\n")
     return write_text_atomic(directory / "design.toml", header + text)
-
-
-
-
-
-
-
-
 
 
 def _figure_size(text: str) -> tuple[float, float]:
@@ -646,21 +624,10 @@ def _configure_solve(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--certify", action="store_true",
                         help="also run the SDP certificate at the optimum's locations and report its gap "
                              "(writes certificate.json and certificate.md)")
+    parser.add_argument("--no-sdp-check", action="store_true",
+                        help="skip the check of the optimum by the fixed-location SDP at its locations (run by "
+                             "default: the summary and report.md say whether the SDP agrees)")
     _add_figure_options(parser)
-
-
-
-
-
-
-
-
-
-
-
-
-
-
 
 
 def _stop_on_sigterm(bar):
@@ -722,10 +689,13 @@ def _run_solve(args) -> int:
     finally:
         if bar is not None:
             bar.close()
-    if problem.solver.strategy == "global":
+    if not args.no_sdp_check and result.robust is None:
+        # how sure the search is: the fixed-location SDP (global over stiffnesses and forces) at the returned
+        # locations agrees with the optimum or not (one SDP, ~0.1-0.3 s; the summary line and report.md say it)
         from .search import check_sdp
 
-        result = check_sdp(result)
+        with _stdout_to_stderr():
+            result = check_sdp(result)
     metadata = run_metadata(command="solve", source=pf.source, seed=problem.solver.seed,
                             multistart=problem.solver.multistart)
     quality = _result_quality(result)
@@ -752,6 +722,11 @@ def _run_solve(args) -> int:
                "status": result.status, "success": bool(result.success), "stable": bool(result.stable),
                "min_eigenvalue": result.min_eigenvalue, "eigenvalues": result.eigenvalues,
                "out": str(directory), "files": [str(f) for f in files]}
+    ms = result.multistart
+    if ms is not None:
+        summary["search"] = {"starts": ms.n_starts, "reached_best": ms.n_reached_best,
+                             "local_optima": len(ms.local_optima), "sdp_value": ms.sdp_value,
+                             "sdp_agrees": ms.sdp_agrees, "summary": ms.summary_line()}
     if certificate is not None:
         summary["certificate"] = {"status": certificate.status, "min_eigenvalue": certificate.min_eigenvalue,
                                   "gap": certificate.gap}
@@ -770,10 +745,6 @@ def _certify(result_or_problem):
             return certify.certify(result_or_problem)
     except GraspInputError as exc:
         raise CommandError(f"cannot certify: {exc}", EXIT_INPUT) from None
-
-
-
-
 
 
 def _write_certificate(directory: Path, certificate, result, source: str | None) -> list[Path]:
@@ -827,9 +798,6 @@ def _run_certify(args) -> int:
 
 
 # ---------------------------------------------------------------------------------------------------- analyze
-
-
-
 
 
 def _configure_analyze(parser: argparse.ArgumentParser) -> None:
@@ -886,10 +854,6 @@ def _run_analyze(args) -> int:
         args, command="analyze", module="graspopt.analysis", what="the analysis (graspopt analyze)",
         stem="analysis", title="Analysis", call=lambda mod, problem: mod.analyze(problem),
         figures=_analysis_figures)
-
-
-
-
 
 
 def _configure_compare(parser: argparse.ArgumentParser) -> None:

@@ -251,6 +251,26 @@ def test_solve_json_summary(tmp_path):
     assert proc.returncode == 0 and proc.stdout == ""
 
 
+def test_solve_checks_the_optimum_with_the_fixed_location_sdp(tmp_path):
+    """By default ``solve`` says how sure it is: the fixed-location SDP at the returned locations (global over
+    stiffnesses and forces) agrees with the optimum; ``--no-sdp-check`` skips it."""
+    pytest.importorskip("cvxpy")
+    problem = write(tmp_path, GOOD, "good.toml")
+    proc = run("solve", problem, "--out", tmp_path / "o", "--json", "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    search = json.loads(proc.stdout)["search"]
+    stored = read_json(tmp_path / "o" / "result.json")
+    value = stored["min_eigenvalue"]
+    assert search["sdp_agrees"] is True and stored["multistart"]["sdp_agrees"] is True
+    assert abs(search["sdp_value"] - value) <= 1e-6 * abs(search["sdp_value"])
+    assert search["reached_best"] >= 1 and search["starts"] >= search["reached_best"]
+    assert "the fixed-location SDP there agrees" in (tmp_path / "o" / "report.md").read_text()
+    proc = run("solve", problem, "--out", tmp_path / "n", "--json", "--no-plot", "--no-sdp-check")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["search"]["sdp_agrees"] is None
+    assert "fixed-location SDP" not in (tmp_path / "n" / "report.md").read_text()
+
+
 def test_analyze_writes_the_report(tmp_path):
     pytest.importorskip("graspopt.analysis")
     out = tmp_path / "a"
