@@ -623,7 +623,7 @@ def test_sigterm_while_a_file_is_written_removes_the_temporary_file(tmp_path, ca
             handle.write("true}\n")  # pragma: no cover - the handler raised before this line
         return Path(path)  # pragma: no cover
 
-    monkeypatch.setattr(cli, "write_json_atomic", interrupted_write)
+    monkeypatch.setattr("graspopt.cli_solve.write_json_atomic", interrupted_write)  # solve writes result.json
     out = tmp_path / "o"
     before = signal.getsignal(signal.SIGTERM)
     status, _, err = in_process(capsys, "solve", write(tmp_path, GOOD, "good.toml"), "--out", out, "--no-plot")
