@@ -26,6 +26,7 @@ from .problem_file import FileIssue, ProblemFile, ProblemFileError, load_problem
 from .quality import GraspQuality, grasp_quality
 from .result import STATUSES, MultistartSummary, SolveResult, problem_to_dict
 from .robust_result import RobustResult, WorstCase
+from .search import check_sdp
 from .sensitivity import PARAMETERS as SENSITIVITY_PARAMETERS
 from .sensitivity import (
     ContactSensitivity,
@@ -58,7 +59,7 @@ __all__ = [
     "Shape", "ShapeError", "Circle", "Ellipse", "Superellipse", "RoundedRectangle", "Polygon", "FourierCurve",
     "curve_through_points", "shape_from_dict",
     "Problem", "FingerSpec", "Variable", "Constraints", "SolverOptions", "flagship_problem",
-    "solve", "GraspOptimizer", "structure_key", "StructureError", "clear_cache",
+    "solve", "check_sdp", "GraspOptimizer", "structure_key", "StructureError", "clear_cache",
     "SolveResult", "MultistartSummary", "STATUSES", "problem_to_dict", "problem_from_dict",
     "certify", "Certificate", "FixedLocationSDP", "global_search", "GlobalSearchResult",
     "compare", "Comparison", "DesignComparison",
