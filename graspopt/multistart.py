@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conventions import is_success
+from .conventions import Status, is_success
 from .model import GraspInputError
 from .problem import SOLVER_METHODS, SOLVER_STRATEGIES
 from .result import LocalOptimum
@@ -45,6 +45,10 @@ OPTIMUM_RTOL = 1e-5
 IDENTITY_ORDER = (0, 1, 2)
 #: "auto": members of a value group polished at most until IPOPT confirms the group's value
 MAX_POLISH_TRIES = 3
+#: warm polish: t is re-completed this fraction of |lambda_min| below lambda_min (see Search._recomplete)
+RECOMPLETE_DELTA = 1e-4
+#: an SQP run stopped by its iteration limit is continued by the warm polish when feasible to this (scaled NLP)
+CONTINUE_VIOLATION = 1e-3
 
 QP_SOLVERS = ("daqp", "qrqp", "osqp", "qpoases", "proxqp", "hpipm", "highs")
 HESSIANS = ("limited-memory", "exact")
@@ -160,6 +164,15 @@ def cluster_optima(points, *, rtol: float = OPTIMUM_RTOL) -> tuple[LocalOptimum,
     return tuple(LocalOptimum(value=float(v), locations=loc, n_starts=c) for v, loc, c in optima)
 
 
+def _count_distinct(values, rtol: float = OPTIMUM_RTOL) -> int:
+    """How many optima :func:`cluster_optima` makes of these values (the same rule, values only)."""
+    count, head = 0, math.nan
+    for value in sorted(values, reverse=True):
+        if not (count and abs(value - head) <= rtol * max(abs(value), abs(head))):
+            count, head = count + 1, value
+    return count
+
+
 @dataclass(frozen=True)
 class SearchPlan:
     """How one solve call searches.
@@ -219,6 +232,7 @@ class Search:
         self.orders: list[tuple[int, ...]] = []
         self._order, self._best = IDENTITY_ORDER, -math.inf
         self.scale = 1e-9 * context.sc.s_ref
+        self._epigraph_slots = None
 
     # ---- runs
     def _solver(self, method: str, order):
@@ -266,8 +280,9 @@ class Search:
                     self.progress(len(runs), total)
             if len(runs) >= plan.budget:
                 return runs
-            ok = [r for r in runs if is_success(r.status) and math.isfinite(r.value)]
-            unseen = estimated_unseen(len(ok), len(self.optima(ok)))
+            # the distinct values only (no locations needed to count them): cheap at every batch
+            ok = [r.value for r in runs if is_success(r.status) and math.isfinite(r.value) and r.x is not None]
+            unseen = estimated_unseen(len(ok), _count_distinct(ok))
             if unseen < plan.unseen or (len(runs) == plan.n_min and math.isinf(unseen)):
                 # enough starts; or too few requested to estimate anything (a study or sweep asking for one or
                 # two starts per case): exactly those
@@ -290,6 +305,38 @@ class Search:
                 groups.append([i])
         return groups
 
+    def _recomplete(self, x: np.ndarray, M: np.ndarray, order) -> np.ndarray:
+        """``x`` with the epigraph variables moved off their degenerate optimum values: t = lambda_min(M) -
+        RECOMPLETE_DELTA |lambda_min(M)| and L = chol((M - t I)[order, order]) (design and slacks kept).
+
+        At an SQP optimum t = lambda_min(M), so the last pivot of L is zero, on its bound L_ii >= 0: a degenerate
+        start for an interior-point method (measured on the flagship: 33 IPOPT iterations from the raw SQP point,
+        10 from the re-completed one, the same optimum; docs/performance.md)."""
+        if self._epigraph_slots is None:
+            names = {n: i for i, n in enumerate(self.opt.x_names)}
+            self._epigraph_slots = (names["t"], [(names[f"L{i}{j}"], i, j) for i in range(3) for j in range(i + 1)])
+        t_index, l_slots = self._epigraph_slots
+        A = 0.5 * (M + M.T)
+        lam = float(np.linalg.eigvalsh(A)[0])
+        t0 = lam - RECOMPLETE_DELTA * max(abs(lam), 1e-12)
+        try:
+            L = np.linalg.cholesky((A - t0 * np.eye(3))[np.ix_(order, order)])
+        except np.linalg.LinAlgError:
+            return x
+        out = x.copy()
+        out[t_index] = t0
+        for k, i, j in l_slots:
+            out[k] = L[i, j]
+        return np.minimum(np.maximum(out, self.context.lo), self.context.hi)
+
+    def _continuable(self, run) -> bool:
+        """An SQP run stopped by its iteration limit at a point feasible to CONTINUE_VIOLATION (scaled), with its
+        multipliers: the warm polish continues it (slow BFGS convergence at a degenerate optimum, e.g.
+        problems/hard/ellipse_four_mixed.toml) instead of a cold IPOPT rerun of the start."""
+        return (run.status == Status.ITERATION_LIMIT and run.x is not None and run.M is not None
+                and run.lam_x is not None and run.lam_g is not None and math.isfinite(run.value)
+                and run.violation <= CONTINUE_VIOLATION)
+
     def _polish(self, run, z, cold_first: bool = False):
         """IPOPT from an SQP end point, two ways: warm (its point, clipped to the bounds, and its multipliers: IPOPT
         stays in that basin) and cold (its design completed as a fresh start: IPOPT can climb out of a spurious
@@ -305,7 +352,8 @@ class Search:
         def warm():
             if run.lam_x is None or run.lam_g is None:
                 return None
-            return ctx.with_multipliers(run.lam_x, run.lam_g).run(x, opt.warm_solver(order))
+            x0 = self._recomplete(x, run.M, order)
+            return ctx.with_multipliers(run.lam_x, run.lam_g).run(x0, opt.warm_solver(order))
 
         def cold():
             x0 = opt.complete_start(np.where(opt.design_mask, x, z), ctx.p, ctx.lo, order)
@@ -337,6 +385,7 @@ class Search:
             runs = [self._run_start(z, "ipopt") for z in self.starts(len(screened))]
             return Outcome(runs, runs, None, {"screen": sum(r.time for r in screened)})
         polished: dict[int, object] = {}
+        confirmed: list[float] = []  # IPOPT values of the groups polished so far
         for rank, group in enumerate(groups):
             head = screened[group[0]].value
             tol = BEST_RTOL * max(abs(head), self.scale)
@@ -346,10 +395,19 @@ class Search:
                 polished[i] = run = self._polish(screened[i], starts[i], cold_first=rank > 0)
                 if is_success(run.status) and run.value - head > tol:
                     # IPOPT left this SQP end point for a better one (a stationary point of the epigraph NLP that
-                    # is not a local optimum): polish the group's other members too
+                    # is not a local optimum): the group's other members are polished too, every requested start
+                    # (so each is judged by IPOPT); the extra starts of "adaptive"/"global" only when it climbed
+                    # above every value confirmed so far (the members of one group are one stationary point:
+                    # landing on a value already known, the others land there too; docs/performance.md)
+                    landed = any(abs(run.value - v) <= BEST_RTOL * max(abs(v), self.scale) or v > run.value
+                                 for v in confirmed)
+                    confirmed.append(run.value)
                     for j in group[n + 1:]:
-                        polished[j] = self._polish(screened[j], starts[j], cold_first=True)
+                        if j < self.plan.n_min or not landed:
+                            polished[j] = self._polish(screened[j], starts[j], cold_first=True)
                     break
+                if is_success(run.status):
+                    confirmed.append(run.value)
                 if is_success(run.status) and run.value >= head - tol:
                     break  # IPOPT confirms the group's value
                 if n + 1 >= MAX_POLISH_TRIES:
@@ -357,6 +415,10 @@ class Search:
         if self.sqp.rerun_failures:
             for i, run in enumerate(screened[:self.plan.n_min]):
                 if not is_success(run.status):
+                    if self._continuable(run):
+                        # the SQP ran out of iterations at a (nearly) feasible point: IPOPT continues from it
+                        polished[i] = self._polish(run, starts[i])
+                        continue
                     try:
                         x0 = self.opt.complete_start(starts[i], self.context.p, self.context.lo,
                                                       self.orders[i])
