@@ -3,8 +3,9 @@
 For every problem of tests/data/global_reference.json with free locations and every strategy, runs seeds
 0..N-1 and prints how many seeds reach the brute-force reference within 1e-6 relative, the median and total
 wall time, and the time relative to the earlier default (IPOPT on exactly ``[solver] multistart`` starts, the
-first row); the "default" row is ``graspopt.solve(problem, seed=s)`` as it is now. A markdown table (for
-docs/performance.md) and, with ``--json``, the raw figures are written.
+first row; the strategies run interleaved seed by seed, the ratio is the median of the per-seed ratios); the
+"default" row is ``graspopt.solve(problem, seed=s)`` as it is now. A markdown table (for docs/performance.md)
+and, with ``--json``, the raw figures are written.
 
 Run: python benchmarks/bench_global_search.py [--seeds 30] [--only NAME ...] [--json PATH]
 """
@@ -44,38 +45,46 @@ def main(argv=None) -> int:
     ap.add_argument("--strategies", nargs="*", default=None, help="subset of: " + ", ".join(STRATEGIES))
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
+    reference = json.loads(REFERENCE_FILE.read_text())["problems"]
     files = sorted((ROOT / "problems").glob("*.toml")) + sorted(HARD.glob("*.toml"))
     problems = {}
     for path in files:
         if "study" in path.read_text():
             continue
         problem = load_problem(path)
-        if gs.free_location_ranges(problem) and (not args.only or problem.name in args.only):
+        # the reference covers the nominal problems ([robust] maximizes a worst case, not the nominal value)
+        if problem.name in reference and gs.free_location_ranges(problem) and (
+                not args.only or problem.name in args.only):
             problems[problem.name] = problem
     strategies = {k: v for k, v in STRATEGIES.items() if not args.strategies or k in args.strategies}
     rows = []
     for name, problem in problems.items():
         solve(problem, multistart=1)  # NLP build outside the timings (cached by structure)
-        base_time = None
-        for label, fn in strategies.items():
-            values, times, starts = [], [], []
-            for seed in range(args.seeds):
+        for fn in strategies.values():
+            fn(problem, 0)  # warm-up: the pivot-order and polish solvers of each path
+        # interleaved: per seed every strategy in turn (the machine is shared), medians over the seeds
+        values = {label: [] for label in strategies}
+        times = {label: [] for label in strategies}
+        starts = {label: [] for label in strategies}
+        for seed in range(args.seeds):
+            for label, fn in strategies.items():
                 t0 = time.perf_counter()
                 out = fn(problem, seed)
-                times.append(time.perf_counter() - t0)
-                values.append(out.value)
-                starts.append(out.n_starts)
-            med = statistics.median(times)
-            if base_time is None:
-                base_time = med
-            row = {"problem": name, "strategy": label, "seeds": args.seeds, "values": values,
-                   "median_time_s": med, "total_time_s": sum(times), "relative_time": med / base_time,
-                   "median_starts": statistics.median(starts)}
+                times[label].append(time.perf_counter() - t0)
+                values[label].append(out.value)
+                starts[label].append(out.n_starts)
+        base = next(iter(strategies))
+        for label in strategies:
+            med = statistics.median(times[label])
+            # per seed ratio to the first strategy (same seed, adjacent in time), then the median
+            ratio = statistics.median(a / b for a, b in zip(times[label], times[base], strict=True))
+            row = {"problem": name, "strategy": label, "seeds": args.seeds, "values": values[label],
+                   "median_time_s": med, "total_time_s": sum(times[label]), "relative_time": ratio,
+                   "median_starts": statistics.median(starts[label])}
             rows.append(row)
-            print(f"{name:28s} {label:26s} median {med * 1e3:7.1f} ms  x{med / base_time:4.2f}  "
-                  f"starts {row['median_starts']:5.1f}  best {max(values):.10g}  worst {min(values):.6g}", flush=True)
-    # counted against the reference at the end (it may still be being built while this runs)
-    reference = json.loads(REFERENCE_FILE.read_text())["problems"]
+            print(f"{name:28s} {label:26s} median {med * 1e3:7.1f} ms  x{ratio:4.2f}  "
+                  f"starts {row['median_starts']:5.1f}  best {max(values[label]):.10g}  "
+                  f"worst {min(values[label]):.6g}", flush=True)
     for r in rows:
         ref = reference[r["problem"]]["reference"]
         r["reference"] = ref
