@@ -77,7 +77,8 @@ class SQPOptions:
         max_iter: SQP iteration limit.
         tol: ``tol_pr`` and ``tol_du`` (scaled NLP units; the IPOPT polish restores full accuracy).
         polish: "auto": distinct best screening values (groups within BEST_RTOL) whose first end point IPOPT
-            polishes; when IPOPT improves on a group's value every member of the group is polished.
+            polishes; when IPOPT improves on a group's value the group's other members are polished (the extra
+            starts of "adaptive"/"global" only when the climb went above every value confirmed so far).
         rerun_failures: "auto": solve every requested start whose SQP run failed again with IPOPT.
     """
 

@@ -1,0 +1,66 @@
+"""The warm polish's re-completed epigraph point and the stopping rule's distinct-value count (graspopt.multistart)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import graspopt
+from graspopt import multistart as ms
+from graspopt.conventions import is_success
+from graspopt.optimize import GraspOptimizer
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+
+@given(st.lists(st.floats(min_value=-1e4, max_value=1e4, allow_nan=False), max_size=40))
+@settings(max_examples=200, deadline=None)
+def test_count_distinct_is_the_number_of_clustered_optima(values):
+    assert ms._count_distinct(values) == len(ms.cluster_optima([(v, ()) for v in values]))
+
+
+def test_count_distinct_by_hand():
+    # 100 and 100.0005 are within 1e-5 relative of the head 100.0005; 99.99 is 1e-4 below: a second optimum
+    assert ms._count_distinct([100.0, 100.0005, 99.99, 99.99]) == 2
+    assert ms._count_distinct([]) == 0
+
+
+def test_recompleted_epigraph_point_factorizes_M_minus_t_I():
+    """At an SQP end point t is moved 1e-4 |lambda_min| below lambda_min(M) and L is the Cholesky factor of
+    (M - t I) in the pivot order, checked against numpy's eigenvalues and the product L L^T; the design is kept."""
+    problem = graspopt.load_problem(PROBLEMS / "flagship.toml")
+    opt = GraspOptimizer(problem)
+    captured = {}
+    original = ms.Search._polish
+
+    def spy(self, run, z, cold_first=False):
+        captured.setdefault("args", (self, run))
+        return original(self, run, z, cold_first)
+
+    ms.Search._polish = spy
+    try:
+        result = opt.solve(problem, multistart=1, seed=0, method="auto", strategy="multistart")
+    finally:
+        ms.Search._polish = original
+    assert result.success
+    search, run = captured["args"]
+    assert is_success(run.status)
+    order = ms.pivot_order(run.M)
+    x = search._recomplete(run.x, run.M, order)
+    names = list(opt.x_names)
+    t = x[names.index("t")]
+    lam = np.linalg.eigvalsh(0.5 * (run.M + run.M.T))[0]
+    assert t == pytest.approx(lam - 1e-4 * abs(lam), rel=1e-12)
+    L = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(i + 1):
+            L[i, j] = x[names.index(f"L{i}{j}")]
+    A = (run.M - t * np.eye(3))[np.ix_(order, order)]
+    np.testing.assert_allclose(L @ L.T, 0.5 * (A + A.T), rtol=0, atol=1e-12 * np.max(np.abs(A)))
+    assert np.all(np.diag(L) > 0)
+    np.testing.assert_array_equal(x[opt.design_mask], np.clip(run.x, search.context.lo, search.context.hi)[
+        opt.design_mask])
