@@ -21,6 +21,7 @@ succeeds, then the diagonal-pivoting order :func:`pivot_order` of the best point
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -75,6 +76,11 @@ class SQPOptions:
         lbfgs_memory: BFGS memory (20 reached the best from more starts than CasADi's default 10).
         convexify: None or a ``convexify_strategy`` of sqpmethod.
         max_iter: SQP iteration limit.
+        line_search: ``max_iter_ls`` of sqpmethod (CasADi's default 3). 0 takes full steps: 15-50 % cheaper per
+            start at the same rate of starts reaching the best (docs/performance.md), but not the default: the
+            default search's reliability on the hard problems was measured with 3.
+        retry: with ``line_search`` 0, a run that ends in an error (a diverged full step) is run again from the
+            same start with the line search (``max_iter_ls`` 3), before any IPOPT rerun.
         tol: ``tol_pr`` and ``tol_du`` (scaled NLP units; the IPOPT polish restores full accuracy).
         polish: "auto": distinct best screening values (groups within BEST_RTOL) whose first end point IPOPT
             polishes; when IPOPT improves on a group's value the group's other members are polished (the extra
@@ -90,16 +96,20 @@ class SQPOptions:
     tol: float = 1e-6
     polish: int = 3
     rerun_failures: bool = True
+    line_search: int = 3
+    retry: bool = True
 
     def __post_init__(self) -> None:
         for name, value, allowed in (("qpsol", self.qpsol, QP_SOLVERS), ("hessian", self.hessian, HESSIANS),
                                      ("convexify", self.convexify, CONVEXIFY)):
             if value not in allowed:
                 raise GraspInputError(name, value, f"must be one of {allowed}")
-        for name in ("max_iter", "polish", "lbfgs_memory"):
+        for name, low in (("max_iter", 1), ("polish", 1), ("lbfgs_memory", 1), ("line_search", 0)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise GraspInputError(name, value, "must be an integer >= 1")
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise GraspInputError(name, value, f"must be an integer >= {low}")
+        if not isinstance(self.retry, bool):
+            raise GraspInputError("retry", self.retry, "must be true or false")
         if isinstance(self.tol, bool) or not isinstance(self.tol, (int, float)) or not (
                 math.isfinite(self.tol) and self.tol > 0):
             raise GraspInputError("tol", self.tol, "must be a positive number")
@@ -108,7 +118,8 @@ class SQPOptions:
         """The ``sqpmethod`` options dict."""
         opts = {"qpsol": self.qpsol, "qpsol_options": {"error_on_fail": False, **copy.deepcopy(_QP_QUIET[self.qpsol])},
                 "hessian_approximation": self.hessian, "max_iter": self.max_iter, "tol_pr": self.tol,
-                "tol_du": self.tol, "lbfgs_memory": self.lbfgs_memory, "print_header": False,
+                "tol_du": self.tol, "lbfgs_memory": self.lbfgs_memory, "max_iter_ls": self.line_search,
+                "print_header": False,
                 "print_iteration": False, "print_status": False, "print_time": False, "error_on_fail": False}
         if self.convexify is not None:
             opts["convexify_strategy"] = self.convexify
@@ -234,6 +245,7 @@ class Search:
         self._order, self._best = IDENTITY_ORDER, -math.inf
         self.scale = 1e-9 * context.sc.s_ref
         self._epigraph_slots = None
+        self._retry_options = dataclasses.replace(self.sqp, line_search=3)
 
     # ---- runs
     def _solver(self, method: str, order):
@@ -248,6 +260,11 @@ class Search:
         except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
             return self.context.no_start(f"no start point: {exc}", exc)
         run = self.context.run(x0, self._solver(method, self._order))
+        if method == "sqp" and run.status == Status.ERROR and self.sqp.retry and self.sqp.line_search == 0:
+            # a diverged full-step SQP run: the same start once more with the line search
+            first = run.time
+            run = self.context.run(x0, self.opt.sqp_solver(self._order, self._retry_options))
+            run.time += first
         if is_success(run.status) and run.value > self._best and run.M is not None:
             self._best, self._order = run.value, pivot_order(run.M)
         return run

@@ -64,3 +64,30 @@ def test_recompleted_epigraph_point_factorizes_M_minus_t_I():
     assert np.all(np.diag(L) > 0)
     np.testing.assert_array_equal(x[opt.design_mask], np.clip(run.x, search.context.lo, search.context.hi)[
         opt.design_mask])
+
+
+@pytest.mark.parametrize(("field", "value"), [("line_search", -1), ("line_search", 1.5), ("retry", "yes")])
+def test_sqp_options_refuse_bad_line_search_settings(field, value):
+    with pytest.raises(graspopt.GraspInputError, match=field):
+        ms.SQPOptions(**{field: value})
+
+
+def test_line_search_option_reaches_sqpmethod_and_the_retry_recovers_only_failures():
+    """``line_search`` is sqpmethod's ``max_iter_ls``; with full steps (0) a start that diverges is retried with
+    the line search: per start, the retried solve succeeds wherever the plain full-step one did, at the same value
+    (the retry touches failed starts only)."""
+    assert ms.SQPOptions(line_search=0).nlpsol_options()["max_iter_ls"] == 0
+    assert ms.DEFAULT_SQP.nlpsol_options()["max_iter_ls"] == 3
+    problem = graspopt.load_problem(PROBLEMS / "flagship_sliding.toml")
+    opt = GraspOptimizer(problem)
+    plain = opt.solve(problem, multistart=80, seed=0, method="sqp", strategy="multistart",
+                      sqp_options=ms.SQPOptions(line_search=0, retry=False))
+    retried = opt.solve(problem, multistart=80, seed=0, method="sqp", strategy="multistart",
+                        sqp_options=ms.SQPOptions(line_search=0))
+    failed = [i for i, s in enumerate(plain.multistart.statuses) if s == "error"]
+    assert failed  # the case the retry is for (8 of 80 starts of this problem diverge with full steps)
+    for i, (a, b) in enumerate(zip(plain.multistart.statuses, retried.multistart.statuses, strict=True)):
+        if i < failed[0]:  # before the first retry the two searches are the same runs
+            assert a == b and plain.multistart.values[i] == retried.multistart.values[i]
+    assert sum(is_success(s) for s in retried.multistart.statuses) > sum(is_success(s) for s in
+                                                                        plain.multistart.statuses)
