@@ -50,6 +50,8 @@ MAX_POLISH_TRIES = 3
 RECOMPLETE_DELTA = 1e-4
 #: an SQP run stopped by its iteration limit is continued by the warm polish when feasible to this (scaled NLP)
 CONTINUE_VIOLATION = 1e-3
+#: ... and when its value is within this (relative) of the best SQP value
+CONTINUE_RTOL = 1e-3
 
 QP_SOLVERS = ("daqp", "qrqp", "osqp", "qpoases", "proxqp", "hpipm", "highs")
 HESSIANS = ("limited-memory", "exact")
@@ -347,13 +349,16 @@ class Search:
             out[k] = L[i, j]
         return np.minimum(np.maximum(out, self.context.lo), self.context.hi)
 
-    def _continuable(self, run) -> bool:
+    def _continuable(self, run, top: float) -> bool:
         """An SQP run stopped by its iteration limit at a point feasible to CONTINUE_VIOLATION (scaled), with its
-        multipliers: the warm polish continues it (slow BFGS convergence at a degenerate optimum, e.g.
-        problems/hard/ellipse_four_mixed.toml) instead of a cold IPOPT rerun of the start."""
+        multipliers, within CONTINUE_RTOL of the best SQP value ``top``: the warm polish continues it (slow BFGS
+        convergence at a degenerate optimum, e.g. problems/hard/ellipse_four_mixed.toml) instead of a cold IPOPT
+        rerun of the start. Farther below, the cold rerun (IPOPT's own verdict on the start) is kept: continued
+        there, the warm polish stays in that start's lower basin where IPOPT from the start can reach the best
+        (l_bracket: 40 instead of 43 of 60 starts reaching the best)."""
         return (run.status == Status.ITERATION_LIMIT and run.x is not None and run.M is not None
                 and run.lam_x is not None and run.lam_g is not None and math.isfinite(run.value)
-                and run.violation <= CONTINUE_VIOLATION)
+                and run.violation <= CONTINUE_VIOLATION and run.value >= top - CONTINUE_RTOL * abs(top))
 
     def _polish(self, run, z, cold_first: bool = False):
         """IPOPT from an SQP end point, two ways: warm (its point, clipped to the bounds, and its multipliers: IPOPT
@@ -433,7 +438,7 @@ class Search:
         if self.sqp.rerun_failures:
             for i, run in enumerate(screened[:self.plan.n_min]):
                 if not is_success(run.status):
-                    if self._continuable(run):
+                    if self._continuable(run, screened[groups[0][0]].value):
                         # the SQP ran out of iterations at a (nearly) feasible point: IPOPT continues from it
                         polished[i] = self._polish(run, starts[i])
                         continue
