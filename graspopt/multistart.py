@@ -302,7 +302,12 @@ class Search:
                 return runs
             # the distinct values only (no locations needed to count them): cheap at every batch
             ok = [r.value for r in runs if is_success(r.status) and math.isfinite(r.value) and r.x is not None]
-            unseen = estimated_unseen(len(ok), _count_distinct(ok))
+            # an SQP run stopped by its iteration limit just below the best value (BFGS crawling at a degenerate
+            # optimum: half the starts of problems/hard/ellipse_four_mixed.toml) is one more sample of the best
+            # basin: it counts as a start that reached an optimum already seen
+            top = max(ok, default=math.nan)
+            near = sum(1 for r in runs if self._crawling(r, top)) if ok else 0
+            unseen = estimated_unseen(len(ok) + near, _count_distinct(ok))
             if unseen < plan.unseen or (len(runs) == plan.n_min and math.isinf(unseen)):
                 # enough starts; or too few requested to estimate anything (a study or sweep asking for one or
                 # two starts per case): exactly those
@@ -348,6 +353,13 @@ class Search:
         for k, i, j in l_slots:
             out[k] = L[i, j]
         return np.minimum(np.maximum(out, self.context.lo), self.context.hi)
+
+    @staticmethod
+    def _crawling(run, top: float) -> bool:
+        """Stopped by the iteration limit at a point feasible to CONTINUE_VIOLATION, its value within CONTINUE_RTOL
+        below ``top`` (N/m) and not above it."""
+        return (run.status == Status.ITERATION_LIMIT and run.x is not None and math.isfinite(run.value)
+                and run.violation <= CONTINUE_VIOLATION and top - CONTINUE_RTOL * abs(top) <= run.value <= top)
 
     def _continuable(self, run, top: float) -> bool:
         """An SQP run stopped by its iteration limit at a point feasible to CONTINUE_VIOLATION (scaled), with its
