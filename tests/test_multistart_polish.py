@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -91,3 +92,27 @@ def test_line_search_option_reaches_sqpmethod_and_the_retry_recovers_only_failur
             assert a == b and plain.multistart.values[i] == retried.multistart.values[i]
     assert sum(is_success(s) for s in retried.multistart.statuses) > sum(is_success(s) for s in
                                                                         plain.multistart.statuses)
+
+
+def _run(status, value, violation, x=True):
+    return SimpleNamespace(status=status, value=value, violation=violation, x=np.zeros(3) if x else None,
+                           M=np.eye(3), lam_x=np.zeros(3), lam_g=np.zeros(2))
+
+
+@pytest.mark.parametrize(("status", "value", "violation", "x", "expected"), [
+    ("iteration_limit", 999.5, 1e-4, True, True),  # 5e-4 below the best, nearly feasible: crawling
+    ("iteration_limit", 1000.0, 1e-3, True, True),  # at the best, at the feasibility bound
+    ("iteration_limit", 998.9, 1e-4, True, False),  # 1.1e-3 below: another basin, maybe
+    ("iteration_limit", 1000.5, 1e-4, True, False),  # above the best: not a sample of a seen optimum
+    ("iteration_limit", 999.5, 2e-3, True, False),  # too infeasible
+    ("iteration_limit", 999.5, 1e-4, False, False),  # no point
+    ("error", 999.5, 1e-4, True, False),
+    ("optimal", 999.5, 1e-4, True, False),  # converged runs are counted as successes already
+])
+def test_crawling_and_continuable_runs(status, value, violation, x, expected):
+    run = _run(ms.Status(status), value, violation, x)
+    assert ms.Search._crawling(run, 1000.0) is expected
+    search = object.__new__(ms.Search)
+    # continued warm by the polish: every crawling run, and runs above the best SQP value too
+    assert search._continuable(run, 1000.0) is (expected or (status == "iteration_limit" and x and violation <= 1e-3
+                                                             and value > 1000.0))
