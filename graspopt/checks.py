@@ -73,7 +73,7 @@ class ConstraintRow:
         return gap <= ACTIVE_RTOL * self.scale
 
 
-def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scales | None = None
+def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scales | None = None, G=None
                     ) -> list[ConstraintRow]:
     """Every constraint of the design problem evaluated at physical contacts (independent of the NLP).
 
@@ -82,7 +82,8 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
     G_zeta / L_c in N, eq. (12); "min_normal_force", "max_normal_force", "friction_cone" (rolling, the most
     binding of its two rows), "sliding_margin" (sliding, eq. (20)), "stiffness_budget", "force_budget",
     "min_contact_distance"), evaluated on floats. ``locations``: per finger the location parameter (None for
-    frame fingers).
+    frame fingers). ``G``: the grasp's G at ``contacts`` when the caller has computed it already
+    (:func:`graspopt.mechanics.grasp_gradient_hessian`).
     """
     sc = _scales(problem) if scales is None else scales
     c = problem.constraints
@@ -90,7 +91,8 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
     rows: list[ConstraintRow] = []
     locations = locations if locations is not None else [None] * len(contacts)
     params = [contact_parameters(contact) for contact in contacts]
-    G, _ = grasp_gradient_hessian(contacts, problem.load)
+    if G is None:
+        G, _ = grasp_gradient_hessian(contacts, problem.load)
     for k, (contact, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
         tag = format_path("fingers", k)
 

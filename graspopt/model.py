@@ -143,6 +143,48 @@ class Contact:
             set_(self, "friction", mu)
 
     @classmethod
+    def checked(cls, *, position, angle, object_curvature, finger_curvature, stiffness, force,
+                stiffness_angle=math.pi, mode="rolling", friction=None) -> Contact:
+        """The constructor's contact, with its checks done on plain floats only (~5x faster; the optimizer builds
+        contacts from the floats it computed). Any value that is not a float or fails a check goes through the
+        constructor, which raises its error."""
+        (px, py), (sx, sy), (fx, fy) = position, stiffness, force
+        finite = math.isfinite
+        if (type(px) is float and type(py) is float and type(angle) is float and type(object_curvature) is float
+                and type(finger_curvature) is float and type(sx) is float and type(sy) is float
+                and type(fx) is float and type(fy) is float and type(stiffness_angle) is float
+                and finite(px) and finite(py) and finite(angle) and finite(object_curvature)
+                and finite(finger_curvature) and finite(sx) and finite(sy) and finite(fx) and finite(fy)
+                and finite(stiffness_angle) and object_curvature + finger_curvature > 0 and sx > 0 and sy > 0
+                and fx < 0 and mode in MODES
+                and (mode != "sliding" or abs(fy) <= SLIDING_FY_TOLERANCE * max(1.0, abs(fx)))
+                and (friction is None or (type(friction) is float and finite(friction) and friction >= 0))):
+            contact = object.__new__(cls)
+            set_ = object.__setattr__
+            set_(contact, "position", (px, py))
+            set_(contact, "angle", angle)
+            set_(contact, "object_curvature", object_curvature)
+            set_(contact, "finger_curvature", finger_curvature)
+            set_(contact, "stiffness", (sx, sy))
+            set_(contact, "force", (fx, fy))
+            set_(contact, "stiffness_angle", stiffness_angle)
+            set_(contact, "mode", mode)
+            set_(contact, "friction", friction)
+            return contact
+        return cls(position=position, angle=angle, object_curvature=object_curvature,
+                   finger_curvature=finger_curvature, stiffness=stiffness, force=force,
+                   stiffness_angle=stiffness_angle, mode=mode, friction=friction)
+
+    def replace_checked(self, **changes: Any) -> Contact:
+        """:meth:`replace` through :meth:`checked`."""
+        values = {name: getattr(self, name) for name in self.__dataclass_fields__}
+        unknown = set(changes) - set(values)
+        if unknown:
+            raise TypeError(f"unknown Contact field(s): {sorted(unknown)}")
+        values.update(changes)
+        return Contact.checked(**values)
+
+    @classmethod
     def from_surface(
         cls,
         point,

@@ -45,7 +45,7 @@ import numpy as np
 from . import constraints as cons
 from . import degeneracy
 from .checks import ACTIVE_RTOL, FEASIBILITY_RTOL, ConstraintRow, _diagnosis, constraint_rows  # noqa: F401
-from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
+from .conventions import SUCCESS_STATUSES, Status, definiteness_margin, scaling_diagonal
 from .keypaths import format_path
 from .mechanics import (
     ContactParameters,
@@ -373,6 +373,9 @@ class GraspOptimizer:
         Mm = ca.vertcat(*[ca.horzcat(*row) for row in M])
         margins = ca.vertcat(*margin_exprs) if margin_exprs else ca.SX(0, 1)
         self._aux = ca.Function("aux", [xv, pv], [Mm, margins, gv], ["x", "p"], ["M", "margins", "g"])
+        # the per-start and per-run evaluations with only the outputs they need (called with DMs, see _Context)
+        self._aux_M = ca.Function("aux_M", [xv, pv], [Mm], ["x", "p"], ["M"])
+        self._aux_margins = ca.Function("aux_margins", [xv, pv], [margins], ["x", "p"], ["margins"])
         values = ca.vertcat(*[ca.horzcat(*v, t_loc) for v, t_loc in zip(finger_values, locations, strict=True)])
         self._unpack = ca.Function("unpack", [xv, pv], [values], ["x", "p"], ["values"])
         self._sliding = tuple(k for k, s in enumerate(self._structure) if s.mode == "sliding")
@@ -382,6 +385,17 @@ class GraspOptimizer:
         #: True for the design entries of x (location, stiffness, force, angle), False for slacks, t and L
         self.design_mask = np.array([slot.kind in ("location", "stiffness", "force", "angle")
                                      for slot in self._x_kind])
+        # complete_start's slots: per margin slack (x index, index into the margins output), t and L
+        sliding_pos = {k: j for j, k in enumerate(self._sliding)}
+        self._margin_slots = tuple((i, sliding_pos[slot.finger]) for i, slot in enumerate(self._x_kind)
+                                   if slot.kind == "slack")
+        self._t_slot = self._x_index["t"]
+        self._L_slots = np.array([self._x_index[f"L{i}{j}"] for i, j in _TRI])
+        self._L_rows, self._L_cols = np.array([i for i, _ in _TRI]), np.array([j for _, j in _TRI])
+        self._s_ref_slot = self._p_index["s_ref"]
+        self._bound_names = tuple(f"bound:{n}" for n in self.x_names)  # multiplier names of the bounds
+        self._dm_cache: dict[str, tuple[bytes, ca.DM]] = {}  # the last DM per solver input (bounds, p)
+        self._p_dm: tuple[np.ndarray | None, ca.DM | None] = (None, None)  # the last call's p and its DM
 
     def _epigraph_rows(self, order: tuple[int, ...]) -> list:
         """Rows ``M_ab - t delta_ab - (L L^T)_{ij}`` for (a, b) in M's lower triangle, i = pos(a), j = pos(b).
@@ -585,18 +599,15 @@ class GraspOptimizer:
                         order: tuple[int, ...] = _IDENTITY_ORDER) -> np.ndarray:
         """Fill the margin slacks, t0 = lambda_min(M0) - 5 % and L0 = chol((M0 - t0 I)[order, order]) into a start."""
         x0 = z.copy()
-        margin_slots = [i for i, slot in enumerate(self._x_kind) if slot.kind == "slack"]
-        if margin_slots:
-            _, margins, _ = self._aux(x0, p)
-            margins = np.asarray(margins, dtype=float).ravel()
-            sliding_pos = {k: j for j, k in enumerate(self._sliding)}
-            s_ref = p[self._p_index["s_ref"]]
-            for i in margin_slots:
-                k = self._x_kind[i][1]
-                value = margins[sliding_pos[k]] / s_ref
+        p_dm = self._dm_of_p(p)
+        if self._margin_slots:
+            margins = _dm_values(self._aux_margins.call({"x": ca.DM(x0), "p": p_dm})["margins"])
+            s_ref = p[self._s_ref_slot]
+            for i, j in self._margin_slots:
+                value = margins[j] / s_ref
                 floor = lo[i] * 1.5 + 1e-3
                 x0[i] = value if value > floor and math.isfinite(value) else floor
-        M0 = np.asarray(self._aux(x0, p)[0], dtype=float)
+        M0 = _dm_matrix(self._aux_M.call({"x": ca.DM(x0), "p": p_dm})["M"])
         M0 = 0.5 * (M0 + M0.T)
         if not np.all(np.isfinite(M0)):
             M0 = np.eye(3)
@@ -604,10 +615,25 @@ class GraspOptimizer:
         lam = eig[0]
         t0 = lam - 0.05 * max(abs(lam), 0.05 * np.max(np.abs(eig)), 1e-6)
         Lc = np.linalg.cholesky((M0 - t0 * np.eye(3))[np.ix_(order, order)])
-        x0[self._x_index["t"]] = t0
-        for i, j in _TRI:
-            x0[self._x_index[f"L{i}{j}"]] = Lc[i, j]
+        x0[self._t_slot] = t0
+        x0[self._L_slots] = Lc[self._L_rows, self._L_cols]
         return x0
+
+    def _dm_of_p(self, p: np.ndarray) -> ca.DM:
+        """The DM of the parameter vector ``p`` (the current call's, converted once in :class:`_Context`)."""
+        last, dm = self._p_dm
+        return dm if p is last else ca.DM(p)
+
+    def _cached_dm(self, name: str, values: np.ndarray) -> ca.DM:
+        """``ca.DM(values)``, reusing the last call's DM of input ``name`` when the numbers are bit-identical
+        (bounds rarely change between calls; a numpy -> DM conversion costs ~15 us)."""
+        key = values.tobytes()
+        hit = self._dm_cache.get(name)
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        dm = ca.DM(values)
+        self._dm_cache[name] = (key, dm)
+        return dm
 
     # ---- solving
     def solve(self, problem: Problem, *, multistart: int | None = None, seed: int | None = None,
@@ -660,35 +686,89 @@ class GraspOptimizer:
         lbg, ubg = self._row_bounds(problem, sc)
         context = _Context(self, problem, sc, p, lo, hi, lbg, ubg, seed, t_start)
 
-        # infeasible before any solve: contradictory bounds or violated constraints nothing can change
+        # infeasible before any solve: contradictory bounds
         if conflicts:
             return context.failed(Status.INFEASIBLE, "contradictory bounds", "bounds: " + "; ".join(conflicts))
         starts = self._start_stream(problem, lo, hi, seed, warm_start)
-        pre = context.constant_violations(starts(1)[0])
-        if pre:
-            return context.failed(Status.INFEASIBLE, "a constraint no free variable can change is violated", pre,
-                                  x=starts(1)[0])
-        null = degeneracy.null_directions(problem)  # lambda_min <= 0 for every design: nothing to solve
-        if null:
-            failed = context.failed(Status.DEGENERATE, "every admissible design has a zero-stiffness direction",
-                                    "; ".join(d.describe() for d in null), x=starts(1)[0])
-            return dataclasses.replace(failed, null_directions=tuple(d.direction for d in null))
+        if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
+            pre = self._prechecks(context, starts)
+            if pre is not None:
+                return pre
+            raise GraspInputError("sqp_options", type(sqp_options).__name__, "expected a multistart.SQPOptions")
+        # the checks of violated constant constraints and of degeneracy run after the search, and only when its
+        # result does not already rule them out (see _prechecks): their results are those of checking first
         # Cholesky pivot order: M's own order until a start succeeds (so start 0, warm or not, is solved as
         # before), then the diagonal-pivoting order of M* - t* I at the best point so far (its near-null
         # directions last; see docs/optimizer.md)
         built_before = self.order_build_time
-        if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
-            raise GraspInputError("sqp_options", type(sqp_options).__name__, "expected a multistart.SQPOptions")
         search = Search(self, context, starts, plan, progress, sqp_options)
-        outcome = search.execute()
+        try:
+            outcome = search.execute()
+        except Exception:
+            pre = self._prechecks(context, starts)
+            if pre is not None:
+                return pre
+            raise
         context.order_build_time = self.order_build_time - built_before
         try:
-            result = context.finish(outcome.reported)
+            result = context.finish(outcome.reported, annotation=(search, outcome))
         except (GraspInputError, np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
+            pre = self._prechecks(context, starts)
+            if pre is not None:
+                return pre
             failed = context.failed(Status.ERROR, f"{type(exc).__name__}: {exc}",
                                     "the solution could not be evaluated", runs=outcome.runs)
             return dataclasses.replace(failed, traceback=_traceback_text(exc))
-        return context.annotate(result, search, outcome)
+        if not _rules_out_prechecks(result):
+            pre = self._prechecks(context, starts)
+            if pre is not None:
+                return pre
+        return result
+
+    def _prechecks(self, context: _Context, starts) -> SolveResult | None:
+        """The result of a problem that needs no search, or None: a constraint no free variable can change is
+        violated (status "infeasible"), or every admissible design has a zero-stiffness direction
+        (:func:`graspopt.degeneracy.null_directions`, status "degenerate"); both evaluated at start 0."""
+        z0 = starts(1)[0]
+        pre = context.constant_violations(z0)
+        if pre:
+            return context.failed(Status.INFEASIBLE, "a constraint no free variable can change is violated", pre,
+                                  x=z0)
+        null = degeneracy.null_directions(context.problem)  # lambda_min <= 0 for every design: nothing to solve
+        if null:
+            failed = context.failed(Status.DEGENERATE, "every admissible design has a zero-stiffness direction",
+                                    "; ".join(d.describe() for d in null), x=z0)
+            return dataclasses.replace(failed, null_directions=tuple(d.direction for d in null))
+        return None
+
+
+#: A successful result whose H has a definiteness margin (:func:`graspopt.conventions.definiteness_margin`) above
+#: this rules out degeneracy: at a degenerate problem's feasible points the margin is at most ~FEASIBILITY_RTOL
+#: (the equilibrium residual is all that can lift lambda_min above 0, module docstring of graspopt.degeneracy).
+_NOT_DEGENERATE_MARGIN = 1e-4
+
+
+def _rules_out_prechecks(result: SolveResult) -> bool:
+    """True when ``result`` proves both pre-checks of :meth:`GraspOptimizer._prechecks` would pass: it is a
+    success (the independent check found every constraint satisfied at the returned point, the constant ones
+    included, whose values no design changes) with a clearly positive definite H (a stable design exists, so
+    not every design has a zero-stiffness direction)."""
+    return result.success and definiteness_margin(result.H) > _NOT_DEGENERATE_MARGIN
+
+
+def _dm_values(dm: ca.DM) -> np.ndarray:
+    """The entries of a dense column DM as a float array (``np.asarray(dm)`` costs ~5 us, this ~1 us)."""
+    if not dm.is_dense():
+        return np.asarray(dm.full(), dtype=float).ravel()
+    return np.array(dm.nonzeros(), dtype=float)
+
+
+def _dm_matrix(dm: ca.DM) -> np.ndarray:
+    """A dense DM as a float array (its nonzeros are column-major)."""
+    if not dm.is_dense():
+        return np.asarray(dm.full(), dtype=float)
+    n, m = dm.shape
+    return np.array(dm.nonzeros(), dtype=float).reshape(m, n).T
 
 
 def _traceback_text(exc: BaseException) -> str:
@@ -717,18 +797,23 @@ class _Context:
     def __init__(self, opt: GraspOptimizer, problem, sc, p, lo, hi, lbg, ubg, seed, t_start):
         self.opt, self.problem, self.sc, self.p = opt, problem, sc, p
         self.lo, self.hi, self.lbg, self.ubg = lo, hi, lbg, ubg
-        # CasADi inputs converted once per solve call (numpy -> DM costs ~0.06 ms per start otherwise)
-        self._dm = {"p": ca.DM(p), "lbx": ca.DM(lo), "ubx": ca.DM(hi), "lbg": ca.DM(lbg), "ubg": ca.DM(ubg)}
+        # CasADi inputs converted once per solve call (numpy -> DM costs ~0.06 ms per start otherwise), the
+        # bounds' DMs reused from the previous call when its numbers are the same
+        p_dm = ca.DM(p)
+        opt._p_dm = (p, p_dm)
+        self._p_dm = p_dm
+        self._dm = {"p": p_dm, "lbx": opt._cached_dm("lbx", lo), "ubx": opt._cached_dm("ubx", hi),
+                    "lbg": opt._cached_dm("lbg", lbg), "ubg": opt._cached_dm("ubg", ubg)}
         self.seed, self.t_start = seed, t_start
         self.order_build_time = 0.0
 
     def run(self, x0: np.ndarray, solver: ca.Function | None = None) -> _Run:
         opt = self.opt
         solver = opt._solver if solver is None else solver
-        x0 = ca.DM(x0)
+        inputs = {"x0": ca.DM(x0), **self._dm}
         start = time.perf_counter()
         try:
-            sol = solver(x0=x0, **self._dm)
+            sol = solver(**inputs)
             elapsed = time.perf_counter() - start  # the IPOPT call only (stats and conversions excluded)
             stats = solver.stats()
         except RuntimeError as exc:  # CasADi's (and IPOPT's) errors; anything else is a bug and propagates
@@ -740,15 +825,15 @@ class _Context:
             # Ctrl-C) into this status: the caller asked to stop, so stop instead of running the next start
             raise KeyboardInterrupt("a signal interrupted the IPOPT solve")
         status = STATUS_TABLE.get(message, Status.ERROR)
-        x = np.asarray(sol["x"], dtype=float).ravel()
-        g = np.asarray(sol["g"], dtype=float).ravel()
+        x = _dm_values(sol["x"])
+        g = _dm_values(sol["g"])
         violation = max(
             float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0)),
             float(np.max(np.maximum(self.lo - x, x - self.hi), initial=0.0)),
         )
         value, M = math.nan, None
         if np.all(np.isfinite(x)):
-            M = np.asarray(opt._aux(x, self.p)[0], dtype=float)
+            M = _dm_matrix(opt._aux_M.call({"x": sol["x"], "p": self._p_dm})["M"])
             M = 0.5 * (M + M.T)
             if np.all(np.isfinite(M)):
                 value = float(np.linalg.eigvalsh(M)[0] * self.sc.s_ref)
@@ -760,8 +845,8 @@ class _Context:
         if not isinstance(iterations, (int, np.integer)) or not 0 <= iterations <= 10 * self.problem.solver.max_iter:
             iterations = 0  # IPOPT failed before iterating: the counter is garbage
         iterations = int(iterations)
-        return _Run(x, np.asarray(sol["lam_g"], dtype=float).ravel(), np.asarray(sol["lam_x"], dtype=float).ravel(),
-                    status, message, iterations, elapsed, value, violation, M)
+        return _Run(x, _dm_values(sol["lam_g"]), _dm_values(sol["lam_x"]), status, message, iterations, elapsed,
+                    value, violation, M)
 
     def with_multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray) -> _Context:
         """This call's numbers with initial multipliers (warm-started IPOPT polish of an SQP end point)."""
@@ -776,12 +861,17 @@ class _Context:
 
     def annotate(self, result: SolveResult, search: Search, outcome) -> SolveResult:
         """The result with the search's multi-start summary (every start, the local optima)."""
-        runs, plan = outcome.runs, search.plan
         ms = result.multistart
-        best = ms.best_index if outcome.best_index is None else outcome.best_index
-        if outcome.best_index is None and outcome.index_map is not None and best >= 0:
+        summary, timings = self._annotation(ms.best_index, ms.n_reached_best, result.timings, search, outcome)
+        return dataclasses.replace(result, multistart=summary, timings=timings)
+
+    def _annotation(self, best: int, n_best: int, base_timings: dict, search: Search, outcome):
+        """The search's multi-start summary and timings, from those of the reported runs (``best``, ``n_best``)."""
+        runs, plan = outcome.runs, search.plan
+        if outcome.best_index is not None:
+            best = outcome.best_index
+        elif outcome.index_map is not None and best >= 0:
             best = outcome.index_map[best]
-        n_best = ms.n_reached_best
         if outcome.best_index is not None:  # auto: IPOPT's best polish among every start's runs
             top, scale = runs[best].value, 1e-9 * self.sc.s_ref
             n_best = sum(1 for r in runs if r.status in SUCCESS_STATUSES and math.isfinite(r.value)
@@ -792,52 +882,56 @@ class _Context:
             statuses=tuple(r.status for r in runs), iterations=tuple(r.iterations for r in runs),
             solve_times=tuple(outcome.solve_times or (r.time for r in runs)), best_index=best, rtol=BEST_RTOL,
             method=plan.method, strategy=plan.strategy, local_optima=search.optima(runs, values))
-        timings = dict(result.timings)
+        timings = dict(base_timings)
         timings.update(outcome.timings)
         timings["solve"] = sum(summary.solve_times)
         if outcome.best_index is not None:
             timings["best_start"] = outcome.reported[0].time
         timings["total"] = time.perf_counter() - self.t_start
-        return dataclasses.replace(result, multistart=summary, timings=timings)
+        return summary, timings
 
     # ---- contacts from an NLP point
     def design_values(self, x: np.ndarray) -> np.ndarray:
-        values = np.asarray(self.opt._unpack(x, self.p), dtype=float)
+        values = _dm_matrix(self.opt._unpack.call({"x": ca.DM(x), "p": self._p_dm})["values"])
         return values.reshape(self.opt._n, 11)
 
     def contacts(self, x: np.ndarray):
         """Contacts at x, with tiny bound violations clipped, and the equilibrium polished (see docs)."""
+        contacts, locations, x, _, _ = self.contacts_gh(x)
+        return contacts, locations, x
+
+    def contacts_gh(self, x: np.ndarray):
+        """:meth:`contacts` and the grasp's G, H there (:func:`graspopt.mechanics.grasp_gradient_hessian`)."""
         x = np.minimum(np.maximum(x, self.lo), self.hi)
-        values = self.design_values(x)
+        values = self.design_values(x).tolist()
         problem = self.problem
         contacts = []
-        for k, finger in enumerate(problem.fingers):
-            v = ContactParameters(*(float(a) for a in values[k, :10]))
-            fx, fy = v.force_x, v.force_y
+        for row, finger in zip(values, problem.fingers, strict=True):
+            px, py, angle, kappa_o, kappa_f, sx, sy, phi, fx, fy = row[:10]
             if finger.mode == "sliding":
                 fy = 0.0
             elif finger.force.is_free:  # clip a tiny friction-cone violation (the polish restores equilibrium)
                 fy = min(max(fy, finger.friction * fx), -finger.friction * fx)
-            contacts.append(Contact(position=(v.px, v.py), angle=v.angle, object_curvature=v.object_curvature,
-                                    finger_curvature=v.finger_curvature, stiffness=(v.stiffness_x, v.stiffness_y),
-                                    force=(fx, fy), stiffness_angle=v.stiffness_angle, mode=finger.mode,
-                                    friction=finger.friction))
-        locations = tuple(None if finger.frame is not None else float(values[k, 10])
-                          for k, finger in enumerate(problem.fingers))
-        return self._polish(contacts), locations, x
+            contacts.append(Contact.checked(position=(px, py), angle=angle, object_curvature=kappa_o,
+                                            finger_curvature=kappa_f, stiffness=(sx, sy), force=(fx, fy),
+                                            stiffness_angle=phi, mode=finger.mode, friction=finger.friction))
+        locations = tuple(None if finger.frame is not None else float(row[10])
+                          for row, finger in zip(values, problem.fingers, strict=True))
+        contacts, G, H = self._polish(contacts)
+        return contacts, locations, x, G, H
 
     def _polish(self, contacts):
         """Remove the last ~1e-9 of equilibrium residual by a minimum-norm change of free, inactive forces.
 
         Only applied when the change is below 1e-7 f_ref (IPOPT's own accuracy); a genuinely infeasible point
-        is left as it is.
+        is left as it is. Returns the contacts and their G, H.
         """
         problem, sc = self.problem, self.sc
-        G, _ = grasp_gradient_hessian(contacts, problem.load)
+        G, H = grasp_gradient_hessian(contacts, problem.load)
         D = np.array(scaling_diagonal(sc.L_c))
         r = D * G
         if np.max(np.abs(r)) == 0.0:
-            return contacts
+            return contacts, G, H
         columns, slots = [], []
         for k, (c, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
             if not finger.force.is_free:
@@ -856,17 +950,17 @@ class _Context:
                 columns.append(np.array([u[0], u[1], (c.position[0] * u[1] - c.position[1] * u[0]) / sc.L_c]))
                 slots.append((k, comp))
         if not columns:
-            return contacts
+            return contacts, G, H
         A = np.array(columns).T
         delta = np.linalg.lstsq(A, -r, rcond=None)[0]
         if np.max(np.abs(delta)) > 1e-7 * sc.f_ref:
-            return contacts
+            return contacts, G, H
         new = [list(c.force) for c in contacts]
         for (k, comp), d in zip(slots, delta, strict=True):
             new[k][comp] += d
-        polished = [c.replace(force=tuple(f)) for c, f in zip(contacts, new, strict=True)]
-        G2, _ = grasp_gradient_hessian(polished, problem.load)
-        return polished if np.max(np.abs(D * G2)) < np.max(np.abs(r)) else contacts
+        polished = [c.replace_checked(force=(float(f[0]), float(f[1]))) for c, f in zip(contacts, new, strict=True)]
+        G2, H2 = grasp_gradient_hessian(polished, problem.load)
+        return (polished, G2, H2) if np.max(np.abs(D * G2)) < np.max(np.abs(r)) else (contacts, G, H)
 
     def constant_violations(self, z: np.ndarray) -> str:
         if not self.opt._constant_rows:
@@ -888,15 +982,18 @@ class _Context:
 
     def failed(self, status, message, diagnosis, x=None, runs=()):
         n = len(self.problem.fingers)
-        contacts, locations = (), tuple(None for _ in range(n))
+        contacts, locations, gh = (), tuple(None for _ in range(n)), None
         if x is not None:
             try:
-                contacts, locations, _ = self.contacts(x)
+                contacts, locations, _, G, H = self.contacts_gh(x)
+                gh = (G, H)
             except GraspInputError:
                 contacts = ()
-        return self._result(status, message, diagnosis, contacts, locations, runs, None, None, best=None)
+        return self._result(status, message, diagnosis, contacts, locations, runs, None, None, best=None, gh=gh)
 
-    def finish(self, runs: list[_Run]) -> SolveResult:
+    def finish(self, runs: list[_Run], annotation=None) -> SolveResult:
+        """The result of the reported ``runs``; ``annotation`` = (search, outcome): with the search's multi-start
+        summary and timings (as :meth:`annotate` adds them)."""
         values = [r.value for r in runs]
         ok = [i for i, r in enumerate(runs) if r.status in SUCCESS_STATUSES and math.isfinite(r.value)]
         if ok:
@@ -905,16 +1002,16 @@ class _Context:
             finite = [i for i, r in enumerate(runs) if r.x is not None]
             if not finite:
                 result = self._result(Status.ERROR, runs[0].message, "IPOPT produced no point", (), (None,) * len(
-                    self.problem.fingers), runs, None, None, best=None)
+                    self.problem.fingers), runs, None, None, best=None, annotation=annotation)
                 return dataclasses.replace(result, traceback=next((r.traceback for r in runs if r.traceback), ""))
             best = min(finite, key=lambda i: runs[i].violation)
         run = runs[best]
         try:
-            contacts, locations, x = self.contacts(run.x)
+            contacts, locations, x, G, H = self.contacts_gh(run.x)
         except GraspInputError as exc:
             return self._result(Status.ERROR, f"{run.message}; no valid contact at the solution: {exc}",
                                 f"contact could not be built: {exc}", (), (None,) * len(self.problem.fingers),
-                                runs, run, None, best=best)
+                                runs, run, None, best=best, annotation=annotation)
         if ok:
             status, message = run.status, run.message
         else:
@@ -922,29 +1019,38 @@ class _Context:
             status = next(s for s in (Status.INFEASIBLE, Status.ITERATION_LIMIT, Status.ERROR)
                           if s in statuses or s == Status.ERROR)
             message = run.message
-        return self._result(status, message, None, contacts, locations, runs, run, x, best=best)
+        return self._result(status, message, None, contacts, locations, runs, run, x, best=best, gh=(G, H),
+                            annotation=annotation)
 
-    def _result(self, status, message, diagnosis, contacts, locations, runs, run, x, *, best):
-        problem, sc = self.problem, self.sc
-        D = np.diag(scaling_diagonal(sc.L_c))
+    def _result(self, status, message, diagnosis, contacts, locations, runs, run, x, *, best, gh=None,
+                annotation=None):
+        problem, sc, opt = self.problem, self.sc, self.opt
         nan3, nan33 = np.full(3, np.nan), np.full((3, 3), np.nan)
         G, H, SH, eigval, eigvec = nan3, nan33, nan33, nan3, nan33
         residuals, groups, active, margins = {}, {}, (), ()
         eq_res, min_eig = math.nan, math.nan
         if contacts:
-            G, H = grasp_gradient_hessian(contacts, problem.load)
+            D = np.diag(scaling_diagonal(sc.L_c))
+            G, H = grasp_gradient_hessian(contacts, problem.load) if gh is None else gh
             SH = D @ H @ D
             SH = 0.5 * (SH + SH.T)
             eigval, eigvec = np.linalg.eigh(SH)
             min_eig = float(eigval[0])
             eq_res = float(np.max(np.abs(np.diag(D) * G)))
-            rows = constraint_rows(problem, contacts, locations, scales=sc)
-            residuals = {r.name: r.violation for r in rows}
-            for r in rows:
-                groups[r.group] = max(groups.get(r.group, 0.0), r.relative_violation)
-            active = tuple(r.name for r in rows if r.active)
+            rows = constraint_rows(problem, contacts, locations, scales=sc, G=G)
+            violated, active_names = set(), []
+            for r in rows:  # the rows' properties, each evaluated once
+                violation = max(r.lower - r.value, r.value - r.upper, 0.0)
+                relative = violation / r.scale
+                residuals[r.name] = violation
+                groups[r.group] = max(groups.get(r.group, 0.0), relative)
+                if relative > FEASIBILITY_RTOL:
+                    violated.add(r.group)
+                if r.lower != r.upper and min(abs(r.value - r.lower), abs(r.value - r.upper)) <= (
+                        ACTIVE_RTOL * r.scale):
+                    active_names.append(r.name)
+            active = tuple(active_names)
             margins = tuple(sliding_margin(c) for c in contacts)
-            violated = sorted({r.group for r in rows if r.relative_violation > FEASIBILITY_RTOL})
             if violated and status in SUCCESS_STATUSES:
                 status = Status.INFEASIBLE
                 message = message + " (but the returned point violates constraints)"
@@ -954,11 +1060,11 @@ class _Context:
             diagnosis = "no point to diagnose"
         multipliers = {}
         if run is not None and run.lam_g is not None:
-            multipliers.update({n: float(v) for n, v in zip(self.opt.g_names, run.lam_g, strict=True)})
-            multipliers.update({f"bound:{n}": float(v) for n, v in zip(self.opt.x_names, run.lam_x, strict=True)})
+            multipliers = dict(zip(opt.g_names, run.lam_g.tolist(), strict=True))
+            multipliers.update(zip(opt._bound_names, run.lam_x.tolist(), strict=True))
         epigraph = math.nan
         if run is not None and run.x is not None:
-            epigraph = float(run.x[self.opt._x_index["t"]] * sc.s_ref)
+            epigraph = float(run.x[opt._t_slot] * sc.s_ref)
         solve_time = sum(r.time for r in runs)
         ok_values = [r.value for r in runs if r.status in SUCCESS_STATUSES and math.isfinite(r.value)]
         if ok_values:
@@ -966,13 +1072,17 @@ class _Context:
             n_best = sum(1 for v in ok_values if abs(v - top) <= BEST_RTOL * max(abs(top), 1e-9 * sc.s_ref))
         else:
             n_best = 0
-        summary = MultistartSummary(
-            n_starts=len(runs), n_reached_best=n_best, values=tuple(r.value for r in runs),
-            statuses=tuple(r.status for r in runs), iterations=tuple(r.iterations for r in runs),
-            solve_times=tuple(r.time for r in runs), best_index=-1 if best is None else best, rtol=BEST_RTOL)
-        timings = {"build": self.opt.build_time, "build_orders": self.order_build_time, "solve": solve_time,
+        best_index = -1 if best is None else best
+        timings = {"build": opt.build_time, "build_orders": self.order_build_time, "solve": solve_time,
                    "best_start": run.time if run is not None else 0.0,
                    "total": time.perf_counter() - self.t_start}
+        if annotation is None:
+            summary = MultistartSummary(
+                n_starts=len(runs), n_reached_best=n_best, values=tuple(r.value for r in runs),
+                statuses=tuple(r.status for r in runs), iterations=tuple(r.iterations for r in runs),
+                solve_times=tuple(r.time for r in runs), best_index=best_index, rtol=BEST_RTOL)
+        else:
+            summary, timings = self._annotation(best_index, n_best, timings, *annotation)
         return SolveResult(
             status=Status(status), min_eigenvalue=min_eig, contacts=tuple(contacts),
             locations=tuple(locations), G=G, H=H, scaled_H=SH, eigenvalues=eigval, eigenvectors=eigvec,
