@@ -1,18 +1,26 @@
-"""Python overhead of one ``GraspOptimizer.solve`` call, measured apart from the solver time (issue 16 item 2).
+"""Python overhead of ``GraspOptimizer.solve``, measured apart from the solver time (issue 16 item 2).
 
-Per method ("ipopt", "auto", "sqp") on one problem (default the flagship) at ``--multistart`` starts (default 1)
-with the "multistart" strategy: ``--repeat`` calls on a built optimizer; per call the wall time of the whole
-call, the time inside the nlpsol calls (``timings["solve"]``) and their difference, the Python overhead
-(start completion, conversions, result assembly and the independent checks). Medians printed in ms, and with
-``--profile`` the functions that cost most outside CasADi.
+Per method ("ipopt", "auto", "sqp") with the "multistart" strategy on one problem (default the flagship):
+``--repeat`` calls on a built optimizer at multistart 1 and at ``--starts`` starts (default 20); per call the wall
+time of the whole call, the time inside the nlpsol calls (``timings["solve"]``) and their difference, the Python
+overhead (start completion, conversions, result assembly, the independent checks), per call and per start.
+Then one "adaptive" solve of ``--adaptive-starts`` (default 200) starts on ``--adaptive-problem`` (default
+problems/hard/superellipse_heavy.toml) per method, ``--adaptive-repeat`` times: the overhead per start of a long
+search. Medians printed in ms; ``--fresh`` solves a new (equal) problem object each call, as a study does, so that
+nothing keyed on the object can help; ``--profile`` prints the functions that cost most outside CasADi.
 
-Run: python benchmarks/bench_overhead.py [--problem flagship] [--multistart 1] [--repeat 300] [--profile]
+A/B against another tree (interleaved, same machine state): run this script alternately with that tree's
+interpreter, e.g. ``cd /work/main && /work/venv/bin/python <this worktree>/benchmarks/bench_overhead.py --json``.
+
+Run: python benchmarks/bench_overhead.py [--problem flagship] [--repeat 300] [--starts 20] [--fresh] [--profile]
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import dataclasses
+import json
 import pstats
 import statistics
 import time
@@ -22,20 +30,32 @@ import graspopt
 from graspopt.optimize import GraspOptimizer
 
 ROOT = Path(__file__).resolve().parent.parent
+METHODS = ("ipopt", "auto", "sqp")
 
 
-def measure(opt: GraspOptimizer, problem, method: str, multistart: int, repeat: int) -> dict[str, float]:
-    for _ in range(5):  # warm-up: solvers of the pivot orders
-        opt.solve(problem, multistart=multistart, method=method, strategy="multistart")
-    total, solver = [], []
-    for _ in range(repeat):
+def measure(opt: GraspOptimizer, problem, method: str, multistart: int, repeat: int, *, strategy="multistart",
+            fresh: bool = False, warmup: int = 3) -> dict[str, float]:
+    """Medians over ``repeat`` calls: whole call, nlpsol calls, overhead (s) per call and per start."""
+    for _ in range(warmup):  # solvers of the pivot orders built
+        opt.solve(problem, multistart=multistart, method=method, strategy=strategy)
+    total, solver, per_start, starts = [], [], [], []
+    for i in range(repeat):
+        case = dataclasses.replace(problem, name=f"{problem.name}_{i}") if fresh else problem
         start = time.perf_counter()
-        result = opt.solve(problem, multistart=multistart, method=method, strategy="multistart")
+        result = opt.solve(case, multistart=multistart, method=method, strategy=strategy)
         total.append(time.perf_counter() - start)
         solver.append(result.timings["solve"])
+        starts.append(result.multistart.n_starts)
+        per_start.append((total[-1] - solver[-1]) / result.multistart.n_starts)
     overhead = [a - b for a, b in zip(total, solver, strict=True)]
     return {"total": statistics.median(total), "solver": statistics.median(solver),
-            "overhead": statistics.median(overhead), "overhead_min": min(overhead)}
+            "overhead": statistics.median(overhead), "overhead_min": min(overhead),
+            "per_start": statistics.median(per_start), "starts": statistics.median(starts)}
+
+
+def _row(label: str, m: dict[str, float]) -> str:
+    return (f"| {label} | {m['starts']:.0f} | {m['total'] * 1e3:.3f} | {m['solver'] * 1e3:.3f} | "
+            f"{m['overhead'] * 1e3:.3f} | {m['overhead_min'] * 1e3:.3f} | {m['per_start'] * 1e3:.3f} |")
 
 
 def main(argv=None) -> int:
@@ -43,17 +63,44 @@ def main(argv=None) -> int:
     ap.add_argument("--problem", default="flagship")
     ap.add_argument("--multistart", type=int, default=1)
     ap.add_argument("--repeat", type=int, default=300)
+    ap.add_argument("--starts", type=int, default=20, help="the multi-start case (0: skip)")
+    ap.add_argument("--starts-repeat", type=int, default=30)
+    ap.add_argument("--adaptive-problem", default="hard/superellipse_heavy")
+    ap.add_argument("--adaptive-starts", type=int, default=200, help="0: skip the adaptive case")
+    ap.add_argument("--adaptive-repeat", type=int, default=3)
+    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--fresh", action="store_true", help="a new problem object per call")
+    ap.add_argument("--json", action="store_true", help="print the figures as one JSON object (s)")
     ap.add_argument("--profile", action="store_true")
     args = ap.parse_args(argv)
+    methods = [m for m in args.methods.split(",") if m]
     problem = graspopt.load_problem(ROOT / "problems" / f"{args.problem}.toml")
     opt = GraspOptimizer(problem)
-    print(f"{args.problem}, multistart {args.multistart}, {args.repeat} calls per method (medians, ms)")
-    print("| method | whole call | nlpsol calls | Python overhead | overhead (min) |")
-    print("| --- | --- | --- | --- | --- |")
-    for method in ("ipopt", "auto", "sqp"):
-        m = measure(opt, problem, method, args.multistart, args.repeat)
-        print(f"| {method} | {m['total'] * 1e3:.3f} | {m['solver'] * 1e3:.3f} | {m['overhead'] * 1e3:.3f} | "
-              f"{m['overhead_min'] * 1e3:.3f} |")
+    figures: dict[str, dict[str, float]] = {}
+    for method in methods:
+        figures[f"{method} x{args.multistart}"] = measure(opt, problem, method, args.multistart, args.repeat,
+                                                          fresh=args.fresh)
+    if args.starts:
+        for method in methods:
+            figures[f"{method} x{args.starts}"] = measure(opt, problem, method, args.starts, args.starts_repeat,
+                                                          fresh=args.fresh, warmup=1)
+    if args.adaptive_starts:
+        hard = graspopt.load_problem(ROOT / "problems" / f"{args.adaptive_problem}.toml")
+        hard_opt = GraspOptimizer(hard)
+        for method in methods:
+            figures[f"{method} adaptive x{args.adaptive_starts}"] = measure(
+                hard_opt, hard, method, args.adaptive_starts, args.adaptive_repeat, strategy="adaptive",
+                fresh=args.fresh, warmup=1)
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        print(f"{args.problem} (multistart strategy) and {args.adaptive_problem} (adaptive), medians (ms)"
+              + (", a new problem object per call" if args.fresh else ""))
+        print("| method x starts | starts run | whole call | nlpsol calls | Python overhead | overhead (min) | "
+              "overhead per start |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
+        for label, m in figures.items():
+            print(_row(label, m))
     if args.profile:
         profile = cProfile.Profile()
         profile.enable()

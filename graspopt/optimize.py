@@ -376,6 +376,22 @@ class GraspOptimizer:
         # the per-start and per-run evaluations with only the outputs they need (called with DMs, see _Context)
         self._aux_M = ca.Function("aux_M", [xv, pv], [Mm], ["x", "p"], ["M"])
         self._aux_margins = ca.Function("aux_margins", [xv, pv], [margins], ["x", "p"], ["margins"])
+        # complete_start's margin slacks and M in one call: each slack = s'22 / s_ref where that is above
+        # 1.5 lo + 1e-3 and finite, else that floor (the same floating-point operations as in Python)
+        lov = ca.SX.sym("lo", xv.numel())
+        slack_idx = [i for i, slot in enumerate(self._x_kind) if slot.kind == "slack"]
+        sliding_pos = {k: j for j, k in enumerate(tuple(k for k, s in enumerate(self._structure)
+                                                          if s.mode == "sliding"))}
+        filled = [xv[i] for i in range(xv.numel())]
+        for i in slack_idx:
+            value = margins[sliding_pos[self._x_kind[i].finger]] / s_ref
+            floor = lov[i] * 1.5 + 1e-3
+            filled[i] = ca.if_else(ca.logic_and(value > floor, value < ca.inf), value, floor)
+        slack_syms = ca.vertcat(*[xv[i] for i in slack_idx]) if slack_idx else ca.SX(0, 1)
+        slack_vals = ca.vertcat(*[filled[i] for i in slack_idx]) if slack_idx else ca.SX(0, 1)
+        M_filled = ca.substitute(Mm, slack_syms, slack_vals) if slack_idx else Mm
+        self._start_point = ca.Function("start_point", [xv, pv, lov], [ca.vertcat(*filled), M_filled],
+                                        ["x", "p", "lo"], ["x0", "M"])
         values = ca.vertcat(*[ca.horzcat(*v, t_loc) for v, t_loc in zip(finger_values, locations, strict=True)])
         self._unpack = ca.Function("unpack", [xv, pv], [values], ["x", "p"], ["values"])
         self._sliding = tuple(k for k, s in enumerate(self._structure) if s.mode == "sliding")
@@ -393,9 +409,12 @@ class GraspOptimizer:
         self._L_slots = np.array([self._x_index[f"L{i}{j}"] for i, j in _TRI])
         self._L_rows, self._L_cols = np.array([i for i, _ in _TRI]), np.array([j for _, j in _TRI])
         self._s_ref_slot = self._p_index["s_ref"]
+        self._design_slots = [i for i, slot in enumerate(self._x_kind) if slot.kind in ("location", "stiffness",
+                                                                                          "force", "angle")]
         self._bound_names = tuple(f"bound:{n}" for n in self.x_names)  # multiplier names of the bounds
         self._dm_cache: dict[str, tuple[bytes, ca.DM]] = {}  # the last DM per solver input (bounds, p)
         self._p_dm: tuple[np.ndarray | None, ca.DM | None] = (None, None)  # the last call's p and its DM
+        self._lo_dm: tuple[np.ndarray | None, ca.DM | None] = (None, None)  # and its lower bounds of x
 
     def _epigraph_rows(self, order: tuple[int, ...]) -> list:
         """Rows ``M_ab - t delta_ab - (L L^T)_{ij}`` for (a, b) in M's lower triangle, i = pos(a), j = pos(b).
@@ -559,8 +578,7 @@ class GraspOptimizer:
         """``take(n)``: the first n start designs (scaled), drawn on demand from one seeded stream (start 0 = the
         problem's values or the warm start, then uniform over the bounds), so longer searches extend shorter ones."""
         sc = _scales(problem)
-        design = [i for i, (kind, _, _) in enumerate(self._x_kind) if kind in ("location", "stiffness", "force",
-                                                                                 "angle")]
+        design = self._design_slots
         base = np.zeros(len(self.x_names))
         for i in design:
             kind, k, comp = self._x_kind[i]
@@ -581,13 +599,15 @@ class GraspOptimizer:
             else:
                 value = angle
             base[i] = min(max(value, lo[i]), hi[i])
-        rng = np.random.default_rng(seed)
         starts = [base]
+        rng = []  # the seeded generator, made on the first draw (start 0 needs none)
 
         def take(n: int) -> list[np.ndarray]:
             # rows of len(design) uniforms drawn in order: the same stream as one draw per start
             if n > len(starts):
-                u = rng.random((n - len(starts), len(design)))
+                if not rng:
+                    rng.append(np.random.default_rng(seed))
+                u = rng[0].random((n - len(starts), len(design)))
                 z = np.tile(base, (len(u), 1))
                 z[:, design] = lo[design] + u * (hi[design] - lo[design])
                 starts.extend(z)
@@ -598,16 +618,14 @@ class GraspOptimizer:
     def _complete_start(self, z: np.ndarray, p: np.ndarray, lo: np.ndarray,
                         order: tuple[int, ...] = _IDENTITY_ORDER) -> np.ndarray:
         """Fill the margin slacks, t0 = lambda_min(M0) - 5 % and L0 = chol((M0 - t0 I)[order, order]) into a start."""
-        x0 = z.copy()
         p_dm = self._dm_of_p(p)
         if self._margin_slots:
-            margins = _dm_values(self._aux_margins.call({"x": ca.DM(x0), "p": p_dm})["margins"])
-            s_ref = p[self._s_ref_slot]
-            for i, j in self._margin_slots:
-                value = margins[j] / s_ref
-                floor = lo[i] * 1.5 + 1e-3
-                x0[i] = value if value > floor and math.isfinite(value) else floor
-        M0 = _dm_matrix(self._aux_M.call({"x": ca.DM(x0), "p": p_dm})["M"])
+            last, lo_dm = self._lo_dm
+            out = self._start_point.call({"x": ca.DM(z), "p": p_dm, "lo": lo_dm if lo is last else ca.DM(lo)})
+            x0, M0 = _dm_values(out["x0"]), _dm_matrix(out["M"])
+        else:
+            x0 = z.copy()
+            M0 = _dm_matrix(self._aux_M.call({"x": ca.DM(x0), "p": p_dm})["M"])
         M0 = 0.5 * (M0 + M0.T)
         if not np.all(np.isfinite(M0)):
             M0 = np.eye(3)
@@ -776,19 +794,41 @@ def _traceback_text(exc: BaseException) -> str:
     return "".join(_tb.format_exception(type(exc), exc, exc.__traceback__))
 
 
-@dataclass
 class _Run:
-    x: np.ndarray | None
-    lam_g: np.ndarray | None
-    lam_x: np.ndarray | None
-    status: str
-    message: str
-    iterations: int
-    time: float
-    value: float  # lambda_min (N/m) of the scaled H at x, NaN if none
-    violation: float  # max scaled NLP constraint/bound violation
-    M: np.ndarray | None = None  # D H D / s_ref at x
-    traceback: str = ""  # of the exception that ended the run, if any
+    """One nlpsol call: its end point x, multipliers, status, message, iterations, time (s), value (lambda_min of
+    the scaled H at x, N/m; NaN if none), violation (max scaled NLP constraint/bound violation), M (D H D / s_ref
+    at x) and the traceback of the exception that ended it, if any. The multipliers may be given as CasADi DMs:
+    they are converted to arrays on first access (most runs' multipliers are never read)."""
+
+    __slots__ = ("x", "_lam_g", "_lam_x", "status", "message", "iterations", "time", "value", "violation", "M",
+                 "traceback")
+
+    def __init__(self, x, lam_g, lam_x, status, message, iterations, time, value, violation, M=None, traceback=""):
+        self.x, self._lam_g, self._lam_x = x, lam_g, lam_x
+        self.status, self.message, self.iterations, self.time = status, message, iterations, time
+        self.value, self.violation, self.M, self.traceback = value, violation, M, traceback
+
+    @property
+    def lam_g(self) -> np.ndarray | None:
+        if isinstance(self._lam_g, ca.DM):
+            self._lam_g = _dm_values(self._lam_g)
+        return self._lam_g
+
+    @property
+    def lam_x(self) -> np.ndarray | None:
+        if isinstance(self._lam_x, ca.DM):
+            self._lam_x = _dm_values(self._lam_x)
+        return self._lam_x
+
+    def multiplier_dms(self) -> tuple[ca.DM, ca.DM]:
+        """(lam_x, lam_g) as DMs (a warm start's inputs) without a round trip through numpy."""
+        lam_x, lam_g = self._lam_x, self._lam_g
+        return (lam_x if isinstance(lam_x, ca.DM) else ca.DM(lam_x),
+                lam_g if isinstance(lam_g, ca.DM) else ca.DM(lam_g))
+
+    def __repr__(self) -> str:
+        return (f"_Run(status={self.status!r}, message={self.message!r}, iterations={self.iterations}, "
+                f"value={self.value!r}, violation={self.violation!r})")
 
 
 class _Context:
@@ -800,10 +840,10 @@ class _Context:
         # CasADi inputs converted once per solve call (numpy -> DM costs ~0.06 ms per start otherwise), the
         # bounds' DMs reused from the previous call when its numbers are the same
         p_dm = ca.DM(p)
-        opt._p_dm = (p, p_dm)
         self._p_dm = p_dm
         self._dm = {"p": p_dm, "lbx": opt._cached_dm("lbx", lo), "ubx": opt._cached_dm("ubx", hi),
                     "lbg": opt._cached_dm("lbg", lbg), "ubg": opt._cached_dm("ubg", ubg)}
+        opt._p_dm, opt._lo_dm = (p, p_dm), (lo, self._dm["lbx"])
         self.seed, self.t_start = seed, t_start
         self.order_build_time = 0.0
 
@@ -845,8 +885,7 @@ class _Context:
         if not isinstance(iterations, (int, np.integer)) or not 0 <= iterations <= 10 * self.problem.solver.max_iter:
             iterations = 0  # IPOPT failed before iterating: the counter is garbage
         iterations = int(iterations)
-        return _Run(x, _dm_values(sol["lam_g"]), _dm_values(sol["lam_x"]), status, message, iterations, elapsed,
-                    value, violation, M)
+        return _Run(x, sol["lam_g"], sol["lam_x"], status, message, iterations, elapsed, value, violation, M)
 
     def with_multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray) -> _Context:
         """This call's numbers with initial multipliers (warm-started IPOPT polish of an SQP end point)."""
