@@ -73,6 +73,13 @@ class ConstraintRow:
         return gap <= ACTIVE_RTOL * self.scale
 
 
+def _row(name: str, group: str, value: float, lower: float, upper: float, scale: float, unit: str) -> ConstraintRow:
+    """``ConstraintRow(...)`` without the frozen dataclass's per-field ``object.__setattr__`` (an equal object)."""
+    row = object.__new__(ConstraintRow)
+    row.__dict__.update(name=name, group=group, value=value, lower=lower, upper=upper, scale=scale, unit=unit)
+    return row
+
+
 def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scales | None = None, G=None
                     ) -> list[ConstraintRow]:
     """Every constraint of the design problem evaluated at physical contacts (independent of the NLP).
@@ -98,7 +105,7 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
 
         def bound(name, value, lo, hi, unit, tag=tag):
             scale = max(abs(lo), abs(hi), 1e-12)
-            rows.append(ConstraintRow(f"{tag}.{name}", "bounds", float(value), lo, hi, scale, unit))
+            rows.append(_row(f"{tag}.{name}", "bounds", float(value), lo, hi, scale, unit))
 
         if finger.location is not None and finger.location.is_free and locations[k] is not None:
             lo, hi = _location_bounds(problem, k)
@@ -118,7 +125,7 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
         floor = 1e-9 * refs[spec.reference]
         if spec.squared:
             value, lo, hi, scale = (math.sqrt(max(a, 0.0)) for a in (value, lo, hi, scale))
-        rows.append(ConstraintRow(name, spec.name, float(value), lo, hi, max(scale, floor), spec.unit))
+        rows.append(_row(name, spec.name, float(value), lo, hi, max(scale, floor), spec.unit))
 
     for spec in cons.CONSTRAINTS:
         if not spec.present(c):
@@ -127,7 +134,7 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
         size = max((abs(b) for b in (lo, hi) if math.isfinite(b)), default=0.0)
         if spec.scope == cons.GRASP:
             for label, value in zip(spec.labels, spec.pieces(G, sc.L_c, 1.0), strict=True):
-                rows.append(ConstraintRow(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
+                rows.append(_row(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
         elif spec.scope == cons.FINGER:
             for k, (v, finger) in enumerate(zip(params, problem.fingers, strict=True)):
                 if cons.applies(spec, finger):

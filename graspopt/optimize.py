@@ -49,9 +49,12 @@ from .conventions import SUCCESS_STATUSES, Status, definiteness_margin, scaling_
 from .keypaths import format_path
 from .mechanics import (
     ContactParameters,
+    _w_columns,
+    contact_parameters,
     contact_terms,
     friction_direction_terms,
     grasp_gradient_hessian,
+    load_gradient_hessian,
     load_terms,
     sliding_margin,
 )
@@ -526,6 +529,13 @@ class GraspOptimizer:
     def _design_bounds(self, problem: Problem, sc: _Scales):
         """Scaled bounds (lo, hi) per x entry: the variables' own bounds intersected with the declared constraints
         that bound one variable (:func:`graspopt.constraints.variable_bounds`), and the slacks' bounds."""
+        lo, hi, conflicts, _ = self._design_bounds_forces(problem, sc)
+        return lo, hi, conflicts
+
+    def _design_bounds_forces(self, problem: Problem, sc: _Scales):
+        """:meth:`_design_bounds` and the physical bounds (N) of each free force component, {(finger, comp):
+        (lower, upper)} (the equilibrium polish reads them)."""
+        forces = {}
         c = problem.constraints
         refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
         lo, hi = np.full(len(self.x_names), -np.inf), np.full(len(self.x_names), np.inf)
@@ -543,7 +553,7 @@ class GraspOptimizer:
                 a, b = cons.variable_bounds(finger, c, ("stiffness_x", "stiffness_y")[comp], sc.s_ref)
                 lo[i], hi[i] = a / sc.s_ref, b / sc.s_ref
             elif kind == "force":
-                a, b = cons.variable_bounds(finger, c, ("force_x", "force_y")[comp], sc.f_ref)
+                a, b = forces[k, comp] = cons.variable_bounds(finger, c, ("force_x", "force_y")[comp], sc.f_ref)
                 lo[i], hi[i] = a / sc.f_ref, b / sc.f_ref
             elif kind == "angle":
                 lo[i], hi[i] = cons.variable_bounds(finger, c, "stiffness_angle")
@@ -554,7 +564,7 @@ class GraspOptimizer:
                 lo[i], hi[i] = a / ref, b / ref
             if lo[i] > hi[i]:
                 conflicts.append(f"{self.x_names[i]}: lower {lo[i]:.6g} > upper {hi[i]:.6g} (scaled)")
-        return lo, hi, conflicts
+        return lo, hi, conflicts, forces
 
     def _row_bounds(self, problem: Problem, sc: _Scales):
         """Scaled bounds of the NLP rows: those of the declared constraints; 0 for slack ties and the epigraph."""
@@ -629,7 +639,7 @@ class GraspOptimizer:
         M0 = 0.5 * (M0 + M0.T)
         if not np.all(np.isfinite(M0)):
             M0 = np.eye(3)
-        eig = np.linalg.eigvalsh(M0)
+        eig = _eigvalsh(M0)
         lam = eig[0]
         t0 = lam - 0.05 * max(abs(lam), 0.05 * np.max(np.abs(eig)), 1e-6)
         Lc = np.linalg.cholesky((M0 - t0 * np.eye(3))[np.ix_(order, order)])
@@ -700,9 +710,10 @@ class GraspOptimizer:
                          warm=warm_start is not None)
         sc = _scales(problem)
         p = self._parameters(problem, sc)
-        lo, hi, conflicts = self._design_bounds(problem, sc)
+        lo, hi, conflicts, force_bounds = self._design_bounds_forces(problem, sc)
         lbg, ubg = self._row_bounds(problem, sc)
         context = _Context(self, problem, sc, p, lo, hi, lbg, ubg, seed, t_start)
+        context.force_bounds = force_bounds
 
         # infeasible before any solve: contradictory bounds
         if conflicts:
@@ -771,7 +782,73 @@ def _rules_out_prechecks(result: SolveResult) -> bool:
     success (the independent check found every constraint satisfied at the returned point, the constant ones
     included, whose values no design changes) with a clearly positive definite H (a stable design exists, so
     not every design has a zero-stiffness direction)."""
-    return result.success and definiteness_margin(result.H) > _NOT_DEGENERATE_MARGIN
+    if not result.success:
+        return False
+    # lambda_min(D H D) / max_i (D H D)_ii > margin implies definiteness_margin(H) > margin (S H S with the unit
+    # diagonal has lambda_min >= lambda_min(D H D) / max_i (D H D)_ii); else the margin itself
+    eig = float(result.eigenvalues[0])
+    if eig > _NOT_DEGENERATE_MARGIN * float(np.max(np.diag(result.scaled_H))):
+        return True
+    return definiteness_margin(result.H) > _NOT_DEGENERATE_MARGIN
+
+
+try:  # numpy's LAPACK gufuncs, called by np.linalg.eigvalsh / eigh after argument checks that cost more than them
+    from numpy.linalg import _umath_linalg as _LAPACK
+except ImportError:  # pragma: no cover - numpy without the private module: the public functions
+    _LAPACK = None
+
+
+def _eigvalsh(M: np.ndarray) -> np.ndarray:
+    """``np.linalg.eigvalsh(M)`` (ascending) of a finite symmetric float matrix: the same LAPACK routine without
+    numpy's wrapper; a failure goes through the wrapper for its error."""
+    if _LAPACK is not None:
+        try:
+            w = _LAPACK.eigvalsh_lo(M, signature="d->d")
+        except (RuntimeWarning, TypeError, ValueError):
+            w = None
+        if w is not None and np.all(np.isfinite(w)):
+            return w
+    return np.linalg.eigvalsh(M)
+
+
+def _eigh(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.linalg.eigh(M)`` of a finite symmetric float matrix (see :func:`_eigvalsh`)."""
+    if _LAPACK is not None:
+        try:
+            w, v = _LAPACK.eigh_lo(M, signature="d->dd")
+        except (RuntimeWarning, TypeError, ValueError):
+            w = v = None
+        if w is not None and np.all(np.isfinite(w)) and np.all(np.isfinite(v)):
+            return w, v
+    return np.linalg.eigh(M)
+
+
+_EPS = np.finfo(float).eps
+
+
+def _lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.lstsq(A, b, rcond=None)[0]`` for a float matrix and vector: the same LAPACK call (and rcond)
+    without numpy's wrapper; a failure goes through the wrapper for its error."""
+    if _LAPACK is not None and A.ndim == 2 and A.shape[0] > 0 and A.shape[1] > 0:
+        m, n = A.shape
+        try:
+            x = _LAPACK.lstsq(A, b[:, np.newaxis], _EPS * max(n, m), signature="ddd->ddid")[0]
+        except (RuntimeWarning, TypeError, ValueError):
+            x = None
+        if x is not None and np.all(np.isfinite(x)):
+            return x[:, 0].copy()
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def _grasp_gradient(contacts, load) -> np.ndarray:
+    """G of :func:`graspopt.mechanics.grasp_gradient_hessian` (the same operations: ``G_e + sum_k W_k f_k``,
+    eq. (12)) without H."""
+    G = load_gradient_hessian(load)[0]
+    for contact in contacts:
+        v = contact_parameters(contact)
+        w1, w2 = _w_columns(v.px, v.py, v.angle)
+        G = G + np.array([w1[i] * v.force_x + w2[i] * v.force_y for i in range(3)], dtype=float)
+    return G
 
 
 def _dm_values(dm: ca.DM) -> np.ndarray:
@@ -801,12 +878,13 @@ class _Run:
     they are converted to arrays on first access (most runs' multipliers are never read)."""
 
     __slots__ = ("x", "_lam_g", "_lam_x", "status", "message", "iterations", "time", "value", "violation", "M",
-                 "traceback")
+                 "traceback", "x_dm")
 
     def __init__(self, x, lam_g, lam_x, status, message, iterations, time, value, violation, M=None, traceback=""):
         self.x, self._lam_g, self._lam_x = x, lam_g, lam_x
         self.status, self.message, self.iterations, self.time = status, message, iterations, time
         self.value, self.violation, self.M, self.traceback = value, violation, M, traceback
+        self.x_dm = None  # x as the solver's DM output, when known
 
     @property
     def lam_g(self) -> np.ndarray | None:
@@ -846,6 +924,7 @@ class _Context:
         opt._p_dm, opt._lo_dm = (p, p_dm), (lo, self._dm["lbx"])
         self.seed, self.t_start = seed, t_start
         self.order_build_time = 0.0
+        self.force_bounds: dict[tuple[int, int], tuple[float, float]] | None = None  # see _design_bounds_forces
 
     def run(self, x0: np.ndarray, solver: ca.Function | None = None) -> _Run:
         opt = self.opt
@@ -876,7 +955,7 @@ class _Context:
             M = _dm_matrix(opt._aux_M.call({"x": sol["x"], "p": self._p_dm})["M"])
             M = 0.5 * (M + M.T)
             if np.all(np.isfinite(M)):
-                value = float(np.linalg.eigvalsh(M)[0] * self.sc.s_ref)
+                value = float(_eigvalsh(M)[0] * self.sc.s_ref)
             else:
                 M = None
         else:
@@ -885,7 +964,9 @@ class _Context:
         if not isinstance(iterations, (int, np.integer)) or not 0 <= iterations <= 10 * self.problem.solver.max_iter:
             iterations = 0  # IPOPT failed before iterating: the counter is garbage
         iterations = int(iterations)
-        return _Run(x, sol["lam_g"], sol["lam_x"], status, message, iterations, elapsed, value, violation, M)
+        run = _Run(x, sol["lam_g"], sol["lam_x"], status, message, iterations, elapsed, value, violation, M)
+        run.x_dm = sol["x"]
+        return run
 
     def with_multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray) -> _Context:
         """This call's numbers with initial multipliers (warm-started IPOPT polish of an SQP end point)."""
@@ -930,8 +1011,10 @@ class _Context:
         return summary, timings
 
     # ---- contacts from an NLP point
-    def design_values(self, x: np.ndarray) -> np.ndarray:
-        values = _dm_matrix(self.opt._unpack.call({"x": ca.DM(x), "p": self._p_dm})["values"])
+    def design_values(self, x: np.ndarray, x_dm: ca.DM | None = None) -> np.ndarray:
+        """Per finger the 10 contact parameters and the location at x (``x_dm``: x as a DM, if at hand)."""
+        values = _dm_matrix(self.opt._unpack.call({"x": ca.DM(x) if x_dm is None else x_dm, "p": self._p_dm})
+                            ["values"])
         return values.reshape(self.opt._n, 11)
 
     def contacts(self, x: np.ndarray):
@@ -939,10 +1022,14 @@ class _Context:
         contacts, locations, x, _, _ = self.contacts_gh(x)
         return contacts, locations, x
 
-    def contacts_gh(self, x: np.ndarray):
-        """:meth:`contacts` and the grasp's G, H there (:func:`graspopt.mechanics.grasp_gradient_hessian`)."""
-        x = np.minimum(np.maximum(x, self.lo), self.hi)
-        values = self.design_values(x).tolist()
+    def contacts_gh(self, x: np.ndarray, x_dm: ca.DM | None = None):
+        """:meth:`contacts` and the grasp's G, H there (:func:`graspopt.mechanics.grasp_gradient_hessian`);
+        ``x_dm``: x as a DM (used when no bound clips x)."""
+        clipped = np.minimum(np.maximum(x, self.lo), self.hi)
+        if x_dm is not None and not np.array_equal(clipped, x):
+            x_dm = None
+        x = clipped
+        values = self.design_values(x, x_dm).tolist()
         problem = self.problem
         contacts = []
         for row, finger in zip(values, problem.fingers, strict=True):
@@ -966,40 +1053,47 @@ class _Context:
         is left as it is. Returns the contacts and their G, H.
         """
         problem, sc = self.problem, self.sc
-        G, H = grasp_gradient_hessian(contacts, problem.load)
+        G = _grasp_gradient(contacts, problem.load)
         D = np.array(scaling_diagonal(sc.L_c))
         r = D * G
         if np.max(np.abs(r)) == 0.0:
-            return contacts, G, H
+            return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         columns, slots = [], []
+        bounds = self.force_bounds
         for k, (c, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
             if not finger.force.is_free:
                 continue
             comps = (0,) if c.mode == "sliding" else (0, 1)
             for comp in comps:
-                lo, hi = cons.variable_bounds(finger, problem.constraints, ("force_x", "force_y")[comp], sc.f_ref)
+                if bounds is not None and (k, comp) in bounds:
+                    lo, hi = bounds[k, comp]
+                else:
+                    lo, hi = cons.variable_bounds(finger, problem.constraints, ("force_x", "force_y")[comp],
+                                                  sc.f_ref)
                 v = c.force[comp]
                 if min(v - lo, hi - v) <= 1e-6 * max(abs(lo), abs(hi), sc.f_ref):
                     continue  # at a bound: keep it there
                 if c.mode == "rolling" and finger.friction * abs(c.force[0]) - abs(c.force[1]) <= 1e-6 * sc.f_ref:
                     continue  # on the friction cone
                 th = c.angle
-                R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
-                u = R[:, comp]
-                columns.append(np.array([u[0], u[1], (c.position[0] * u[1] - c.position[1] * u[0]) / sc.L_c]))
+                # column comp of R = Rot(theta): (cos, sin) or (-sin, cos)
+                u0, u1 = (math.cos(th), math.sin(th)) if comp == 0 else (-math.sin(th), math.cos(th))
+                columns.append((u0, u1, (c.position[0] * u1 - c.position[1] * u0) / sc.L_c))
                 slots.append((k, comp))
         if not columns:
-            return contacts, G, H
+            return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         A = np.array(columns).T
-        delta = np.linalg.lstsq(A, -r, rcond=None)[0]
+        delta = _lstsq(A, -r)
         if np.max(np.abs(delta)) > 1e-7 * sc.f_ref:
-            return contacts, G, H
+            return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         new = [list(c.force) for c in contacts]
         for (k, comp), d in zip(slots, delta, strict=True):
             new[k][comp] += d
         polished = [c.replace_checked(force=(float(f[0]), float(f[1]))) for c, f in zip(contacts, new, strict=True)]
         G2, H2 = grasp_gradient_hessian(polished, problem.load)
-        return (polished, G2, H2) if np.max(np.abs(D * G2)) < np.max(np.abs(r)) else (contacts, G, H)
+        if np.max(np.abs(D * G2)) < np.max(np.abs(r)):
+            return polished, G2, H2
+        return (contacts, *grasp_gradient_hessian(contacts, problem.load))
 
     def constant_violations(self, z: np.ndarray) -> str:
         if not self.opt._constant_rows:
@@ -1046,7 +1140,7 @@ class _Context:
             best = min(finite, key=lambda i: runs[i].violation)
         run = runs[best]
         try:
-            contacts, locations, x, G, H = self.contacts_gh(run.x)
+            contacts, locations, x, G, H = self.contacts_gh(run.x, getattr(run, "x_dm", None))
         except GraspInputError as exc:
             return self._result(Status.ERROR, f"{run.message}; no valid contact at the solution: {exc}",
                                 f"contact could not be built: {exc}", (), (None,) * len(self.problem.fingers),
@@ -1073,7 +1167,7 @@ class _Context:
             G, H = grasp_gradient_hessian(contacts, problem.load) if gh is None else gh
             SH = D @ H @ D
             SH = 0.5 * (SH + SH.T)
-            eigval, eigvec = np.linalg.eigh(SH)
+            eigval, eigvec = _eigh(SH) if np.all(np.isfinite(SH)) else np.linalg.eigh(SH)
             min_eig = float(eigval[0])
             eq_res = float(np.max(np.abs(np.diag(D) * G)))
             rows = constraint_rows(problem, contacts, locations, scales=sc, G=G)
