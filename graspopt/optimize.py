@@ -45,7 +45,7 @@ import numpy as np
 from . import constraints as cons
 from . import degeneracy
 from .checks import ACTIVE_RTOL, FEASIBILITY_RTOL, ConstraintRow, _diagnosis, constraint_rows  # noqa: F401
-from .conventions import SUCCESS_STATUSES, Status, definiteness_margin, scaling_diagonal
+from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .keypaths import format_path
 from .mechanics import (
     ContactParameters,
@@ -771,25 +771,23 @@ class GraspOptimizer:
         return None
 
 
-#: A successful result whose H has a definiteness margin (:func:`graspopt.conventions.definiteness_margin`) above
-#: this rules out degeneracy: at a degenerate problem's feasible points the margin is at most ~FEASIBILITY_RTOL
-#: (the equilibrium residual is all that can lift lambda_min above 0, module docstring of graspopt.degeneracy).
-_NOT_DEGENERATE_MARGIN = 1e-4
+#: A successful result with lambda_min(D H D) above this times the largest diagonal entry of D H D rules out
+#: degeneracy: at a degenerate problem's feasible points lambda_min(D H D) is rounding noise or lifted by the
+#: equilibrium residual alone (at most ~FEASIBILITY_RTOL relative; module docstring of graspopt.degeneracy). Not
+#: the scale-free definiteness margin: it divides by the diagonal, so a diagonal entry of pure rounding noise (H_33
+#: ~ 1e-16 at a degenerate design) makes it ~1.
+_NOT_DEGENERATE_RTOL = 1e-4
 
 
 def _rules_out_prechecks(result: SolveResult) -> bool:
     """True when ``result`` proves both pre-checks of :meth:`GraspOptimizer._prechecks` would pass: it is a
     success (the independent check found every constraint satisfied at the returned point, the constant ones
-    included, whose values no design changes) with a clearly positive definite H (a stable design exists, so
-    not every design has a zero-stiffness direction)."""
+    included, whose values no design changes) and lambda_min(D H D) > 1e-4 max_i (D H D)_ii (a design with a
+    clearly positive definite H exists, so not every design has a zero-stiffness direction)."""
     if not result.success:
         return False
-    # lambda_min(D H D) / max_i (D H D)_ii > margin implies definiteness_margin(H) > margin (S H S with the unit
-    # diagonal has lambda_min >= lambda_min(D H D) / max_i (D H D)_ii); else the margin itself
     eig = float(result.eigenvalues[0])
-    if eig > _NOT_DEGENERATE_MARGIN * float(np.max(np.diag(result.scaled_H))):
-        return True
-    return definiteness_margin(result.H) > _NOT_DEGENERATE_MARGIN
+    return eig > _NOT_DEGENERATE_RTOL * float(np.max(np.diag(result.scaled_H)))
 
 
 try:  # numpy's LAPACK gufuncs, called by np.linalg.eigvalsh / eigh after argument checks that cost more than them
