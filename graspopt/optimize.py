@@ -417,6 +417,7 @@ class GraspOptimizer:
         self._bound_names = tuple(f"bound:{n}" for n in self.x_names)  # multiplier names of the bounds
         self._dm_cache: dict[str, tuple[bytes, ca.DM]] = {}  # the last DM per solver input (bounds, p)
         self._p_dm: tuple[np.ndarray | None, ca.DM | None] = (None, None)  # the last call's p and its DM
+        self._order_index: dict[tuple[int, ...], tuple] = {}  # np.ix_(order, order) per pivot order
         self._lo_dm: tuple[np.ndarray | None, ca.DM | None] = (None, None)  # and its lower bounds of x
 
     def _epigraph_rows(self, order: tuple[int, ...]) -> list:
@@ -584,10 +585,10 @@ class GraspOptimizer:
         """Design part of x0 (scaled) for every start: start 0 = the problem's values (or the warm start)."""
         return self._start_stream(problem, lo, hi, seed, warm_start)(n_starts)
 
-    def _start_stream(self, problem: Problem, lo, hi, seed: int, warm_start):
+    def _start_stream(self, problem: Problem, lo, hi, seed: int, warm_start, sc: _Scales | None = None):
         """``take(n)``: the first n start designs (scaled), drawn on demand from one seeded stream (start 0 = the
         problem's values or the warm start, then uniform over the bounds), so longer searches extend shorter ones."""
-        sc = _scales(problem)
+        sc = _scales(problem) if sc is None else sc
         design = self._design_slots
         base = np.zeros(len(self.x_names))
         for i in design:
@@ -637,12 +638,15 @@ class GraspOptimizer:
             x0 = z.copy()
             M0 = _dm_matrix(self._aux_M.call({"x": ca.DM(x0), "p": p_dm})["M"])
         M0 = 0.5 * (M0 + M0.T)
-        if not np.all(np.isfinite(M0)):
+        if not np.isfinite(M0).all():
             M0 = np.eye(3)
         eig = _eigvalsh(M0)
         lam = eig[0]
-        t0 = lam - 0.05 * max(abs(lam), 0.05 * np.max(np.abs(eig)), 1e-6)
-        Lc = np.linalg.cholesky((M0 - t0 * np.eye(3))[np.ix_(order, order)])
+        t0 = lam - 0.05 * max(abs(lam), 0.05 * np.abs(eig).max(), 1e-6)
+        index = self._order_index.get(order)
+        if index is None:
+            index = self._order_index[order] = np.ix_(order, order)
+        Lc = _cholesky((M0 - t0 * np.eye(3))[index])
         x0[self._t_slot] = t0
         x0[self._L_slots] = Lc[self._L_rows, self._L_cols]
         return x0
@@ -718,7 +722,7 @@ class GraspOptimizer:
         # infeasible before any solve: contradictory bounds
         if conflicts:
             return context.failed(Status.INFEASIBLE, "contradictory bounds", "bounds: " + "; ".join(conflicts))
-        starts = self._start_stream(problem, lo, hi, seed, warm_start)
+        starts = self._start_stream(problem, lo, hi, seed, warm_start, sc)
         if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
             pre = self._prechecks(context, starts)
             if pre is not None:
@@ -787,7 +791,7 @@ def _rules_out_prechecks(result: SolveResult) -> bool:
     if not result.success:
         return False
     eig = float(result.eigenvalues[0])
-    return eig > _NOT_DEGENERATE_RTOL * float(np.max(np.diag(result.scaled_H)))
+    return eig > _NOT_DEGENERATE_RTOL * float(np.diag(result.scaled_H).max())
 
 
 try:  # numpy's LAPACK gufuncs, called by np.linalg.eigvalsh / eigh after argument checks that cost more than them
@@ -804,7 +808,7 @@ def _eigvalsh(M: np.ndarray) -> np.ndarray:
             w = _LAPACK.eigvalsh_lo(M, signature="d->d")
         except (RuntimeWarning, TypeError, ValueError):
             w = None
-        if w is not None and np.all(np.isfinite(w)):
+        if w is not None and np.isfinite(w).all():
             return w
     return np.linalg.eigvalsh(M)
 
@@ -816,9 +820,22 @@ def _eigh(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             w, v = _LAPACK.eigh_lo(M, signature="d->dd")
         except (RuntimeWarning, TypeError, ValueError):
             w = v = None
-        if w is not None and np.all(np.isfinite(w)) and np.all(np.isfinite(v)):
+        if w is not None and np.isfinite(w).all() and np.isfinite(v).all():
             return w, v
     return np.linalg.eigh(M)
+
+
+def _cholesky(A: np.ndarray) -> np.ndarray:
+    """``np.linalg.cholesky(A)`` of a float matrix (see :func:`_eigvalsh`): LinAlgError when A is not positive
+    definite."""
+    if _LAPACK is not None:
+        try:
+            L = _LAPACK.cholesky_lo(A, signature="d->d")
+        except (RuntimeWarning, TypeError, ValueError):
+            L = None
+        if L is not None and np.isfinite(L).all():
+            return L
+    return np.linalg.cholesky(A)
 
 
 _EPS = np.finfo(float).eps
@@ -833,7 +850,7 @@ def _lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
             x = _LAPACK.lstsq(A, b[:, np.newaxis], _EPS * max(n, m), signature="ddd->ddid")[0]
         except (RuntimeWarning, TypeError, ValueError):
             x = None
-        if x is not None and np.all(np.isfinite(x)):
+        if x is not None and np.isfinite(x).all():
             return x[:, 0].copy()
     return np.linalg.lstsq(A, b, rcond=None)[0]
 
@@ -945,14 +962,14 @@ class _Context:
         x = _dm_values(sol["x"])
         g = _dm_values(sol["g"])
         violation = max(
-            float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0)),
-            float(np.max(np.maximum(self.lo - x, x - self.hi), initial=0.0)),
+            float(np.maximum(self.lbg - g, g - self.ubg).max(initial=0.0)),
+            float(np.maximum(self.lo - x, x - self.hi).max(initial=0.0)),
         )
         value, M = math.nan, None
-        if np.all(np.isfinite(x)):
+        if np.isfinite(x).all():
             M = _dm_matrix(opt._aux_M.call({"x": sol["x"], "p": self._p_dm})["M"])
             M = 0.5 * (M + M.T)
-            if np.all(np.isfinite(M)):
+            if np.isfinite(M).all():
                 value = float(_eigvalsh(M)[0] * self.sc.s_ref)
             else:
                 M = None
@@ -1054,7 +1071,7 @@ class _Context:
         G = _grasp_gradient(contacts, problem.load)
         D = np.array(scaling_diagonal(sc.L_c))
         r = D * G
-        if np.max(np.abs(r)) == 0.0:
+        if np.abs(r).max() == 0.0:
             return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         columns, slots = [], []
         bounds = self.force_bounds
@@ -1082,14 +1099,14 @@ class _Context:
             return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         A = np.array(columns).T
         delta = _lstsq(A, -r)
-        if np.max(np.abs(delta)) > 1e-7 * sc.f_ref:
+        if np.abs(delta).max() > 1e-7 * sc.f_ref:
             return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         new = [list(c.force) for c in contacts]
         for (k, comp), d in zip(slots, delta, strict=True):
             new[k][comp] += d
         polished = [c.replace_checked(force=(float(f[0]), float(f[1]))) for c, f in zip(contacts, new, strict=True)]
         G2, H2 = grasp_gradient_hessian(polished, problem.load)
-        if np.max(np.abs(D * G2)) < np.max(np.abs(r)):
+        if np.abs(D * G2).max() < np.abs(r).max():
             return polished, G2, H2
         return (contacts, *grasp_gradient_hessian(contacts, problem.load))
 
@@ -1165,9 +1182,9 @@ class _Context:
             G, H = grasp_gradient_hessian(contacts, problem.load) if gh is None else gh
             SH = D @ H @ D
             SH = 0.5 * (SH + SH.T)
-            eigval, eigvec = _eigh(SH) if np.all(np.isfinite(SH)) else np.linalg.eigh(SH)
+            eigval, eigvec = _eigh(SH) if np.isfinite(SH).all() else np.linalg.eigh(SH)
             min_eig = float(eigval[0])
-            eq_res = float(np.max(np.abs(np.diag(D) * G)))
+            eq_res = float(np.abs(np.diag(D) * G).max())
             rows = constraint_rows(problem, contacts, locations, scales=sc, G=G)
             violated, active_names = set(), []
             for r in rows:  # the rows' properties, each evaluated once

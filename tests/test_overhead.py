@@ -131,6 +131,16 @@ def test_lapack_shortcuts_return_numpys_bits():
 def test_lapack_shortcuts_fall_back_to_numpys_errors():
     with pytest.raises(np.linalg.LinAlgError):
         optimize._eigvalsh(np.full((3, 3), np.nan))
+    with pytest.raises(np.linalg.LinAlgError):
+        optimize._cholesky(np.diag([1.0, -1.0, 1.0]))
+
+
+def test_cholesky_shortcut_returns_numpys_bits():
+    rng = np.random.default_rng(3)
+    for _ in range(1000):
+        B = rng.normal(size=(3, 3)) * 10 ** rng.uniform(-4, 4)
+        A = B @ B.T + 1e-3 * np.eye(3)
+        assert np.array_equal(optimize._cholesky(A), np.linalg.cholesky(A))
 
 
 def test_the_gradient_alone_equals_the_mechanics_gradient():
