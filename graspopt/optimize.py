@@ -932,7 +932,7 @@ class _Context:
         self.lo, self.hi, self.lbg, self.ubg = lo, hi, lbg, ubg
         # CasADi inputs converted once per solve call (numpy -> DM costs ~0.06 ms per start otherwise), the
         # bounds' DMs reused from the previous call when its numbers are the same
-        p_dm = ca.DM(p)
+        p_dm = opt._cached_dm("p", p)
         self._p_dm = p_dm
         self._dm = {"p": p_dm, "lbx": opt._cached_dm("lbx", lo), "ubx": opt._cached_dm("ubx", hi),
                     "lbg": opt._cached_dm("lbg", lbg), "ubg": opt._cached_dm("ubg", ubg)}
@@ -1124,8 +1124,7 @@ class _Context:
 
     # ---- results
     def _common(self):
-        return {"versions": _versions(), "seed": self.seed,
-                "timestamp": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        return {"versions": _versions(), "seed": self.seed, "timestamp": _timestamp(),
                 "characteristic_length": self.sc.L_c, "problem": self.problem}
 
     def failed(self, status, message, diagnosis, x=None, runs=()):
@@ -1261,9 +1260,27 @@ def _ipopt_version() -> str | None:
     return _IPOPT_VERSION[0]
 
 
+_VERSIONS: list[dict[str, str | None]] = []
+
+
 def _versions() -> dict[str, str | None]:
-    return {"graspopt": __version__, "casadi": ca.__version__,
-            "ipopt": _ipopt_version(), "numpy": np.__version__}
+    """{"graspopt", "casadi", "ipopt", "numpy"} versions (looked up once per process; a new dict per call)."""
+    if not _VERSIONS:
+        _VERSIONS.append({"graspopt": __version__, "casadi": ca.__version__, "ipopt": _ipopt_version(),
+                          "numpy": np.__version__})
+    return dict(_VERSIONS[0])
+
+
+_STAMP: list = [None, ""]  # the last whole second (UTC, s since the epoch) and its ISO 8601 text
+
+
+def _timestamp() -> str:
+    """``datetime.now(UTC).isoformat(timespec="seconds")``, formatted once per second."""
+    second = math.floor(time.time())
+    if second != _STAMP[0]:
+        _STAMP[1] = _dt.datetime.fromtimestamp(second, _dt.UTC).isoformat(timespec="seconds")
+        _STAMP[0] = second
+    return _STAMP[1]
 
 
 # ---------------------------------------------------------------------------------------------- solve

@@ -239,3 +239,19 @@ def test_the_result_survives_pickling_and_json():
     assert again.multistart.to_dict() == result.multistart.to_dict()
     assert set(result.multipliers) == (set(result.problem and GraspOptimizer(result.problem).g_names)
                                        | {f"bound:{n}" for n in GraspOptimizer(result.problem).x_names})
+
+
+def test_the_timestamp_is_the_iso_second_of_now():
+    import datetime as dt
+    import time
+
+    for _ in range(3):
+        before = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+        stamp = optimize._timestamp()
+        after = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+        assert stamp in (before, after)
+        assert dt.datetime.fromisoformat(stamp).tzinfo is not None
+        time.sleep(0.4)
+    versions = optimize._versions()
+    versions["numpy"] = "changed"
+    assert optimize._versions()["numpy"] == np.__version__
