@@ -30,7 +30,8 @@ parallel flat faces share the translation along the faces. :func:`null_direction
 each finger's geometry on a grid of its admissible locations, verifies the zero energy numerically on sampled
 stiffnesses, forces and stiffness angles (relative to the finger's own stiffness scale), and describes the cause.
 Then lambda_min(D H D) <= 0 for every design, and :func:`graspopt.optimize.solve` returns status "degenerate"
-without solving.
+(the check runs once the search is done, unless the search found a clearly positive definite optimum, which rules
+degeneracy out; the result is that of checking first: no start, the contacts of the initial guess).
 """
 
 from __future__ import annotations
@@ -87,11 +88,8 @@ def _frames(problem: Problem, k: int) -> np.ndarray:
         ts = np.linspace(loc.lower[0], loc.upper[0], _LOCATIONS)
     else:
         ts = np.array([loc.value[0]])
-    rows = []
-    for t in ts:
-        position, theta, kappa_o = problem.shape.contact_frame(float(t))
-        rows.append((float(position[0]), float(position[1]), float(theta), float(kappa_o)))
-    return np.array(rows)
+    position, theta, kappa_o = problem.shape.contact_frame(ts)  # every location in one evaluation
+    return np.column_stack([position[0], position[1], theta, kappa_o]).astype(float)
 
 
 def _candidate(frame: np.ndarray, sliding: bool) -> np.ndarray:
@@ -101,6 +99,14 @@ def _candidate(frame: np.ndarray, sliding: bool) -> np.ndarray:
         return np.array([py, -px, 1.0])  # rotation about the contact point: W^T eps = 0
     u1 = (math.cos(theta), math.sin(theta))  # L_f's x axis, into the object
     return np.array([kappa_o * py + u1[1], -(kappa_o * px + u1[0]), kappa_o])
+
+
+def _candidates(frames: np.ndarray, sliding: bool) -> np.ndarray:
+    """:func:`_candidate` of every row of ``frames`` (m, 4) as an (m, 3) array."""
+    px, py, theta, kappa_o = frames.T
+    if not sliding:
+        return np.column_stack([py, -px, np.ones_like(px)])
+    return np.column_stack([kappa_o * py + np.sin(theta), -(kappa_o * px + np.cos(theta)), kappa_o])
 
 
 def _unit_scaled(eps: np.ndarray, L_c: float) -> np.ndarray:
@@ -170,15 +176,22 @@ def null_directions(problem: Problem) -> tuple[NullDirection, ...]:
     L_c = characteristic_length(problem)
     rng = np.random.default_rng(0)
     common: np.ndarray | None = None
+    frames = [_frames(problem, k) for k in range(len(problem.fingers))]
+    # first every finger's candidate direction at every location (the usual way out: two differ), then the
+    # energies along it (in the order of a finger-by-finger scan, so the samples drawn are the same)
+    d = np.array(scaling_diagonal(L_c))
     for k, finger in enumerate(problem.fingers):
-        frames = _frames(problem, k)
         sliding = finger.mode == "sliding"
-        for frame in frames:
-            v = _unit_scaled(_candidate(frame, sliding), L_c)
-            if common is None:
-                common = v
-            elif abs(abs(float(v @ common)) - 1.0) > 1e-9:
-                return ()  # two fingers (or two locations of one finger) have different null directions
+        if common is None:
+            common = _unit_scaled(_candidate(frames[k][0], sliding), L_c)
+        V = _candidates(frames[k], sliding) / d  # every location at once; unit rows as in _unit_scaled
+        V = V / np.linalg.norm(V, axis=1)[:, None]
+        V = np.where(np.abs(V) <= 1e-12, 0.0, V)
+        if np.any(np.abs(np.abs(V @ common) - 1.0) > 1e-9):
+            return ()  # two fingers (or two locations of one finger) have different null directions
+    for k, finger in enumerate(problem.fingers):
+        sliding = finger.mode == "sliding"
+        for frame in frames[k]:
             if not _finger_zero(problem, k, frame, _candidate(frame, sliding), L_c, rng):
                 return ()
     if common is None:
