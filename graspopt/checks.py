@@ -100,25 +100,25 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
     params = [contact_parameters(contact) for contact in contacts]
     if G is None:
         G, _ = grasp_gradient_hessian(contacts, problem.load)
+    def bound(tag, name, value, lo, hi, unit):
+        rows.append(_row(f"{tag}.{name}", "bounds", float(value), lo, hi, max(abs(lo), abs(hi), 1e-12), unit))
+
     for k, (contact, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
         tag = format_path("fingers", k)
-
-        def bound(name, value, lo, hi, unit, tag=tag):
-            scale = max(abs(lo), abs(hi), 1e-12)
-            rows.append(_row(f"{tag}.{name}", "bounds", float(value), lo, hi, scale, unit))
-
         if finger.location is not None and finger.location.is_free and locations[k] is not None:
             lo, hi = _location_bounds(problem, k)
-            bound("location", locations[k], lo, hi, "")
+            bound(tag, "location", locations[k], lo, hi, "")
         if finger.stiffness.is_free:
-            for comp, axis in enumerate("xy"):
-                bound(f"stiffness_{axis}", contact.stiffness[comp], finger.stiffness.lower[comp],
-                      finger.stiffness.upper[comp], "N/m")
+            lower, upper = finger.stiffness.lower, finger.stiffness.upper
+            bound(tag, "stiffness_x", contact.stiffness[0], lower[0], upper[0], "N/m")
+            bound(tag, "stiffness_y", contact.stiffness[1], lower[1], upper[1], "N/m")
         if finger.force.is_free:
-            for comp, axis in enumerate("xy" if finger.mode == "rolling" else "x"):
-                bound(f"force_{axis}", contact.force[comp], finger.force.lower[comp], finger.force.upper[comp], "N")
+            lower, upper = finger.force.lower, finger.force.upper
+            bound(tag, "force_x", contact.force[0], lower[0], upper[0], "N")
+            if finger.mode == "rolling":
+                bound(tag, "force_y", contact.force[1], lower[1], upper[1], "N")
         if finger.stiffness_angle.is_free:
-            bound("stiffness_angle", contact.stiffness_angle, finger.stiffness_angle.lower[0],
+            bound(tag, "stiffness_angle", contact.stiffness_angle, finger.stiffness_angle.lower[0],
                   finger.stiffness_angle.upper[0], "rad")
 
     def add(spec, name, value, lo, hi, scale):
@@ -132,6 +132,7 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
             continue
         lo, hi = spec.bounds(c)
         size = max((abs(b) for b in (lo, hi) if math.isfinite(b)), default=0.0)
+        most_binding = max if math.isfinite(hi) else min  # graspopt.constraints.check_value
         if spec.scope == cons.GRASP:
             for label, value in zip(spec.labels, spec.pieces(G, sc.L_c, 1.0), strict=True):
                 rows.append(_row(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
@@ -139,12 +140,12 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
             for k, (v, finger) in enumerate(zip(params, problem.fingers, strict=True)):
                 if cons.applies(spec, finger):
                     scale = spec.scale(v, finger, c) if spec.scale is not None else size
-                    add(spec, f"fingers[{k}].{spec.name}", cons.check_value(spec, spec.pieces(v, finger), c), lo, hi,
-                        scale)
+                    add(spec, f"fingers[{k}].{spec.name}",
+                        most_binding([float(p) for p in spec.pieces(v, finger)]), lo, hi, scale)
         elif spec.scope == cons.TOTAL:
             terms = [spec.pieces(v, f) for v, f in zip(params, problem.fingers, strict=True) if cons.applies(spec, f)]
             total = [sum(float(t[i]) for t in terms) for i in range(len(spec.labels))]
-            add(spec, spec.name, cons.check_value(spec, total, c), lo, hi, size)
+            add(spec, spec.name, most_binding([float(p) for p in total]), lo, hi, size)
         elif spec.scope == cons.PAIR:
             for i in range(len(contacts)):
                 for j in range(i + 1, len(contacts)):
