@@ -376,15 +376,13 @@ class GraspOptimizer:
         Mm = ca.vertcat(*[ca.horzcat(*row) for row in M])
         margins = ca.vertcat(*margin_exprs) if margin_exprs else ca.SX(0, 1)
         self._aux = ca.Function("aux", [xv, pv], [Mm, margins, gv], ["x", "p"], ["M", "margins", "g"])
-        # the per-start and per-run evaluations with only the outputs they need (called with DMs, see _Context)
+        # M alone, for the per-start and per-run evaluations (called with DMs, see _Context)
         self._aux_M = ca.Function("aux_M", [xv, pv], [Mm], ["x", "p"], ["M"])
-        self._aux_margins = ca.Function("aux_margins", [xv, pv], [margins], ["x", "p"], ["margins"])
         # complete_start's margin slacks and M in one call: each slack = s'22 / s_ref where that is above
         # 1.5 lo + 1e-3 and finite, else that floor (the same floating-point operations as in Python)
         lov = ca.SX.sym("lo", xv.numel())
         slack_idx = [i for i, slot in enumerate(self._x_kind) if slot.kind == "slack"]
-        sliding_pos = {k: j for j, k in enumerate(tuple(k for k, s in enumerate(self._structure)
-                                                          if s.mode == "sliding"))}
+        sliding_pos = {k: j for j, k in enumerate(k for k, s in enumerate(self._structure) if s.mode == "sliding")}
         filled = [xv[i] for i in range(xv.numel())]
         for i in slack_idx:
             value = margins[sliding_pos[self._x_kind[i].finger]] / s_ref
@@ -405,7 +403,6 @@ class GraspOptimizer:
         self.design_mask = np.array([slot.kind in ("location", "stiffness", "force", "angle")
                                      for slot in self._x_kind])
         # complete_start's slots: per margin slack (x index, index into the margins output), t and L
-        sliding_pos = {k: j for j, k in enumerate(self._sliding)}
         self._margin_slots = tuple((i, sliding_pos[slot.finger]) for i, slot in enumerate(self._x_kind)
                                    if slot.kind == "slack")
         self._t_slot = self._x_index["t"]
