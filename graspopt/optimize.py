@@ -49,9 +49,12 @@ from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .keypaths import format_path
 from .mechanics import (
     ContactParameters,
+    _w_columns,
+    contact_parameters,
     contact_terms,
     friction_direction_terms,
     grasp_gradient_hessian,
+    load_gradient_hessian,
     load_terms,
     sliding_margin,
 )
@@ -373,6 +376,23 @@ class GraspOptimizer:
         Mm = ca.vertcat(*[ca.horzcat(*row) for row in M])
         margins = ca.vertcat(*margin_exprs) if margin_exprs else ca.SX(0, 1)
         self._aux = ca.Function("aux", [xv, pv], [Mm, margins, gv], ["x", "p"], ["M", "margins", "g"])
+        # M alone, for the per-start and per-run evaluations (called with DMs, see _Context)
+        self._aux_M = ca.Function("aux_M", [xv, pv], [Mm], ["x", "p"], ["M"])
+        # complete_start's margin slacks and M in one call: each slack = s'22 / s_ref where that is above
+        # 1.5 lo + 1e-3 and finite, else that floor (the same floating-point operations as in Python)
+        lov = ca.SX.sym("lo", xv.numel())
+        slack_idx = [i for i, slot in enumerate(self._x_kind) if slot.kind == "slack"]
+        sliding_pos = {k: j for j, k in enumerate(k for k, s in enumerate(self._structure) if s.mode == "sliding")}
+        filled = [xv[i] for i in range(xv.numel())]
+        for i in slack_idx:
+            value = margins[sliding_pos[self._x_kind[i].finger]] / s_ref
+            floor = lov[i] * 1.5 + 1e-3
+            filled[i] = ca.if_else(ca.logic_and(value > floor, value < ca.inf), value, floor)
+        slack_syms = ca.vertcat(*[xv[i] for i in slack_idx]) if slack_idx else ca.SX(0, 1)
+        slack_vals = ca.vertcat(*[filled[i] for i in slack_idx]) if slack_idx else ca.SX(0, 1)
+        M_filled = ca.substitute(Mm, slack_syms, slack_vals) if slack_idx else Mm
+        self._start_point = ca.Function("start_point", [xv, pv, lov], [ca.vertcat(*filled), M_filled],
+                                        ["x", "p", "lo"], ["x0", "M"])
         values = ca.vertcat(*[ca.horzcat(*v, t_loc) for v, t_loc in zip(finger_values, locations, strict=True)])
         self._unpack = ca.Function("unpack", [xv, pv], [values], ["x", "p"], ["values"])
         self._sliding = tuple(k for k, s in enumerate(self._structure) if s.mode == "sliding")
@@ -382,6 +402,20 @@ class GraspOptimizer:
         #: True for the design entries of x (location, stiffness, force, angle), False for slacks, t and L
         self.design_mask = np.array([slot.kind in ("location", "stiffness", "force", "angle")
                                      for slot in self._x_kind])
+        # complete_start's slots: per margin slack (x index, index into the margins output), t and L
+        self._margin_slots = tuple((i, sliding_pos[slot.finger]) for i, slot in enumerate(self._x_kind)
+                                   if slot.kind == "slack")
+        self._t_slot = self._x_index["t"]
+        self._L_slots = np.array([self._x_index[f"L{i}{j}"] for i, j in _TRI])
+        self._L_rows, self._L_cols = np.array([i for i, _ in _TRI]), np.array([j for _, j in _TRI])
+        self._s_ref_slot = self._p_index["s_ref"]
+        self._design_slots = [i for i, slot in enumerate(self._x_kind) if slot.kind in ("location", "stiffness",
+                                                                                          "force", "angle")]
+        self._bound_names = tuple(f"bound:{n}" for n in self.x_names)  # multiplier names of the bounds
+        self._dm_cache: dict[str, tuple[bytes, ca.DM]] = {}  # the last DM per solver input (bounds, p)
+        self._p_dm: tuple[np.ndarray | None, ca.DM | None] = (None, None)  # the last call's p and its DM
+        self._order_index: dict[tuple[int, ...], tuple] = {}  # np.ix_(order, order) per pivot order
+        self._lo_dm: tuple[np.ndarray | None, ca.DM | None] = (None, None)  # and its lower bounds of x
 
     def _epigraph_rows(self, order: tuple[int, ...]) -> list:
         """Rows ``M_ab - t delta_ab - (L L^T)_{ij}`` for (a, b) in M's lower triangle, i = pos(a), j = pos(b).
@@ -493,6 +527,13 @@ class GraspOptimizer:
     def _design_bounds(self, problem: Problem, sc: _Scales):
         """Scaled bounds (lo, hi) per x entry: the variables' own bounds intersected with the declared constraints
         that bound one variable (:func:`graspopt.constraints.variable_bounds`), and the slacks' bounds."""
+        lo, hi, conflicts, _ = self._design_bounds_forces(problem, sc)
+        return lo, hi, conflicts
+
+    def _design_bounds_forces(self, problem: Problem, sc: _Scales):
+        """:meth:`_design_bounds` and the physical bounds (N) of each free force component, {(finger, comp):
+        (lower, upper)} (the equilibrium polish reads them)."""
+        forces = {}
         c = problem.constraints
         refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
         lo, hi = np.full(len(self.x_names), -np.inf), np.full(len(self.x_names), np.inf)
@@ -510,7 +551,7 @@ class GraspOptimizer:
                 a, b = cons.variable_bounds(finger, c, ("stiffness_x", "stiffness_y")[comp], sc.s_ref)
                 lo[i], hi[i] = a / sc.s_ref, b / sc.s_ref
             elif kind == "force":
-                a, b = cons.variable_bounds(finger, c, ("force_x", "force_y")[comp], sc.f_ref)
+                a, b = forces[k, comp] = cons.variable_bounds(finger, c, ("force_x", "force_y")[comp], sc.f_ref)
                 lo[i], hi[i] = a / sc.f_ref, b / sc.f_ref
             elif kind == "angle":
                 lo[i], hi[i] = cons.variable_bounds(finger, c, "stiffness_angle")
@@ -521,7 +562,7 @@ class GraspOptimizer:
                 lo[i], hi[i] = a / ref, b / ref
             if lo[i] > hi[i]:
                 conflicts.append(f"{self.x_names[i]}: lower {lo[i]:.6g} > upper {hi[i]:.6g} (scaled)")
-        return lo, hi, conflicts
+        return lo, hi, conflicts, forces
 
     def _row_bounds(self, problem: Problem, sc: _Scales):
         """Scaled bounds of the NLP rows: those of the declared constraints; 0 for slack ties and the epigraph."""
@@ -541,12 +582,11 @@ class GraspOptimizer:
         """Design part of x0 (scaled) for every start: start 0 = the problem's values (or the warm start)."""
         return self._start_stream(problem, lo, hi, seed, warm_start)(n_starts)
 
-    def _start_stream(self, problem: Problem, lo, hi, seed: int, warm_start):
+    def _start_stream(self, problem: Problem, lo, hi, seed: int, warm_start, sc: _Scales | None = None):
         """``take(n)``: the first n start designs (scaled), drawn on demand from one seeded stream (start 0 = the
         problem's values or the warm start, then uniform over the bounds), so longer searches extend shorter ones."""
-        sc = _scales(problem)
-        design = [i for i, (kind, _, _) in enumerate(self._x_kind) if kind in ("location", "stiffness", "force",
-                                                                                 "angle")]
+        sc = _scales(problem) if sc is None else sc
+        design = self._design_slots
         base = np.zeros(len(self.x_names))
         for i in design:
             kind, k, comp = self._x_kind[i]
@@ -567,13 +607,15 @@ class GraspOptimizer:
             else:
                 value = angle
             base[i] = min(max(value, lo[i]), hi[i])
-        rng = np.random.default_rng(seed)
         starts = [base]
+        rng = []  # the seeded generator, made on the first draw (start 0 needs none)
 
         def take(n: int) -> list[np.ndarray]:
             # rows of len(design) uniforms drawn in order: the same stream as one draw per start
             if n > len(starts):
-                u = rng.random((n - len(starts), len(design)))
+                if not rng:
+                    rng.append(np.random.default_rng(seed))
+                u = rng[0].random((n - len(starts), len(design)))
                 z = np.tile(base, (len(u), 1))
                 z[:, design] = lo[design] + u * (hi[design] - lo[design])
                 starts.extend(z)
@@ -584,30 +626,43 @@ class GraspOptimizer:
     def _complete_start(self, z: np.ndarray, p: np.ndarray, lo: np.ndarray,
                         order: tuple[int, ...] = _IDENTITY_ORDER) -> np.ndarray:
         """Fill the margin slacks, t0 = lambda_min(M0) - 5 % and L0 = chol((M0 - t0 I)[order, order]) into a start."""
-        x0 = z.copy()
-        margin_slots = [i for i, slot in enumerate(self._x_kind) if slot.kind == "slack"]
-        if margin_slots:
-            _, margins, _ = self._aux(x0, p)
-            margins = np.asarray(margins, dtype=float).ravel()
-            sliding_pos = {k: j for j, k in enumerate(self._sliding)}
-            s_ref = p[self._p_index["s_ref"]]
-            for i in margin_slots:
-                k = self._x_kind[i][1]
-                value = margins[sliding_pos[k]] / s_ref
-                floor = lo[i] * 1.5 + 1e-3
-                x0[i] = value if value > floor and math.isfinite(value) else floor
-        M0 = np.asarray(self._aux(x0, p)[0], dtype=float)
+        p_dm = self._dm_of_p(p)
+        if self._margin_slots:
+            last, lo_dm = self._lo_dm
+            out = self._start_point.call({"x": ca.DM(z), "p": p_dm, "lo": lo_dm if lo is last else ca.DM(lo)})
+            x0, M0 = _dm_values(out["x0"]), _dm_matrix(out["M"])
+        else:
+            x0 = z.copy()
+            M0 = _dm_matrix(self._aux_M.call({"x": ca.DM(x0), "p": p_dm})["M"])
         M0 = 0.5 * (M0 + M0.T)
-        if not np.all(np.isfinite(M0)):
+        if not np.isfinite(M0).all():
             M0 = np.eye(3)
-        eig = np.linalg.eigvalsh(M0)
+        eig = _eigvalsh(M0)
         lam = eig[0]
-        t0 = lam - 0.05 * max(abs(lam), 0.05 * np.max(np.abs(eig)), 1e-6)
-        Lc = np.linalg.cholesky((M0 - t0 * np.eye(3))[np.ix_(order, order)])
-        x0[self._x_index["t"]] = t0
-        for i, j in _TRI:
-            x0[self._x_index[f"L{i}{j}"]] = Lc[i, j]
+        t0 = lam - 0.05 * max(abs(lam), 0.05 * np.abs(eig).max(), 1e-6)
+        index = self._order_index.get(order)
+        if index is None:
+            index = self._order_index[order] = np.ix_(order, order)
+        Lc = _cholesky((M0 - t0 * np.eye(3))[index])
+        x0[self._t_slot] = t0
+        x0[self._L_slots] = Lc[self._L_rows, self._L_cols]
         return x0
+
+    def _dm_of_p(self, p: np.ndarray) -> ca.DM:
+        """The DM of the parameter vector ``p`` (the current call's, converted once in :class:`_Context`)."""
+        last, dm = self._p_dm
+        return dm if p is last else ca.DM(p)
+
+    def _cached_dm(self, name: str, values: np.ndarray) -> ca.DM:
+        """``ca.DM(values)``, reusing the last call's DM of input ``name`` when the numbers are bit-identical
+        (bounds rarely change between calls; a numpy -> DM conversion costs ~15 us)."""
+        key = values.tobytes()
+        hit = self._dm_cache.get(name)
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        dm = ca.DM(values)
+        self._dm_cache[name] = (key, dm)
+        return dm
 
     # ---- solving
     def solve(self, problem: Problem, *, multistart: int | None = None, seed: int | None = None,
@@ -656,39 +711,171 @@ class GraspOptimizer:
                          warm=warm_start is not None)
         sc = _scales(problem)
         p = self._parameters(problem, sc)
-        lo, hi, conflicts = self._design_bounds(problem, sc)
+        lo, hi, conflicts, force_bounds = self._design_bounds_forces(problem, sc)
         lbg, ubg = self._row_bounds(problem, sc)
         context = _Context(self, problem, sc, p, lo, hi, lbg, ubg, seed, t_start)
+        context.force_bounds = force_bounds
 
-        # infeasible before any solve: contradictory bounds or violated constraints nothing can change
+        # infeasible before any solve: contradictory bounds
         if conflicts:
             return context.failed(Status.INFEASIBLE, "contradictory bounds", "bounds: " + "; ".join(conflicts))
-        starts = self._start_stream(problem, lo, hi, seed, warm_start)
-        pre = context.constant_violations(starts(1)[0])
-        if pre:
-            return context.failed(Status.INFEASIBLE, "a constraint no free variable can change is violated", pre,
-                                  x=starts(1)[0])
-        null = degeneracy.null_directions(problem)  # lambda_min <= 0 for every design: nothing to solve
-        if null:
-            failed = context.failed(Status.DEGENERATE, "every admissible design has a zero-stiffness direction",
-                                    "; ".join(d.describe() for d in null), x=starts(1)[0])
-            return dataclasses.replace(failed, null_directions=tuple(d.direction for d in null))
+        starts = self._start_stream(problem, lo, hi, seed, warm_start, sc)
+        if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
+            pre = self._prechecks(context, starts)
+            if pre is not None:
+                return pre
+            raise GraspInputError("sqp_options", type(sqp_options).__name__, "expected a multistart.SQPOptions")
+        # the checks of violated constant constraints and of degeneracy run after the search, and only when its
+        # result does not already rule them out (see _prechecks): their results are those of checking first
         # Cholesky pivot order: M's own order until a start succeeds (so start 0, warm or not, is solved as
         # before), then the diagonal-pivoting order of M* - t* I at the best point so far (its near-null
         # directions last; see docs/optimizer.md)
         built_before = self.order_build_time
-        if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
-            raise GraspInputError("sqp_options", type(sqp_options).__name__, "expected a multistart.SQPOptions")
         search = Search(self, context, starts, plan, progress, sqp_options)
-        outcome = search.execute()
+        try:
+            outcome = search.execute()
+        except Exception:
+            pre = self._prechecks(context, starts)
+            if pre is not None:
+                return pre
+            raise
         context.order_build_time = self.order_build_time - built_before
         try:
-            result = context.finish(outcome.reported)
+            result = context.finish(outcome.reported, annotation=(search, outcome))
         except (GraspInputError, np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
+            pre = self._prechecks(context, starts)
+            if pre is not None:
+                return pre
             failed = context.failed(Status.ERROR, f"{type(exc).__name__}: {exc}",
                                     "the solution could not be evaluated", runs=outcome.runs)
             return dataclasses.replace(failed, traceback=_traceback_text(exc))
-        return context.annotate(result, search, outcome)
+        if not _rules_out_prechecks(result):
+            pre = self._prechecks(context, starts)
+            if pre is not None:
+                return pre
+        return result
+
+    def _prechecks(self, context: _Context, starts) -> SolveResult | None:
+        """The result of a problem that needs no search, or None: a constraint no free variable can change is
+        violated (status "infeasible"), or every admissible design has a zero-stiffness direction
+        (:func:`graspopt.degeneracy.null_directions`, status "degenerate"); both evaluated at start 0."""
+        z0 = starts(1)[0]
+        pre = context.constant_violations(z0)
+        if pre:
+            return context.failed(Status.INFEASIBLE, "a constraint no free variable can change is violated", pre,
+                                  x=z0)
+        null = degeneracy.null_directions(context.problem)  # lambda_min <= 0 for every design: nothing to solve
+        if null:
+            failed = context.failed(Status.DEGENERATE, "every admissible design has a zero-stiffness direction",
+                                    "; ".join(d.describe() for d in null), x=z0)
+            return dataclasses.replace(failed, null_directions=tuple(d.direction for d in null))
+        return None
+
+
+#: A successful result with lambda_min(D H D) above this times the largest diagonal entry of D H D rules out
+#: degeneracy: at a degenerate problem's feasible points lambda_min(D H D) is rounding noise or lifted by the
+#: equilibrium residual alone (at most ~FEASIBILITY_RTOL relative; module docstring of graspopt.degeneracy). Not
+#: the scale-free definiteness margin: it divides by the diagonal, so a diagonal entry of pure rounding noise (H_33
+#: ~ 1e-16 at a degenerate design) makes it ~1.
+_NOT_DEGENERATE_RTOL = 1e-4
+
+
+def _rules_out_prechecks(result: SolveResult) -> bool:
+    """True when ``result`` proves both pre-checks of :meth:`GraspOptimizer._prechecks` would pass: it is a
+    success (the independent check found every constraint satisfied at the returned point, the constant ones
+    included, whose values no design changes) and lambda_min(D H D) > 1e-4 max_i (D H D)_ii (a design with a
+    clearly positive definite H exists, so not every design has a zero-stiffness direction)."""
+    if not result.success:
+        return False
+    eig = float(result.eigenvalues[0])
+    return eig > _NOT_DEGENERATE_RTOL * float(np.diag(result.scaled_H).max())
+
+
+try:  # numpy's LAPACK gufuncs, called by np.linalg.eigvalsh / eigh after argument checks that cost more than them
+    from numpy.linalg import _umath_linalg as _LAPACK
+except ImportError:  # pragma: no cover - numpy without the private module: the public functions
+    _LAPACK = None
+
+
+def _eigvalsh(M: np.ndarray) -> np.ndarray:
+    """``np.linalg.eigvalsh(M)`` (ascending) of a finite symmetric float matrix: the same LAPACK routine without
+    numpy's wrapper; a failure goes through the wrapper for its error."""
+    if _LAPACK is not None:
+        try:
+            w = _LAPACK.eigvalsh_lo(M, signature="d->d")
+        except (RuntimeWarning, TypeError, ValueError):
+            w = None
+        if w is not None and np.isfinite(w).all():
+            return w
+    return np.linalg.eigvalsh(M)
+
+
+def _eigh(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.linalg.eigh(M)`` of a finite symmetric float matrix (see :func:`_eigvalsh`)."""
+    if _LAPACK is not None:
+        try:
+            w, v = _LAPACK.eigh_lo(M, signature="d->dd")
+        except (RuntimeWarning, TypeError, ValueError):
+            w = v = None
+        if w is not None and np.isfinite(w).all() and np.isfinite(v).all():
+            return w, v
+    return np.linalg.eigh(M)
+
+
+def _cholesky(A: np.ndarray) -> np.ndarray:
+    """``np.linalg.cholesky(A)`` of a float matrix (see :func:`_eigvalsh`): LinAlgError when A is not positive
+    definite."""
+    if _LAPACK is not None:
+        try:
+            L = _LAPACK.cholesky_lo(A, signature="d->d")
+        except (RuntimeWarning, TypeError, ValueError):
+            L = None
+        if L is not None and np.isfinite(L).all():
+            return L
+    return np.linalg.cholesky(A)
+
+
+_EPS = np.finfo(float).eps
+
+
+def _lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.lstsq(A, b, rcond=None)[0]`` for a float matrix and vector: the same LAPACK call (and rcond)
+    without numpy's wrapper; a failure goes through the wrapper for its error."""
+    if _LAPACK is not None and A.ndim == 2 and A.shape[0] > 0 and A.shape[1] > 0:
+        m, n = A.shape
+        try:
+            x = _LAPACK.lstsq(A, b[:, np.newaxis], _EPS * max(n, m), signature="ddd->ddid")[0]
+        except (RuntimeWarning, TypeError, ValueError):
+            x = None
+        if x is not None and np.isfinite(x).all():
+            return x[:, 0].copy()
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def _grasp_gradient(contacts, load) -> np.ndarray:
+    """G of :func:`graspopt.mechanics.grasp_gradient_hessian` (the same operations: ``G_e + sum_k W_k f_k``,
+    eq. (12)) without H."""
+    G = load_gradient_hessian(load)[0]
+    for contact in contacts:
+        v = contact_parameters(contact)
+        w1, w2 = _w_columns(v.px, v.py, v.angle)
+        G = G + np.array([w1[i] * v.force_x + w2[i] * v.force_y for i in range(3)], dtype=float)
+    return G
+
+
+def _dm_values(dm: ca.DM) -> np.ndarray:
+    """The entries of a dense column DM as a float array (``np.asarray(dm)`` costs ~5 us, this ~1 us)."""
+    if not dm.is_dense():
+        return np.asarray(dm.full(), dtype=float).ravel()
+    return np.array(dm.nonzeros(), dtype=float)
+
+
+def _dm_matrix(dm: ca.DM) -> np.ndarray:
+    """A dense DM as a float array (its nonzeros are column-major)."""
+    if not dm.is_dense():
+        return np.asarray(dm.full(), dtype=float)
+    n, m = dm.shape
+    return np.array(dm.nonzeros(), dtype=float).reshape(m, n).T
 
 
 def _traceback_text(exc: BaseException) -> str:
@@ -696,19 +883,42 @@ def _traceback_text(exc: BaseException) -> str:
     return "".join(_tb.format_exception(type(exc), exc, exc.__traceback__))
 
 
-@dataclass
 class _Run:
-    x: np.ndarray | None
-    lam_g: np.ndarray | None
-    lam_x: np.ndarray | None
-    status: str
-    message: str
-    iterations: int
-    time: float
-    value: float  # lambda_min (N/m) of the scaled H at x, NaN if none
-    violation: float  # max scaled NLP constraint/bound violation
-    M: np.ndarray | None = None  # D H D / s_ref at x
-    traceback: str = ""  # of the exception that ended the run, if any
+    """One nlpsol call: its end point x, multipliers, status, message, iterations, time (s), value (lambda_min of
+    the scaled H at x, N/m; NaN if none), violation (max scaled NLP constraint/bound violation), M (D H D / s_ref
+    at x) and the traceback of the exception that ended it, if any. The multipliers may be given as CasADi DMs:
+    they are converted to arrays on first access (most runs' multipliers are never read)."""
+
+    __slots__ = ("x", "_lam_g", "_lam_x", "status", "message", "iterations", "time", "value", "violation", "M",
+                 "traceback", "x_dm")
+
+    def __init__(self, x, lam_g, lam_x, status, message, iterations, time, value, violation, M=None, traceback=""):
+        self.x, self._lam_g, self._lam_x = x, lam_g, lam_x
+        self.status, self.message, self.iterations, self.time = status, message, iterations, time
+        self.value, self.violation, self.M, self.traceback = value, violation, M, traceback
+        self.x_dm = None  # x as the solver's DM output, when known
+
+    @property
+    def lam_g(self) -> np.ndarray | None:
+        if isinstance(self._lam_g, ca.DM):
+            self._lam_g = _dm_values(self._lam_g)
+        return self._lam_g
+
+    @property
+    def lam_x(self) -> np.ndarray | None:
+        if isinstance(self._lam_x, ca.DM):
+            self._lam_x = _dm_values(self._lam_x)
+        return self._lam_x
+
+    def multiplier_dms(self) -> tuple[ca.DM, ca.DM]:
+        """(lam_x, lam_g) as DMs (a warm start's inputs) without a round trip through numpy."""
+        lam_x, lam_g = self._lam_x, self._lam_g
+        return (lam_x if isinstance(lam_x, ca.DM) else ca.DM(lam_x),
+                lam_g if isinstance(lam_g, ca.DM) else ca.DM(lam_g))
+
+    def __repr__(self) -> str:
+        return (f"_Run(status={self.status!r}, message={self.message!r}, iterations={self.iterations}, "
+                f"value={self.value!r}, violation={self.violation!r})")
 
 
 class _Context:
@@ -717,18 +927,24 @@ class _Context:
     def __init__(self, opt: GraspOptimizer, problem, sc, p, lo, hi, lbg, ubg, seed, t_start):
         self.opt, self.problem, self.sc, self.p = opt, problem, sc, p
         self.lo, self.hi, self.lbg, self.ubg = lo, hi, lbg, ubg
-        # CasADi inputs converted once per solve call (numpy -> DM costs ~0.06 ms per start otherwise)
-        self._dm = {"p": ca.DM(p), "lbx": ca.DM(lo), "ubx": ca.DM(hi), "lbg": ca.DM(lbg), "ubg": ca.DM(ubg)}
+        # CasADi inputs converted once per solve call (numpy -> DM costs ~0.06 ms per start otherwise), the
+        # bounds' DMs reused from the previous call when its numbers are the same
+        p_dm = opt._cached_dm("p", p)
+        self._p_dm = p_dm
+        self._dm = {"p": p_dm, "lbx": opt._cached_dm("lbx", lo), "ubx": opt._cached_dm("ubx", hi),
+                    "lbg": opt._cached_dm("lbg", lbg), "ubg": opt._cached_dm("ubg", ubg)}
+        opt._p_dm, opt._lo_dm = (p, p_dm), (lo, self._dm["lbx"])
         self.seed, self.t_start = seed, t_start
         self.order_build_time = 0.0
+        self.force_bounds: dict[tuple[int, int], tuple[float, float]] | None = None  # see _design_bounds_forces
 
     def run(self, x0: np.ndarray, solver: ca.Function | None = None) -> _Run:
         opt = self.opt
         solver = opt._solver if solver is None else solver
-        x0 = ca.DM(x0)
+        inputs = {"x0": ca.DM(x0), **self._dm}
         start = time.perf_counter()
         try:
-            sol = solver(x0=x0, **self._dm)
+            sol = solver(**inputs)
             elapsed = time.perf_counter() - start  # the IPOPT call only (stats and conversions excluded)
             stats = solver.stats()
         except RuntimeError as exc:  # CasADi's (and IPOPT's) errors; anything else is a bug and propagates
@@ -740,18 +956,18 @@ class _Context:
             # Ctrl-C) into this status: the caller asked to stop, so stop instead of running the next start
             raise KeyboardInterrupt("a signal interrupted the IPOPT solve")
         status = STATUS_TABLE.get(message, Status.ERROR)
-        x = np.asarray(sol["x"], dtype=float).ravel()
-        g = np.asarray(sol["g"], dtype=float).ravel()
+        x = _dm_values(sol["x"])
+        g = _dm_values(sol["g"])
         violation = max(
-            float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0)),
-            float(np.max(np.maximum(self.lo - x, x - self.hi), initial=0.0)),
+            float(np.maximum(self.lbg - g, g - self.ubg).max(initial=0.0)),
+            float(np.maximum(self.lo - x, x - self.hi).max(initial=0.0)),
         )
         value, M = math.nan, None
-        if np.all(np.isfinite(x)):
-            M = np.asarray(opt._aux(x, self.p)[0], dtype=float)
+        if np.isfinite(x).all():
+            M = _dm_matrix(opt._aux_M.call({"x": sol["x"], "p": self._p_dm})["M"])
             M = 0.5 * (M + M.T)
-            if np.all(np.isfinite(M)):
-                value = float(np.linalg.eigvalsh(M)[0] * self.sc.s_ref)
+            if np.isfinite(M).all():
+                value = float(_eigvalsh(M)[0] * self.sc.s_ref)
             else:
                 M = None
         else:
@@ -760,8 +976,9 @@ class _Context:
         if not isinstance(iterations, (int, np.integer)) or not 0 <= iterations <= 10 * self.problem.solver.max_iter:
             iterations = 0  # IPOPT failed before iterating: the counter is garbage
         iterations = int(iterations)
-        return _Run(x, np.asarray(sol["lam_g"], dtype=float).ravel(), np.asarray(sol["lam_x"], dtype=float).ravel(),
-                    status, message, iterations, elapsed, value, violation, M)
+        run = _Run(x, sol["lam_g"], sol["lam_x"], status, message, iterations, elapsed, value, violation, M)
+        run.x_dm = sol["x"]
+        return run
 
     def with_multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray) -> _Context:
         """This call's numbers with initial multipliers (warm-started IPOPT polish of an SQP end point)."""
@@ -776,12 +993,17 @@ class _Context:
 
     def annotate(self, result: SolveResult, search: Search, outcome) -> SolveResult:
         """The result with the search's multi-start summary (every start, the local optima)."""
-        runs, plan = outcome.runs, search.plan
         ms = result.multistart
-        best = ms.best_index if outcome.best_index is None else outcome.best_index
-        if outcome.best_index is None and outcome.index_map is not None and best >= 0:
+        summary, timings = self._annotation(ms.best_index, ms.n_reached_best, result.timings, search, outcome)
+        return dataclasses.replace(result, multistart=summary, timings=timings)
+
+    def _annotation(self, best: int, n_best: int, base_timings: dict, search: Search, outcome):
+        """The search's multi-start summary and timings, from those of the reported runs (``best``, ``n_best``)."""
+        runs, plan = outcome.runs, search.plan
+        if outcome.best_index is not None:
+            best = outcome.best_index
+        elif outcome.index_map is not None and best >= 0:
             best = outcome.index_map[best]
-        n_best = ms.n_reached_best
         if outcome.best_index is not None:  # auto: IPOPT's best polish among every start's runs
             top, scale = runs[best].value, 1e-9 * self.sc.s_ref
             n_best = sum(1 for r in runs if r.status in SUCCESS_STATUSES and math.isfinite(r.value)
@@ -792,81 +1014,98 @@ class _Context:
             statuses=tuple(r.status for r in runs), iterations=tuple(r.iterations for r in runs),
             solve_times=tuple(outcome.solve_times or (r.time for r in runs)), best_index=best, rtol=BEST_RTOL,
             method=plan.method, strategy=plan.strategy, local_optima=search.optima(runs, values))
-        timings = dict(result.timings)
+        timings = dict(base_timings)
         timings.update(outcome.timings)
         timings["solve"] = sum(summary.solve_times)
         if outcome.best_index is not None:
             timings["best_start"] = outcome.reported[0].time
         timings["total"] = time.perf_counter() - self.t_start
-        return dataclasses.replace(result, multistart=summary, timings=timings)
+        return summary, timings
 
     # ---- contacts from an NLP point
-    def design_values(self, x: np.ndarray) -> np.ndarray:
-        values = np.asarray(self.opt._unpack(x, self.p), dtype=float)
+    def design_values(self, x: np.ndarray, x_dm: ca.DM | None = None) -> np.ndarray:
+        """Per finger the 10 contact parameters and the location at x (``x_dm``: x as a DM, if at hand)."""
+        values = _dm_matrix(self.opt._unpack.call({"x": ca.DM(x) if x_dm is None else x_dm, "p": self._p_dm})
+                            ["values"])
         return values.reshape(self.opt._n, 11)
 
     def contacts(self, x: np.ndarray):
         """Contacts at x, with tiny bound violations clipped, and the equilibrium polished (see docs)."""
-        x = np.minimum(np.maximum(x, self.lo), self.hi)
-        values = self.design_values(x)
+        contacts, locations, x, _, _ = self.contacts_gh(x)
+        return contacts, locations, x
+
+    def contacts_gh(self, x: np.ndarray, x_dm: ca.DM | None = None):
+        """:meth:`contacts` and the grasp's G, H there (:func:`graspopt.mechanics.grasp_gradient_hessian`);
+        ``x_dm``: x as a DM (used when no bound clips x)."""
+        clipped = np.minimum(np.maximum(x, self.lo), self.hi)
+        if x_dm is not None and not np.array_equal(clipped, x):
+            x_dm = None
+        x = clipped
+        values = self.design_values(x, x_dm).tolist()
         problem = self.problem
         contacts = []
-        for k, finger in enumerate(problem.fingers):
-            v = ContactParameters(*(float(a) for a in values[k, :10]))
-            fx, fy = v.force_x, v.force_y
+        for row, finger in zip(values, problem.fingers, strict=True):
+            px, py, angle, kappa_o, kappa_f, sx, sy, phi, fx, fy = row[:10]
             if finger.mode == "sliding":
                 fy = 0.0
             elif finger.force.is_free:  # clip a tiny friction-cone violation (the polish restores equilibrium)
                 fy = min(max(fy, finger.friction * fx), -finger.friction * fx)
-            contacts.append(Contact(position=(v.px, v.py), angle=v.angle, object_curvature=v.object_curvature,
-                                    finger_curvature=v.finger_curvature, stiffness=(v.stiffness_x, v.stiffness_y),
-                                    force=(fx, fy), stiffness_angle=v.stiffness_angle, mode=finger.mode,
-                                    friction=finger.friction))
-        locations = tuple(None if finger.frame is not None else float(values[k, 10])
-                          for k, finger in enumerate(problem.fingers))
-        return self._polish(contacts), locations, x
+            contacts.append(Contact.checked(position=(px, py), angle=angle, object_curvature=kappa_o,
+                                            finger_curvature=kappa_f, stiffness=(sx, sy), force=(fx, fy),
+                                            stiffness_angle=phi, mode=finger.mode, friction=finger.friction))
+        locations = tuple(None if finger.frame is not None else float(row[10])
+                          for row, finger in zip(values, problem.fingers, strict=True))
+        contacts, G, H = self._polish(contacts)
+        return contacts, locations, x, G, H
 
     def _polish(self, contacts):
         """Remove the last ~1e-9 of equilibrium residual by a minimum-norm change of free, inactive forces.
 
         Only applied when the change is below 1e-7 f_ref (IPOPT's own accuracy); a genuinely infeasible point
-        is left as it is.
+        is left as it is. Returns the contacts and their G, H.
         """
         problem, sc = self.problem, self.sc
-        G, _ = grasp_gradient_hessian(contacts, problem.load)
+        G = _grasp_gradient(contacts, problem.load)
         D = np.array(scaling_diagonal(sc.L_c))
         r = D * G
-        if np.max(np.abs(r)) == 0.0:
-            return contacts
+        if np.abs(r).max() == 0.0:
+            return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         columns, slots = [], []
+        bounds = self.force_bounds
         for k, (c, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
             if not finger.force.is_free:
                 continue
             comps = (0,) if c.mode == "sliding" else (0, 1)
             for comp in comps:
-                lo, hi = cons.variable_bounds(finger, problem.constraints, ("force_x", "force_y")[comp], sc.f_ref)
+                if bounds is not None and (k, comp) in bounds:
+                    lo, hi = bounds[k, comp]
+                else:
+                    lo, hi = cons.variable_bounds(finger, problem.constraints, ("force_x", "force_y")[comp],
+                                                  sc.f_ref)
                 v = c.force[comp]
                 if min(v - lo, hi - v) <= 1e-6 * max(abs(lo), abs(hi), sc.f_ref):
                     continue  # at a bound: keep it there
                 if c.mode == "rolling" and finger.friction * abs(c.force[0]) - abs(c.force[1]) <= 1e-6 * sc.f_ref:
                     continue  # on the friction cone
                 th = c.angle
-                R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
-                u = R[:, comp]
-                columns.append(np.array([u[0], u[1], (c.position[0] * u[1] - c.position[1] * u[0]) / sc.L_c]))
+                # column comp of R = Rot(theta): (cos, sin) or (-sin, cos)
+                u0, u1 = (math.cos(th), math.sin(th)) if comp == 0 else (-math.sin(th), math.cos(th))
+                columns.append((u0, u1, (c.position[0] * u1 - c.position[1] * u0) / sc.L_c))
                 slots.append((k, comp))
         if not columns:
-            return contacts
+            return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         A = np.array(columns).T
-        delta = np.linalg.lstsq(A, -r, rcond=None)[0]
-        if np.max(np.abs(delta)) > 1e-7 * sc.f_ref:
-            return contacts
+        delta = _lstsq(A, -r)
+        if np.abs(delta).max() > 1e-7 * sc.f_ref:
+            return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         new = [list(c.force) for c in contacts]
         for (k, comp), d in zip(slots, delta, strict=True):
             new[k][comp] += d
-        polished = [c.replace(force=tuple(f)) for c, f in zip(contacts, new, strict=True)]
-        G2, _ = grasp_gradient_hessian(polished, problem.load)
-        return polished if np.max(np.abs(D * G2)) < np.max(np.abs(r)) else contacts
+        polished = [c.replace_checked(force=(float(f[0]), float(f[1]))) for c, f in zip(contacts, new, strict=True)]
+        G2, H2 = grasp_gradient_hessian(polished, problem.load)
+        if np.abs(D * G2).max() < np.abs(r).max():
+            return polished, G2, H2
+        return (contacts, *grasp_gradient_hessian(contacts, problem.load))
 
     def constant_violations(self, z: np.ndarray) -> str:
         if not self.opt._constant_rows:
@@ -882,21 +1121,23 @@ class _Context:
 
     # ---- results
     def _common(self):
-        return {"versions": _versions(), "seed": self.seed,
-                "timestamp": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        return {"versions": _versions(), "seed": self.seed, "timestamp": _timestamp(),
                 "characteristic_length": self.sc.L_c, "problem": self.problem}
 
     def failed(self, status, message, diagnosis, x=None, runs=()):
         n = len(self.problem.fingers)
-        contacts, locations = (), tuple(None for _ in range(n))
+        contacts, locations, gh = (), tuple(None for _ in range(n)), None
         if x is not None:
             try:
-                contacts, locations, _ = self.contacts(x)
+                contacts, locations, _, G, H = self.contacts_gh(x)
+                gh = (G, H)
             except GraspInputError:
                 contacts = ()
-        return self._result(status, message, diagnosis, contacts, locations, runs, None, None, best=None)
+        return self._result(status, message, diagnosis, contacts, locations, runs, None, None, best=None, gh=gh)
 
-    def finish(self, runs: list[_Run]) -> SolveResult:
+    def finish(self, runs: list[_Run], annotation=None) -> SolveResult:
+        """The result of the reported ``runs``; ``annotation`` = (search, outcome): with the search's multi-start
+        summary and timings (as :meth:`annotate` adds them)."""
         values = [r.value for r in runs]
         ok = [i for i, r in enumerate(runs) if r.status in SUCCESS_STATUSES and math.isfinite(r.value)]
         if ok:
@@ -905,16 +1146,16 @@ class _Context:
             finite = [i for i, r in enumerate(runs) if r.x is not None]
             if not finite:
                 result = self._result(Status.ERROR, runs[0].message, "IPOPT produced no point", (), (None,) * len(
-                    self.problem.fingers), runs, None, None, best=None)
+                    self.problem.fingers), runs, None, None, best=None, annotation=annotation)
                 return dataclasses.replace(result, traceback=next((r.traceback for r in runs if r.traceback), ""))
             best = min(finite, key=lambda i: runs[i].violation)
         run = runs[best]
         try:
-            contacts, locations, x = self.contacts(run.x)
+            contacts, locations, x, G, H = self.contacts_gh(run.x, getattr(run, "x_dm", None))
         except GraspInputError as exc:
             return self._result(Status.ERROR, f"{run.message}; no valid contact at the solution: {exc}",
                                 f"contact could not be built: {exc}", (), (None,) * len(self.problem.fingers),
-                                runs, run, None, best=best)
+                                runs, run, None, best=best, annotation=annotation)
         if ok:
             status, message = run.status, run.message
         else:
@@ -922,29 +1163,38 @@ class _Context:
             status = next(s for s in (Status.INFEASIBLE, Status.ITERATION_LIMIT, Status.ERROR)
                           if s in statuses or s == Status.ERROR)
             message = run.message
-        return self._result(status, message, None, contacts, locations, runs, run, x, best=best)
+        return self._result(status, message, None, contacts, locations, runs, run, x, best=best, gh=(G, H),
+                            annotation=annotation)
 
-    def _result(self, status, message, diagnosis, contacts, locations, runs, run, x, *, best):
-        problem, sc = self.problem, self.sc
-        D = np.diag(scaling_diagonal(sc.L_c))
+    def _result(self, status, message, diagnosis, contacts, locations, runs, run, x, *, best, gh=None,
+                annotation=None):
+        problem, sc, opt = self.problem, self.sc, self.opt
         nan3, nan33 = np.full(3, np.nan), np.full((3, 3), np.nan)
         G, H, SH, eigval, eigvec = nan3, nan33, nan33, nan3, nan33
         residuals, groups, active, margins = {}, {}, (), ()
         eq_res, min_eig = math.nan, math.nan
         if contacts:
-            G, H = grasp_gradient_hessian(contacts, problem.load)
+            D = np.diag(scaling_diagonal(sc.L_c))
+            G, H = grasp_gradient_hessian(contacts, problem.load) if gh is None else gh
             SH = D @ H @ D
             SH = 0.5 * (SH + SH.T)
-            eigval, eigvec = np.linalg.eigh(SH)
+            eigval, eigvec = _eigh(SH) if np.isfinite(SH).all() else np.linalg.eigh(SH)
             min_eig = float(eigval[0])
-            eq_res = float(np.max(np.abs(np.diag(D) * G)))
-            rows = constraint_rows(problem, contacts, locations, scales=sc)
-            residuals = {r.name: r.violation for r in rows}
-            for r in rows:
-                groups[r.group] = max(groups.get(r.group, 0.0), r.relative_violation)
-            active = tuple(r.name for r in rows if r.active)
+            eq_res = float(np.abs(np.diag(D) * G).max())
+            rows = constraint_rows(problem, contacts, locations, scales=sc, G=G)
+            violated, active_names = set(), []
+            for r in rows:  # the rows' properties, each evaluated once
+                violation = max(r.lower - r.value, r.value - r.upper, 0.0)
+                relative = violation / r.scale
+                residuals[r.name] = violation
+                groups[r.group] = max(groups.get(r.group, 0.0), relative)
+                if relative > FEASIBILITY_RTOL:
+                    violated.add(r.group)
+                if r.lower != r.upper and min(abs(r.value - r.lower), abs(r.value - r.upper)) <= (
+                        ACTIVE_RTOL * r.scale):
+                    active_names.append(r.name)
+            active = tuple(active_names)
             margins = tuple(sliding_margin(c) for c in contacts)
-            violated = sorted({r.group for r in rows if r.relative_violation > FEASIBILITY_RTOL})
             if violated and status in SUCCESS_STATUSES:
                 status = Status.INFEASIBLE
                 message = message + " (but the returned point violates constraints)"
@@ -954,11 +1204,11 @@ class _Context:
             diagnosis = "no point to diagnose"
         multipliers = {}
         if run is not None and run.lam_g is not None:
-            multipliers.update({n: float(v) for n, v in zip(self.opt.g_names, run.lam_g, strict=True)})
-            multipliers.update({f"bound:{n}": float(v) for n, v in zip(self.opt.x_names, run.lam_x, strict=True)})
+            multipliers = dict(zip(opt.g_names, run.lam_g.tolist(), strict=True))
+            multipliers.update(zip(opt._bound_names, run.lam_x.tolist(), strict=True))
         epigraph = math.nan
         if run is not None and run.x is not None:
-            epigraph = float(run.x[self.opt._x_index["t"]] * sc.s_ref)
+            epigraph = float(run.x[opt._t_slot] * sc.s_ref)
         solve_time = sum(r.time for r in runs)
         ok_values = [r.value for r in runs if r.status in SUCCESS_STATUSES and math.isfinite(r.value)]
         if ok_values:
@@ -966,13 +1216,17 @@ class _Context:
             n_best = sum(1 for v in ok_values if abs(v - top) <= BEST_RTOL * max(abs(top), 1e-9 * sc.s_ref))
         else:
             n_best = 0
-        summary = MultistartSummary(
-            n_starts=len(runs), n_reached_best=n_best, values=tuple(r.value for r in runs),
-            statuses=tuple(r.status for r in runs), iterations=tuple(r.iterations for r in runs),
-            solve_times=tuple(r.time for r in runs), best_index=-1 if best is None else best, rtol=BEST_RTOL)
-        timings = {"build": self.opt.build_time, "build_orders": self.order_build_time, "solve": solve_time,
+        best_index = -1 if best is None else best
+        timings = {"build": opt.build_time, "build_orders": self.order_build_time, "solve": solve_time,
                    "best_start": run.time if run is not None else 0.0,
                    "total": time.perf_counter() - self.t_start}
+        if annotation is None:
+            summary = MultistartSummary(
+                n_starts=len(runs), n_reached_best=n_best, values=tuple(r.value for r in runs),
+                statuses=tuple(r.status for r in runs), iterations=tuple(r.iterations for r in runs),
+                solve_times=tuple(r.time for r in runs), best_index=best_index, rtol=BEST_RTOL)
+        else:
+            summary, timings = self._annotation(best_index, n_best, timings, *annotation)
         return SolveResult(
             status=Status(status), min_eigenvalue=min_eig, contacts=tuple(contacts),
             locations=tuple(locations), G=G, H=H, scaled_H=SH, eigenvalues=eigval, eigenvectors=eigvec,
@@ -1003,9 +1257,27 @@ def _ipopt_version() -> str | None:
     return _IPOPT_VERSION[0]
 
 
+_VERSIONS: list[dict[str, str | None]] = []
+
+
 def _versions() -> dict[str, str | None]:
-    return {"graspopt": __version__, "casadi": ca.__version__,
-            "ipopt": _ipopt_version(), "numpy": np.__version__}
+    """{"graspopt", "casadi", "ipopt", "numpy"} versions (looked up once per process; a new dict per call)."""
+    if not _VERSIONS:
+        _VERSIONS.append({"graspopt": __version__, "casadi": ca.__version__, "ipopt": _ipopt_version(),
+                          "numpy": np.__version__})
+    return dict(_VERSIONS[0])
+
+
+_STAMP: list = [None, ""]  # the last whole second (UTC, s since the epoch) and its ISO 8601 text
+
+
+def _timestamp() -> str:
+    """``datetime.now(UTC).isoformat(timespec="seconds")``, formatted once per second."""
+    second = math.floor(time.time())
+    if second != _STAMP[0]:
+        _STAMP[1] = _dt.datetime.fromtimestamp(second, _dt.UTC).isoformat(timespec="seconds")
+        _STAMP[0] = second
+    return _STAMP[1]
 
 
 # ---------------------------------------------------------------------------------------------- solve
