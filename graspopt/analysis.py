@@ -37,12 +37,13 @@ from .conventions import (
     DEFINITENESS_RTOL,
     default_characteristic_length,
     definiteness_margin,
+    definiteness_noise,
     is_positive_definite,
     scaled_stiffness,
     scaling_matrix,
 )
 from .error_budget import _G_UNITS, _H_UNITS, DEFAULT_TOLERANCES, BudgetItem, ErrorBudget, _fmt, _vec, error_budget
-from .mechanics import contact_gradient_hessian, load_gradient_hessian, sliding_margin
+from .mechanics import contact_gradient_hessian, grasp_hessian_magnitude, load_gradient_hessian, sliding_margin
 from .model import Contact, GraspInputError, Load
 from .quality import GraspQuality, grasp_quality
 from .results_io import SCHEMA_VERSION, UNITS, html_table, wrap_angle
@@ -377,7 +378,7 @@ def _grasp_checks(contacts, G, H, L, load, equilibrium_tolerance):
     singular = [k for k, c in enumerate(contacts) if c.mode == "sliding" and not sliding_margin(c) != 0]
     if np.all(np.isfinite(DHD)):
         w, V = np.linalg.eigh(DHD)
-        pd = is_positive_definite(H, DEFINITENESS_TOLERANCE)
+        pd = is_positive_definite(H, DEFINITENESS_TOLERANCE, magnitude=grasp_hessian_magnitude(contacts, load))
     else:  # H^fs = H^fr - X X^T / s'22 is undefined where s'22 = 0 (eq. (22))
         w, V, pd = np.full(3, np.nan), np.full((3, 3), np.nan), False
     if not np.all(np.isfinite(DHD)):
@@ -386,6 +387,11 @@ def _grasp_checks(contacts, G, H, L, load, equilibrium_tolerance):
                "finite value and the grasp has no local energy minimum along the slide")
     elif pd:
         msg = f"H positive definite: lambda_min(D H D) = {_fmt(w[0], 'N/m')} > 0"
+    elif w[0] > 0 and definiteness_margin(H) > DEFINITENESS_TOLERANCE:
+        msg = (f"H numerically singular: lambda_min(D H D) = {_fmt(w[0], 'N/m')}; the scale-free margin "
+               f"lambda_min(S H S) = {_fmt(definiteness_margin(H), '', 3)} is within the rounding noise "
+               f"{_fmt(definiteness_noise(H, grasp_hessian_magnitude(contacts, load)), '', 3)} of H's terms (an "
+               f"entry of H cancelled to rounding error)")
     elif w[0] > 0:
         msg = (f"H numerically singular: lambda_min(D H D) = {_fmt(w[0], 'N/m')}; the scale-free margin "
                f"lambda_min(S H S) = {_fmt(definiteness_margin(H), '', 3)} is below {DEFINITENESS_TOLERANCE:g}")

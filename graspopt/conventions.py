@@ -31,12 +31,17 @@ __all__ = [
     "DEFINITENESS_RTOL",
     "EQUILIBRIUM_RTOL",
     "definiteness_margin",
+    "definiteness_noise",
+    "ROUNDING_RTOL",
     "is_positive_definite",
     "force_scale",
 ]
 
 #: a stiffness matrix is positive definite when lambda_min(S H S) > DEFINITENESS_RTOL, S = diag(H_ii)^(-1/2)
 DEFINITENESS_RTOL = 1e-9
+#: bound on the rounding error of a computed H entry relative to the magnitude of the terms it sums (H is a sum of
+#: ~20-operation products per finger: ~1e-15; 1e-13 leaves a wide margin)
+ROUNDING_RTOL = 1e-13
 #: equilibrium holds when max |G_i| (G_zeta / L_c) <= EQUILIBRIUM_RTOL times the grasp's force scale (N)
 EQUILIBRIUM_RTOL = 1e-6
 
@@ -132,10 +137,32 @@ def definiteness_margin(H: Any) -> float:
     return float(np.linalg.eigvalsh(0.5 * (A + A.T))[0])
 
 
-def is_positive_definite(H: Any, rtol: float = DEFINITENESS_RTOL) -> bool:
-    """The stability rule for a grasp stiffness matrix: :func:`definiteness_margin` > ``rtol`` (dimensionless)."""
+def definiteness_noise(H: Any, magnitude: Any) -> float:
+    """How far rounding can move :func:`definiteness_margin`: ``ROUNDING_RTOL * ||S M S||_2`` (dimensionless), M the
+    magnitude of the terms summed into H (:func:`graspopt.mechanics.grasp_hessian_magnitude`).
+
+    The scale-free margin divides by the diagonal: a diagonal entry that cancelled to rounding noise (three
+    frictionless fingers on a circle: H_33 ~ 1e-16 N m/rad, a rotation no finger resists) has unit weight in
+    S H S and can make the margin look like 1. Such an entry makes ``S M S`` (and so this bound) huge.
+    Returns inf when a diagonal entry is <= 0 or M is not finite.
+    """
+    H = np.asarray(H, dtype=float)
+    M = np.abs(np.asarray(magnitude, dtype=float))
+    diag = np.diag(H)
+    if not (np.all(np.isfinite(M)) and np.all(np.isfinite(diag))) or np.any(diag <= 0):
+        return float("inf")
+    s = 1.0 / np.sqrt(diag)
+    A = M * s[:, None] * s[None, :]
+    return float(ROUNDING_RTOL * np.linalg.eigvalsh(0.5 * (A + A.T))[-1])
+
+
+def is_positive_definite(H: Any, rtol: float = DEFINITENESS_RTOL, magnitude: Any = None) -> bool:
+    """The stability rule for a grasp stiffness matrix: :func:`definiteness_margin` > ``rtol`` (dimensionless),
+    and, when the ``magnitude`` of H's terms is given, above the rounding noise :func:`definiteness_noise`."""
     margin = definiteness_margin(H)
-    return bool(math.isfinite(margin) and margin > rtol)
+    if not (math.isfinite(margin) and margin > rtol):
+        return False
+    return magnitude is None or margin > definiteness_noise(H, magnitude)
 
 
 def force_scale(forces: Iterable[Iterable[float]], load_force: Iterable[float] = (0.0, 0.0)) -> float:

@@ -19,6 +19,7 @@ Units: G = (N, N, N m); H blocks: translation N/m, coupling N, rotation N m/rad.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from typing import Any, NamedTuple
 
@@ -40,6 +41,8 @@ __all__ = [
     "load_gradient_hessian",
     "load_terms",
     "grasp_gradient_hessian",
+    "contact_hessian_magnitude",
+    "grasp_hessian_magnitude",
     "is_symbolic",
 ]
 
@@ -214,6 +217,44 @@ def grasp_gradient_hessian(
         G = G + Gk
         H = H + Hk
     return G, H
+
+
+def contact_hessian_magnitude(contact: Contact) -> np.ndarray:
+    """Magnitude of the terms whose sum is H_k (3, 3; the units of H_k): :func:`contact_terms`' products evaluated
+    on absolute values, so that the rounding error of every computed entry is at most a few ulps of it.
+
+    H_ij can cancel to rounding noise (three frictionless fingers on a circle: H_33 ~ 1e-16 of its terms); the
+    magnitude tells noise from a small genuine entry (:func:`graspopt.conventions.definiteness_noise`).
+    """
+    v = contact_parameters(contact)
+    c, s = abs(math.cos(v.angle)), abs(math.sin(v.angle))
+    px, py = abs(v.px), abs(v.py)
+    w1 = (c, s, px * s + py * c)
+    w2 = (s, c, px * c + py * s)
+    cp, sp = abs(math.cos(v.stiffness_angle)), abs(math.sin(v.stiffness_angle))
+    sx, sy = abs(v.stiffness_x), abs(v.stiffness_y)
+    s11, s22, s12 = sx * cp * cp + sy * sp * sp, sx * sp * sp + sy * cp * cp, (sx + sy) * cp * sp
+    K = v.object_curvature + v.finger_curvature
+    a = [w1[i] * s11 + w2[i] * s12 for i in range(3)]
+    b = [w1[i] * s12 + w2[i] * s22 for i in range(3)]
+    M = np.array([[a[i] * w1[j] + b[i] * w2[j] for j in range(3)] for i in range(3)])
+    M[2, 2] += abs(v.force_x) * (c * px + s * py + 1.0 / abs(K)) + abs(v.force_y) * (s * px + c * py)
+    if contact.mode == "sliding":
+        X = np.array([b[0], b[1], b[2] + abs(v.finger_curvature * v.force_x / K)])
+        margin = abs(sliding_margin(contact))
+        M = M + (np.outer(X, X) / margin if margin > 0 else np.inf)
+    return 0.5 * (M + M.T)
+
+
+def grasp_hessian_magnitude(contacts: Iterable[Contact], load: Load | None = None) -> np.ndarray:
+    """Magnitude of the terms whose sum is the grasp's H (eq. (12)): the contacts' :func:`contact_hessian_magnitude`
+    and the load's ``|F_x q_x| + |F_y q_y|`` in the rotation entry (3, 3)."""
+    M = np.zeros((3, 3))
+    if load is not None:
+        M[2, 2] = abs(load.force[0] * load.point[0]) + abs(load.force[1] * load.point[1])
+    for contact in contacts:
+        M = M + contact_hessian_magnitude(contact)
+    return M
 
 
 def to_casadi(G, H):

@@ -21,7 +21,7 @@ import numpy as np
 
 from . import problem_file as _problem_file
 from .conventions import EQUILIBRIUM_RTOL, Status, force_scale, is_positive_definite, is_success
-from .mechanics import sliding_margin
+from .mechanics import grasp_hessian_magnitude, sliding_margin
 from .model import Contact
 from .problem import Problem, Variable
 from .results_io import SCHEMA_VERSION, html_table, json_number, location_unit, number_from_json, wrap_angle
@@ -376,7 +376,8 @@ class SolveResult:
     def stable(self) -> bool:
         """True when the returned grasp is a stable equilibrium: G = 0 (relative to the grasp's force scale,
         :data:`graspopt.conventions.EQUILIBRIUM_RTOL`), s'22 > 0 for every sliding finger (eq. (20)) and H
-        positive definite by the dimensionless rule :func:`graspopt.conventions.is_positive_definite`."""
+        positive definite by the dimensionless rule :func:`graspopt.conventions.is_positive_definite`, above the
+        rounding noise of H's terms (:func:`graspopt.conventions.definiteness_noise`)."""
         if not self.contacts or not np.all(np.isfinite(self.H)):
             return False
         scale = force_scale([c.force for c in self.contacts], self.problem.load.force)
@@ -385,7 +386,8 @@ class SolveResult:
         for c, margin in zip(self.contacts, self.sliding_margins, strict=True):
             if c.mode == "sliding" and not margin > 0:
                 return False
-        return is_positive_definite(self.H)
+        # the rounding noise of H's terms too: a diagonal entry that cancelled to noise is no stiffness
+        return is_positive_definite(self.H, magnitude=grasp_hessian_magnitude(self.contacts, self.problem.load))
 
     @property
     def stiffnesses(self) -> tuple[tuple[float, float], ...]:
