@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import functools
 import hashlib
 import itertools
 import json
@@ -47,6 +48,7 @@ from .problem_file import (
     _scan,
     load_problem_file,
     problem_file_from_dict,
+    substituted_problem_from_dict,
 )
 
 __all__ = [
@@ -66,6 +68,7 @@ __all__ = [
     "case_id",
     "case_problem_dict",
     "case_problem",
+    "base_scan_clean",
     "plan_study",
     "load_study",
 ]
@@ -507,12 +510,27 @@ def case_problem_dict(problem: Mapping[str, Any], params: Mapping[str, Any]) -> 
 
 
 def case_problem(problem: Mapping[str, Any], case: Case, *, source: str | None = None,
-                 default_name: str = "problem") -> Problem:
+                 default_name: str = "problem", base_scanned: bool = False) -> Problem:
     """The validated :class:`Problem` of a case: values substituted, read by the problem-file reader, and for the
-    modes "rolling"/"sliding" every finger put in that mode (:meth:`Problem.with_modes`)."""
+    modes "rolling"/"sliding" every finger put in that mode (:meth:`Problem.with_modes`).
+
+    ``base_scanned``: the caller has checked that the structural scan of ``problem`` finds nothing
+    (:func:`base_scan_clean`); then only the case's values are scanned
+    (:func:`graspopt.problem_file.substituted_problem_from_dict`: the same problem and errors, ~0.1 ms less a case).
+    """
     data = case_problem_dict(problem, case.params)
-    built = problem_file_from_dict(data, source=source, default_name=default_name).problem
+    if base_scanned:
+        values = {parse_key_path(path): value for path, value in case.params.items()}
+        built = substituted_problem_from_dict(data, values, source=source, default_name=default_name)
+    else:
+        built = problem_file_from_dict(data, source=source, default_name=default_name).problem
     return built if case.mode == "as_given" else built.with_modes(case.mode)
+
+
+def base_scan_clean(problem: Any) -> bool:
+    """Whether the problem-file reader's structural scan (nesting, dates, magnitudes) finds nothing in the raw
+    problem dict ``problem`` (then :func:`case_problem` may take ``base_scanned=True`` while it is unchanged)."""
+    return isinstance(problem, Mapping) and not _scan(problem)
 
 
 # ----------------------------------------------------------------------------------------------------- the plan
@@ -546,9 +564,16 @@ class StudyPlan:
         text = _canonical({"problem": _plain(self.problem), "multistart": self.study.multistart})
         return hashlib.sha1(text.encode()).hexdigest()
 
+    @functools.cached_property
+    def _base_scanned(self) -> bool:
+        """The structural scan of :attr:`problem` finds nothing (checked once per plan; a plan's problem dict is
+        not changed after planning)."""
+        return base_scan_clean(self.problem)
+
     def problem_for(self, case: Case) -> Problem:
         """The problem of one case: the base problem with the case's values applied."""
-        return case_problem(self.problem, case, source=self.source, default_name=self.base.name)
+        return case_problem(self.problem, case, source=self.source, default_name=self.base.name,
+                            base_scanned=self._base_scanned)
 
 
 def _reissue(key: str, path: str, value: Any, exc: ProblemFileError) -> list[FileIssue]:

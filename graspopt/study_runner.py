@@ -135,6 +135,13 @@ def default_chunk_size(pending: int, workers: int) -> int:
     return max(1, min(16, math.ceil(pending / (8 * workers))))
 
 
+def guided_chunk_size(size: int, queued: int, workers: int) -> int:
+    """The next automatic chunk of a run: ``size`` cases while many are queued, then ``ceil(queued / (2 workers))``
+    (at least 1; guided scheduling), so that the last chunks are small and the workers finish within a case or two
+    of each other instead of a whole chunk apart."""
+    return max(1, min(size, math.ceil(queued / (2 * workers))))
+
+
 def _failed_row(case: Case, message: str) -> dict[str, Any]:
     return {"id": case.id, "status": Status.FAILED.value, "success": 0, "error": message, "started_at": None,
             "finished_at": time.time(), "worker": None}
@@ -212,7 +219,11 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
     run_id = store.begin_run({"backend": summary.backend, "workers": backend.workers, "chunk_size": size,
                               "planned": len(plan.cases), "pending": len(todo)})
     by_id = {c.id: c for c in todo}
-    queue = deque(todo[i:i + size] for i in range(0, len(todo), size))
+    queue = deque(todo)  # cases not yet sent
+
+    def next_chunk() -> list[Case]:
+        n = size if chunk_size else guided_chunk_size(size, len(queue), backend.workers)
+        return [queue.popleft() for _ in range(min(n, len(queue)))]
     suspects: deque[Case] = deque()  # cases in flight when a worker died: re-run one at a time
     inflight: dict[Any, tuple[list[Case], bool]] = {}
     max_inflight = 2 * backend.workers
@@ -242,7 +253,7 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
                         submit([suspects.popleft()], True)
                 else:
                     while queue and len(inflight) < max_inflight:
-                        submit(queue.popleft(), False)
+                        submit(next_chunk(), False)
                 done = backend.wait(list(inflight), _POLL)
                 rows: list[dict[str, Any]] = []
                 broken = False

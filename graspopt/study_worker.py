@@ -8,6 +8,7 @@ is ``failed`` with its traceback (re-run with ``retry_failed``).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -25,7 +26,7 @@ import orjson
 from .conventions import Status, is_success
 from .keypaths import format_path
 from .problem_file import ProblemFileError
-from .study import Case, case_problem
+from .study import Case, base_scan_clean, case_problem
 
 __all__ = ["run_chunk", "run_case", "design_values", "design_key_path", "quality_values", "solve_case_problem"]
 
@@ -71,8 +72,16 @@ def worker_ready() -> int:
     return os.getpid()
 
 
+_WORKER_NAME: tuple[int, str] | None = None
+
+
 def worker_name() -> str:
-    return f"{socket.gethostname()}:{os.getpid()}"
+    """``host:pid`` of this process (computed once per process: a forked child has its own pid)."""
+    global _WORKER_NAME
+    pid = os.getpid()
+    if _WORKER_NAME is None or _WORKER_NAME[0] != pid:
+        _WORKER_NAME = (pid, f"{socket.gethostname()}:{pid}")
+    return _WORKER_NAME[1]
 
 
 def worker_probe() -> dict[str, Any]:
@@ -135,9 +144,10 @@ def _robust_value(result) -> float | None:
     return None if robust is None else _finite_or_none(robust.worst_case_min_eigenvalue)
 
 
+@functools.lru_cache(maxsize=1024)
 def design_key_path(finger: int, name: str, component: int | None = None) -> str:
     """``fingers[k].name`` or ``fingers[k].name[i]`` (0-based), the spelling of the problem files
-    (:func:`graspopt.keypaths.format_path`)."""
+    (:func:`graspopt.keypaths.format_path`; cached: the same few paths for every case of a study)."""
     return format_path("fingers", finger, name, *(() if component is None else (component,)))
 
 
@@ -183,15 +193,17 @@ def _json(data: Any) -> str:
         return json.dumps(json_ready(data), separators=(",", ":"), allow_nan=False)
 
 
-def run_case(context: Mapping[str, Any], case: Mapping[str, Any]) -> dict[str, Any]:
+def run_case(context: Mapping[str, Any], case: Mapping[str, Any], *, base_scanned: bool = False) -> dict[str, Any]:
     """Solve one case (a dict with id, index, params, mode) of the study ``context`` (raw problem, source,
-    default_name, multistart); its result row. Never raises for the case (``failed`` with the traceback)."""
+    default_name, multistart); its result row. Never raises for the case (``failed`` with the traceback).
+    ``base_scanned``: see :func:`graspopt.study.case_problem`."""
     started, t0 = time.time(), time.perf_counter()
     row: dict[str, Any] = {"id": case["id"], "worker": worker_name(), "started_at": started, "build_time": 0.0}
     try:
         try:
             problem = case_problem(context["problem"], Case(case["id"], case["index"], case["params"], case["mode"]),
-                                   source=context.get("source"), default_name=context.get("default_name", "problem"))
+                                   source=context.get("source"), default_name=context.get("default_name", "problem"),
+                                   base_scanned=base_scanned)
         except ProblemFileError as exc:  # this combination of values is not a valid problem: a finished case
             row.update(status=Status.INVALID.value, success=0, stable=0, error=str(exc))
             return row
@@ -228,5 +240,8 @@ def run_case(context: Mapping[str, Any], case: Mapping[str, Any]) -> dict[str, A
 
 
 def run_chunk(context: Mapping[str, Any], cases: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Worker entry point: :func:`run_case` for each of ``cases`` in turn; one result row per case."""
-    return [run_case(context, case) for case in cases]
+    """Worker entry point: :func:`run_case` for each of ``cases`` in turn; one result row per case. The study's
+    raw problem is scanned once for the chunk (:func:`graspopt.study.base_scan_clean`), each case's values on
+    their own."""
+    scanned = base_scan_clean(context.get("problem"))
+    return [run_case(context, case, base_scanned=scanned) for case in cases]
