@@ -210,10 +210,11 @@ def run_case(context: Mapping[str, Any], case: Mapping[str, Any], *, base_scanne
         result, build_time = solve_case_problem(problem, context.get("multistart"))
         ms = result.multistart
         good = [v for v, s in zip(ms.values, ms.statuses, strict=True) if is_success(s) and math.isfinite(v)]
+        data = result.to_dict()  # its "success" and "stable" are the result's (computed once, not twice)
         row.update(
             status=str(Status(result.status).value),
-            success=int(bool(result.success)),
-            stable=int(bool(result.stable)),
+            success=int(bool(data["success"] if "success" in data else result.success)),
+            stable=int(bool(data["stable"] if "stable" in data else result.stable)),
             min_eigenvalue=_finite_or_none(result.min_eigenvalue),
             worst_case_min_eigenvalue=_robust_value(result),
             **quality_values(result),
@@ -225,7 +226,7 @@ def run_case(context: Mapping[str, Any], case: Mapping[str, Any], *, base_scanne
             starts_max=max(good) if good else None,
             solve_time=_finite_or_none(result.timings.get("total", result.timings.get("solve"))),
             build_time=build_time,
-            result=_json(result.to_dict()),
+            result=_json(data),
             error=None if result.success else (result.diagnosis or result.message or None),
         )
     except Exception as exc:  # noqa: BLE001 - a failing case is recorded with its traceback, the study goes on
