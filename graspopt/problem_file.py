@@ -61,7 +61,6 @@ __all__ = [
     "load_problem_file",
     "problem_from_dict",
     "problem_file_from_dict",
-    "substituted_problem_from_dict",
     "problem_from_toml",
     "problem_to_dict",
     "problem_to_file_dict",
@@ -590,37 +589,23 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     return finger, paths
 
 
-def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None,
-                           default_name: str = "problem", consistency: bool = True) -> ProblemFile:
+def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem",
+                           consistency: bool = True,
+                           substituted: Mapping[tuple[str | int, ...], Any] | None = None) -> ProblemFile:
     """Validate a problem given as a dict (the TOML schema) and build a :class:`ProblemFile`.
 
+    ``substituted``, the fast path of a study's case (:func:`graspopt.study.case_problem`): ``data`` differs from a
+    dict whose structural scan found nothing only by these values (key path tokens -> value), so only they are
+    scanned, each at its key path, and ``raw`` is {} (no copy); the same problem and errors otherwise.
     Raises :class:`ProblemFileError` listing every problem found.
     """
+    reader = _Reader(source)
     if not isinstance(data, Mapping):
         raise ProblemFileError(source, [FileIssue("", f"expected a table of keys, got {_describe(data)}")])
-    issues = _scan(data)
+    issues = _scan(data) if substituted is None else [i for t, v in substituted.items() for i in _scan(v, tuple(t))]
     if issues:
-        raise ProblemFileError(source, issues)
-    return _read_problem_file(data, copy.deepcopy(dict(data)), source=source, default_name=default_name,
-                              consistency=consistency)
-
-
-def substituted_problem_from_dict(data: Mapping[str, Any], substituted: Mapping[tuple[str | int, ...], Any], *,
-                                  source: str | None = None, default_name: str = "problem") -> Problem:
-    """The fast path of a batch study's case (:func:`graspopt.study.case_problem`): the :class:`Problem` of
-    ``data``, a problem dict that differs from one whose structural scan found nothing only by the values
-    ``substituted`` (key path tokens -> value). Only those values are scanned (the scan checks each value on its
-    own, at its key path), and no copy of ``data`` is kept; every other check is :func:`problem_from_dict`'s, with
-    the same errors. Raises :class:`ProblemFileError`."""
-    if any(_scan(value, tuple(tokens)) for tokens, value in substituted.items()):
-        return problem_from_dict(data, source=source, default_name=default_name)  # its errors, in its order
-    return _read_problem_file(data, {}, source=source, default_name=default_name, consistency=True).problem
-
-
-def _read_problem_file(data: Mapping[str, Any], raw: dict[str, Any], *, source: str | None, default_name: str,
-                       consistency: bool) -> ProblemFile:
-    """Read ``data`` (a table that passed the structural scan); ``raw`` is the :attr:`ProblemFile.raw` returned."""
-    reader = _Reader(source)
+        raise ProblemFileError(source, issues if substituted is None else _scan(data) or issues)  # full scan order
+    raw = copy.deepcopy(dict(data)) if substituted is None else {}
     reader.check_keys(data, _TOP_KEYS, "", "the top level")
 
     name = default_name

@@ -48,7 +48,6 @@ from .problem_file import (
     _scan,
     load_problem_file,
     problem_file_from_dict,
-    substituted_problem_from_dict,
 )
 
 __all__ = [
@@ -515,15 +514,12 @@ def case_problem(problem: Mapping[str, Any], case: Case, *, source: str | None =
     modes "rolling"/"sliding" every finger put in that mode (:meth:`Problem.with_modes`).
 
     ``base_scanned``: the caller has checked that the structural scan of ``problem`` finds nothing
-    (:func:`base_scan_clean`); then only the case's values are scanned
-    (:func:`graspopt.problem_file.substituted_problem_from_dict`: the same problem and errors, ~0.1 ms less a case).
+    (:func:`base_scan_clean`); then only the case's values are scanned (``substituted`` of
+    :func:`graspopt.problem_file.problem_file_from_dict`: the same problem and errors, ~0.1 ms less a case).
     """
     data = case_problem_dict(problem, case.params)
-    if base_scanned:
-        values = {parse_key_path(path): value for path, value in case.params.items()}
-        built = substituted_problem_from_dict(data, values, source=source, default_name=default_name)
-    else:
-        built = problem_file_from_dict(data, source=source, default_name=default_name).problem
+    values = {parse_key_path(path): value for path, value in case.params.items()} if base_scanned else None
+    built = problem_file_from_dict(data, source=source, default_name=default_name, substituted=values).problem
     return built if case.mode == "as_given" else built.with_modes(case.mode)
 
 

@@ -11,7 +11,7 @@ import tomllib
 
 import pytest
 
-from graspopt.problem_file import ProblemFileError, problem_from_dict, substituted_problem_from_dict
+from graspopt.problem_file import ProblemFileError, problem_file_from_dict, problem_from_dict
 from graspopt.problem_writer import problem_to_dict
 from graspopt.study import Case, base_scan_clean, case_problem, case_problem_dict, parse_key_path, plan_study
 from graspopt.study_runner import default_chunk_size, guided_chunk_size
@@ -115,12 +115,12 @@ def test_a_substituted_value_that_fails_the_scan_gives_the_full_readers_error(ra
     assert message in str(fast.value)
 
 
-def test_substituted_problem_from_dict_scans_at_the_values_key_path(raw):
+def test_substituted_values_are_scanned_at_their_key_path(raw):
     """The scan of a substituted value uses its key path: a tiny non-zero number is refused in [object] only."""
     tiny = 1e-60
     data = case_problem_dict(raw, {"object.semi_axes[1]": tiny})
     with pytest.raises(ProblemFileError, match=r"object.semi_axes\[1\]") as fast:
-        substituted_problem_from_dict(data, {parse_key_path("object.semi_axes[1]"): tiny})
+        problem_file_from_dict(data, substituted={parse_key_path("object.semi_axes[1]"): tiny})
     with pytest.raises(ProblemFileError) as full:
         problem_from_dict(data)
     assert str(fast.value) == str(full.value)
