@@ -47,7 +47,7 @@ class BatchSummary:
             this run (unsuccessful = solved with another status, or invalid). failed_total: cases of the plan whose
             stored status is "failed" after the run. missing: cases of the plan not stored (interrupted run).
         interrupted: stopped by Ctrl-C / SIGTERM (``signal`` gives which). elapsed (s), rate (stored cases/s).
-        backend: the backend's description. chunk_size: cases per chunk.
+        backend: the backend's description. chunk_size: cases per chunk (automatic chunks: the largest sent).
         moved_aside: with ``fresh``, where the previous database was moved (None: there was none).
     """
 
@@ -135,6 +135,19 @@ def default_chunk_size(pending: int, workers: int) -> int:
     return max(1, min(16, math.ceil(pending / (8 * workers))))
 
 
+#: An automatic chunk holds about this much work (s) once the run has timed some cases, and at most MAX_CHUNK cases.
+CHUNK_SECONDS = 0.15
+MAX_CHUNK = 32
+
+
+def timed_chunk_size(case_time: float, pending: int, workers: int) -> int:
+    """The automatic chunk size once a case's mean time (s, NLP construction excluded) is known: about
+    :data:`CHUNK_SECONDS` of work (a round trip costs the coordinator ~1 ms, so a fast solve wants more cases a
+    chunk), at most :data:`MAX_CHUNK` and ``ceil(pending / (8 workers))`` cases, at least 1."""
+    by_time = math.ceil(CHUNK_SECONDS / case_time) if case_time > 0 else MAX_CHUNK
+    return max(1, min(MAX_CHUNK, math.ceil(pending / (8 * workers)), by_time))
+
+
 def guided_chunk_size(size: int, queued: int, workers: int) -> int:
     """The next automatic chunk of a run: ``size`` cases while many are queued, then ``ceil(queued / (2 workers))``
     (at least 1; guided scheduling), so that the last chunks are small and the workers finish within a case or two
@@ -161,7 +174,8 @@ def run_study(plan: StudyPlan, *, out: str | os.PathLike | None = None, workers:
         dask_local: start a Dask LocalCluster of this many single-threaded worker processes for the run.
         retry_failed: re-run cases stored as "failed" (exception or dead worker).
         fresh: move an existing database aside (``study.sqlite.broken-<time>``) and start the study anew.
-        chunk_size: cases per task sent to a worker (default: see :func:`default_chunk_size`).
+        chunk_size: cases per task sent to a worker (default: automatic, :func:`default_chunk_size` at first, then
+            :func:`timed_chunk_size` and :func:`guided_chunk_size` at the end of the run).
         quiet: no progress output.
         progress_stream: where progress goes (default stderr; a tqdm bar when it is a terminal).
 
@@ -220,10 +234,19 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
                               "planned": len(plan.cases), "pending": len(todo)})
     by_id = {c.id: c for c in todo}
     queue = deque(todo)  # cases not yet sent
+    timed = [0.0, 0]  # seconds and count of the cases stored so far (NLP construction excluded)
+    largest = 0
 
     def next_chunk() -> list[Case]:
-        n = size if chunk_size else guided_chunk_size(size, len(queue), backend.workers)
-        return [queue.popleft() for _ in range(min(n, len(queue)))]
+        nonlocal largest
+        n = size
+        if not chunk_size:
+            if timed[1]:
+                n = timed_chunk_size(timed[0] / timed[1], len(todo), backend.workers)
+            n = guided_chunk_size(n, len(queue), backend.workers)
+        chunk = [queue.popleft() for _ in range(min(n, len(queue)))]
+        largest = max(largest, len(chunk))
+        return chunk
     suspects: deque[Case] = deque()  # cases in flight when a worker died: re-run one at a time
     inflight: dict[Any, tuple[list[Case], bool]] = {}
     max_inflight = 2 * backend.workers
@@ -239,6 +262,9 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
             return
         for row in rows:
             case = by_id[row["id"]]
+            if row.get("case_time") is not None:
+                timed[0] += max(0.0, row["case_time"] - (row.get("build_time") or 0.0))
+                timed[1] += 1
             row.update(case_index=case.index, params=json.dumps(case.params, allow_nan=False), mode=case.mode,
                        run_id=run_id)
         store.write(rows)
@@ -292,6 +318,7 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
         raise
     finally:
         progress.close()
+        summary.chunk_size = max(largest, 1) if not chunk_size else size
         summary.rate = progress.rate()
         summary.succeeded, summary.unsuccessful, summary.failed = (progress.succeeded, progress.unsuccessful,
                                                                    progress.failed)

@@ -14,7 +14,7 @@ import pytest
 from graspopt.problem_file import ProblemFileError, problem_file_from_dict, problem_from_dict
 from graspopt.problem_writer import problem_to_dict
 from graspopt.study import Case, base_scan_clean, case_problem, case_problem_dict, parse_key_path, plan_study
-from graspopt.study_runner import default_chunk_size, guided_chunk_size
+from graspopt.study_runner import CHUNK_SECONDS, MAX_CHUNK, default_chunk_size, guided_chunk_size, timed_chunk_size
 
 # Three fingers on an ellipse, finger 0 frictionless, finger 2 with its own stiffness table (SI units).
 PROBLEM = """
@@ -169,3 +169,14 @@ def test_guided_chunks_cover_the_queue_and_end_small(pending, workers):
     assert sum(sizes) == pending and all(1 <= n <= size for n in sizes)
     assert all(a >= b for a, b in zip(sizes, sizes[1:], strict=False))
     assert all(n == 1 for q, n in chunks if q <= 2 * workers)
+
+
+def test_timed_chunk_size_by_hand():
+    # about 0.15 s of work a chunk, at most 32 cases and ceil(pending / (8 workers)), at least 1
+    assert timed_chunk_size(0.005, 500, 2) == 30  # ceil(0.15 / 0.005)
+    assert timed_chunk_size(0.010, 500, 2) == 15
+    assert timed_chunk_size(0.001, 500, 2) == 32  # MAX_CHUNK
+    assert timed_chunk_size(0.001, 40, 2) == 3  # ceil(40 / 16): short studies stay balanced
+    assert timed_chunk_size(1.6, 500, 2) == 1  # a robust case: one a chunk
+    assert timed_chunk_size(0.0, 10_000, 2) == MAX_CHUNK == 32
+    assert CHUNK_SECONDS == 0.15
