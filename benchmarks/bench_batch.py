@@ -4,22 +4,29 @@ The flagship problem (problems/flagship.toml: 3 fingers on an ellipse, one frict
 and forces, gravity load, stiffness budget) swept over ``constraints.stiffness_budget`` (25 values, 1500-4000 N/m)
 x ``load.force[1]`` (20 values, -0.5 to -5 N) = 500 cases, ``multistart`` starts per case (default 1).
 
-Measured, each the best of ``--repeat`` runs (the machine may be shared):
+``--method sqp`` (or ipopt) runs a copy of the problem with that ``[solver] method``: the fast method is a stand-in
+for a cheaper solve, which shows what the study layer costs more clearly. Measured (the machine may be shared: the
+variants alternate run by run, ``--repeat`` times, and the medians are printed):
 
-* bare: the same cases solved in this process, one after the other (problem built from the file dict + the cached
-  optimizer's solve): the floor every runner is compared with;
+* per case in this process (``--steps`` cases, medians): each step a study adds to (or shares with) a bare solve:
+  the case's problem, the solve, the quality columns, ``to_dict`` + JSON, pickling, the store write, progress;
+* bare loop vs worker code: the same cases solved in this process (case problem + the cached optimizer's solve)
+  against ``graspopt.study_worker.run_chunk`` (adds the row: quality, design values, the result's JSON);
 * bare ``multiprocessing.Pool(2)``: ``graspopt.solve`` of each case's problem in a plain pool (``Pool.map``, its
   default chunks; pool start-up included), returning only the status: the target of the study runner (issue 16:
   ``run_study`` on 2 workers >= 95 % of it);
-* worker code in-process: ``graspopt.study_worker.run_chunk`` here (adds the row: stable flag, design values,
-  the result's JSON);
 * ``run_study`` on the local process pool with 1 and 2 workers (SQLite store, lock, chunks, IPC; pool start-up
   included; no figures);
+* for the pools, the CPU time of all the run's processes per case (this process, and its workers: the bare pool's
+  reaped children, ``run_study``'s workers reporting their own CPU time through a wrapper of ``run_chunk``), which
+  another engineer's load disturbs less than the wall clock;
 * ``run_study`` on a Dask LocalCluster of 2 single-threaded worker processes, started before the clock (the
   scheduling overhead), with Dask's default settings and with those graspopt uses for its own LocalCluster
-  (``DaskBackend.LOCAL_CLUSTER_CONFIG``), and the cluster started by the run (``dask_local=2``).
+  (``DaskBackend.LOCAL_CLUSTER_CONFIG``), and the cluster started by the run (``dask_local=2``); best of
+  ``--repeat``.
 
-Usage: ``python benchmarks/bench_batch.py [--cases-budget 25 --cases-load 20] [--multistart 1] [--repeat 2]``.
+Usage: ``python benchmarks/bench_batch.py [--cases-budget 25 --cases-load 20] [--multistart 1] [--method sqp]
+[--repeat 3] [--steps 200] [--no-dask]``.
 """
 
 from __future__ import annotations
