@@ -589,19 +589,23 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     return finger, paths
 
 
-def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None,
-                           default_name: str = "problem", consistency: bool = True) -> ProblemFile:
+def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem",
+                           consistency: bool = True,
+                           substituted: Mapping[tuple[str | int, ...], Any] | None = None) -> ProblemFile:
     """Validate a problem given as a dict (the TOML schema) and build a :class:`ProblemFile`.
 
+    ``substituted``, the fast path of a study's case (:func:`graspopt.study.case_problem`): ``data`` differs from a
+    dict whose structural scan found nothing only by these values (key path tokens -> value), so only they are
+    scanned, each at its key path, and ``raw`` is {} (no copy); the same problem and errors otherwise.
     Raises :class:`ProblemFileError` listing every problem found.
     """
     reader = _Reader(source)
     if not isinstance(data, Mapping):
         raise ProblemFileError(source, [FileIssue("", f"expected a table of keys, got {_describe(data)}")])
-    issues = _scan(data)
+    issues = _scan(data) if substituted is None else [i for t, v in substituted.items() for i in _scan(v, tuple(t))]
     if issues:
-        raise ProblemFileError(source, issues)
-    raw = copy.deepcopy(dict(data))
+        raise ProblemFileError(source, issues if substituted is None else _scan(data) or issues)  # full scan order
+    raw = copy.deepcopy(dict(data)) if substituted is None else {}
     reader.check_keys(data, _TOP_KEYS, "", "the top level")
 
     name = default_name
