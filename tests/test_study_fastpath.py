@@ -10,36 +10,16 @@ import datetime
 import tomllib
 
 import pytest
+from test_study import PROBLEM as PLAN_PROBLEM
 
 from graspopt.problem_file import ProblemFileError, problem_file_from_dict, problem_from_dict
 from graspopt.problem_writer import problem_to_dict
 from graspopt.study import Case, base_scan_clean, case_problem, case_problem_dict, parse_key_path, plan_study
 from graspopt.study_runner import CHUNK_SECONDS, MAX_CHUNK, default_chunk_size, guided_chunk_size, timed_chunk_size
 
-# Three fingers on an ellipse, finger 0 frictionless, finger 2 with its own stiffness table (SI units).
-PROBLEM = """
-name = "fastpath-test"
-[object]
-shape = "ellipse"
-semi_axes = [0.05, 0.03]
-[load]
-force = [0.0, -2.0]
-[finger_defaults]
-friction = 0.5
-tip_radius = 0.01
-stiffness = { init = [500.0, 500.0], min = [100.0, 100.0], max = [2000.0, 2000.0] }
-force = { init = [-3.0, 0.0], min = [-10.0, -5.0], max = [-0.1, 5.0] }
-[[fingers]]
-mode = "sliding"
-location = { init = 1.6, min = 0.8, max = 2.4 }
-[[fingers]]
-location = { init = 3.7, min = 3.0, max = 4.4 }
-[[fingers]]
-location = { init = 5.8, min = 5.1, max = 6.5 }
-stiffness = { min = [100.0, 100.0], max = [2000.0, 2000.0] }
-[constraints]
-stiffness_budget = 3000.0
-"""
+# The problem of tests/test_study.py (three fingers on an ellipse, finger 0 frictionless, finger 2 with its own
+# stiffness table; SI units), under its own name.
+PROBLEM = PLAN_PROBLEM.replace('name = "plan-test"', 'name = "fastpath-test"')
 
 
 @pytest.fixture()
