@@ -52,6 +52,8 @@ RECOMPLETE_DELTA = 1e-4
 CONTINUE_VIOLATION = 1e-3
 #: ... and when its value is within this (relative) of the best SQP value
 CONTINUE_RTOL = 1e-3
+#: "auto": a location within this fraction of its range from a bound is on that bound (the SQP's active set)
+BOUND_FRACTION = 1e-6
 
 QP_SOLVERS = ("daqp", "qrqp", "osqp", "qpoases", "proxqp", "hpipm", "highs")
 HESSIANS = ("limited-memory", "exact")
@@ -248,6 +250,11 @@ class Search:
         self.scale = 1e-9 * context.sc.s_ref
         self._epigraph_slots = None
         self._retry_options = dataclasses.replace(self.sqp, line_search=3)
+        self._location_index = [i for _, i in opt.location_slots if i is not None]
+        #: "auto": screened starts rerun by IPOPT from their own start (index -> SQP run time, s), and the count
+        #: of those reruns that did / did not reach the best value so far
+        self.reruns: dict[int, float] = {}
+        self._rerun_hits = self._rerun_misses = 0
 
     # ---- runs
     def _solver(self, method: str, order):
@@ -267,9 +274,38 @@ class Search:
             first = run.time
             run = self.context.run(x0, self.opt.sqp_solver(self._order, self._retry_options))
             run.time += first
+        if method == "sqp" and self.plan.method == "auto" and self._should_rerun(run):
+            sqp_time, best = run.time, self._best
+            again = self.context.run(x0, self.opt.ipopt_solver(self._order))
+            if is_success(again.status) and again.value >= best - BEST_RTOL * max(abs(best), self.scale):
+                self._rerun_hits += 1
+            else:
+                self._rerun_misses += 1
+            if is_success(again.status) and again.value > run.value:
+                self.reruns[len(self.orders) - 1] = sqp_time
+                again.time += sqp_time
+                run = again
         if is_success(run.status) and run.value > self._best and run.M is not None:
             self._best, self._order = run.value, pivot_order(run.M)
         return run
+
+    def _should_rerun(self, run) -> bool:
+        """"auto": an SQP run that converged below the best value so far with a location on one of its bounds is
+        run again by IPOPT from the same start, while such reruns pay: as long as at least half of them (counting
+        one prior hit and one prior miss) reached the best value so far.
+
+        The SQP is an active-set method: from many starts of l_bracket (per-piece location bounds) it stops where
+        a location reached its bound (1199.3, 1056.1, 409.0 N/m) while IPOPT's interior path from the same start
+        reaches the best (1425.55 N/m) from 59 of 60 starts; on problems where IPOPT from such a start is no
+        better (the superellipses) the first misses stop the reruns (docs/performance.md)."""
+        if not (is_success(run.status) and math.isfinite(self._best) and run.x is not None
+                and run.value < self._best - BEST_RTOL * max(abs(self._best), self.scale)):
+            return False
+        if (self._rerun_hits + 1) < (self._rerun_misses + 1):
+            return False
+        lo, hi = self.context.lo, self.context.hi
+        return any(min(run.x[i] - lo[i], hi[i] - run.x[i]) <= BOUND_FRACTION * (hi[i] - lo[i])
+                   for i in self._location_index)
 
     def locations(self, run) -> tuple[float | None, ...]:
         """Per finger the location parameter at a run's end point (fixed: the problem's; frame: None)."""
@@ -427,7 +463,10 @@ class Search:
             for n, i in enumerate(group):
                 # below the best group the SQP may have stopped at a stationary point that is no optimum: there
                 # the cold polish (which can climb out) goes first
-                polished[i] = run = self._polish(screened[i], starts[i], cold_first=rank > 0)
+                if i in self.reruns:  # already IPOPT's run from its start
+                    polished[i] = run = screened[i]
+                else:
+                    polished[i] = run = self._polish(screened[i], starts[i], cold_first=rank > 0)
                 if is_success(run.status) and run.value - head > tol:
                     # IPOPT left this SQP end point for a better one (a stationary point of the epigraph NLP that
                     # is not a local optimum): the group's other members are polished too, every requested start
@@ -438,7 +477,7 @@ class Search:
                                  for v in confirmed)
                     confirmed.append(run.value)
                     for j in group[n + 1:]:
-                        if j < self.plan.n_min or not landed:
+                        if (j < self.plan.n_min or not landed) and j not in self.reruns:
                             polished[j] = self._polish(screened[j], starts[j], cold_first=True)
                     break
                 if is_success(run.status):
@@ -469,8 +508,11 @@ class Search:
         # 1e-6: it is recorded at IPOPT's value (otherwise the values would exceed the returned optimum by ~1e-9)
         values = [top if (i not in polished and is_success(r.status) and top < r.value <= top + tol) else r.value
                   for i, r in enumerate(merged)]
-        times = [screened[i].time + (polished[i].time if i in polished else 0.0) for i in range(len(screened))]
-        timings = {"screen": sum(r.time for r in screened), "polish": sum(r.time for r in polished.values())}
+        times = [screened[i].time + (polished[i].time if i in polished and i not in self.reruns else 0.0)
+                 for i in range(len(screened))]
+        timings = {"screen": sum(self.reruns.get(i, r.time) for i, r in enumerate(screened)),
+                   "rerun": sum(screened[i].time - t for i, t in self.reruns.items()),
+                   "polish": sum(r.time for i, r in polished.items() if i not in self.reruns)}
         if best is None:  # IPOPT failed from every candidate: its verdict is reported (status, message)
             order = sorted(polished)
             return Outcome(merged, [polished[i] for i in order], None, timings, solve_times=times, index_map=order)
