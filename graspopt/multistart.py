@@ -90,6 +90,10 @@ class SQPOptions:
             polishes; when IPOPT improves on a group's value the group's other members are polished (the extra
             starts of "adaptive"/"global" only when the climb went above every value confirmed so far).
         rerun_failures: "auto": solve every requested start whose SQP run failed again with IPOPT.
+        extra_tol, extra_lbfgs_memory: "auto": ``tol`` and ``lbfgs_memory`` of the starts an "adaptive" or
+            "global" search adds beyond the requested ones (the IPOPT polish restores full accuracy; about 10 %
+            cheaper per start on the superellipses at the same rate of starts reaching the best,
+            docs/performance.md). The requested starts keep ``tol`` and ``lbfgs_memory``.
     """
 
     qpsol: str = "daqp"
@@ -102,21 +106,30 @@ class SQPOptions:
     rerun_failures: bool = True
     line_search: int = 3
     retry: bool = True
+    extra_tol: float = 1e-4
+    extra_lbfgs_memory: int = 40
 
     def __post_init__(self) -> None:
         for name, value, allowed in (("qpsol", self.qpsol, QP_SOLVERS), ("hessian", self.hessian, HESSIANS),
                                      ("convexify", self.convexify, CONVEXIFY)):
             if value not in allowed:
                 raise GraspInputError(name, value, f"must be one of {allowed}")
-        for name, low in (("max_iter", 1), ("polish", 1), ("lbfgs_memory", 1), ("line_search", 0)):
+        for name, low in (("max_iter", 1), ("polish", 1), ("lbfgs_memory", 1), ("line_search", 0),
+                          ("extra_lbfgs_memory", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise GraspInputError(name, value, f"must be an integer >= {low}")
         if not isinstance(self.retry, bool):
             raise GraspInputError("retry", self.retry, "must be true or false")
-        if isinstance(self.tol, bool) or not isinstance(self.tol, (int, float)) or not (
-                math.isfinite(self.tol) and self.tol > 0):
-            raise GraspInputError("tol", self.tol, "must be a positive number")
+        for name in ("tol", "extra_tol"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and value > 0):
+                raise GraspInputError(name, value, "must be a positive number")
+
+    def for_extras(self) -> SQPOptions:
+        """The options of the extra starts of "auto" (``extra_tol``, ``extra_lbfgs_memory``)."""
+        return dataclasses.replace(self, tol=self.extra_tol, lbfgs_memory=self.extra_lbfgs_memory)
 
     def nlpsol_options(self) -> dict:
         """The ``sqpmethod`` options dict."""
@@ -249,31 +262,37 @@ class Search:
         self._order, self._best = IDENTITY_ORDER, -math.inf
         self.scale = 1e-9 * context.sc.s_ref
         self._epigraph_slots = None
-        self._retry_options = dataclasses.replace(self.sqp, line_search=3)
+        # "auto": the extra starts beyond the requested ones with the cheaper options
+        self._extra_sqp = self.sqp.for_extras() if plan.method == "auto" else self.sqp
         self._location_index = [i for _, i in opt.location_slots if i is not None]
         #: "auto": screened starts rerun by IPOPT from their own start (index -> SQP run time, s), and the count
         #: of those reruns that did / did not reach the best value so far
         self.reruns: dict[int, float] = {}
         self._rerun_hits = self._rerun_misses = 0
+        self.rerun_time = 0.0  # s, every IPOPT rerun of a screened start
 
     # ---- runs
-    def _solver(self, method: str, order):
-        if method == "ipopt":
-            return self.opt.ipopt_solver(order)
-        return self.opt.sqp_solver(order, self.sqp)
+    def _sqp_options(self, index: int) -> SQPOptions:
+        return self.sqp if index < self.plan.n_min else self._extra_sqp
 
     def _run_start(self, z, method: str):
+        index = len(self.orders)
         self.orders.append(self._order)
         try:
             x0 = self.opt.complete_start(z, self.context.p, self.context.lo, self._order)
         except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
             return self.context.no_start(f"no start point: {exc}", exc)
-        run = self.context.run(x0, self._solver(method, self._order))
-        if method == "sqp" and run.status == Status.ERROR and self.sqp.retry and self.sqp.line_search == 0:
-            # a diverged full-step SQP run: the same start once more with the line search
-            first = run.time
-            run = self.context.run(x0, self.opt.sqp_solver(self._order, self._retry_options))
-            run.time += first
+        if method == "ipopt":
+            run = self.context.run(x0, self.opt.ipopt_solver(self._order))
+        else:
+            options = self._sqp_options(index)
+            run = self.context.run(x0, self.opt.sqp_solver(self._order, options))
+            if run.status == Status.ERROR and options.retry and options.line_search == 0:
+                # a diverged full-step SQP run: the same start once more with the line search
+                first = run.time
+                run = self.context.run(x0, self.opt.sqp_solver(self._order,
+                                                               dataclasses.replace(options, line_search=3)))
+                run.time += first
         if method == "sqp" and self.plan.method == "auto" and self._should_rerun(run):
             sqp_time, best = run.time, self._best
             again = self.context.run(x0, self.opt.ipopt_solver(self._order))
@@ -281,10 +300,13 @@ class Search:
                 self._rerun_hits += 1
             else:
                 self._rerun_misses += 1
+            self.rerun_time += again.time
             if is_success(again.status) and again.value > run.value:
-                self.reruns[len(self.orders) - 1] = sqp_time
+                self.reruns[index] = sqp_time
                 again.time += sqp_time
                 run = again
+            else:
+                run.time += again.time  # the start's time includes the rerun tried
         if is_success(run.status) and run.value > self._best and run.M is not None:
             self._best, self._order = run.value, pivot_order(run.M)
         return run
@@ -510,8 +532,7 @@ class Search:
                   for i, r in enumerate(merged)]
         times = [screened[i].time + (polished[i].time if i in polished and i not in self.reruns else 0.0)
                  for i in range(len(screened))]
-        timings = {"screen": sum(self.reruns.get(i, r.time) for i, r in enumerate(screened)),
-                   "rerun": sum(screened[i].time - t for i, t in self.reruns.items()),
+        timings = {"screen": sum(r.time for r in screened) - self.rerun_time, "rerun": self.rerun_time,
                    "polish": sum(r.time for i, r in polished.items() if i not in self.reruns)}
         if best is None:  # IPOPT failed from every candidate: its verdict is reported (status, message)
             order = sorted(polished)
