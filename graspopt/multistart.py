@@ -480,6 +480,11 @@ class Search:
         polished: dict[int, object] = {}
         confirmed: list[float] = []  # IPOPT values of the groups polished so far
         for rank, group in enumerate(groups):
+            if rank > 0 and self.plan.strategy == "adaptive" and min(group) >= self.plan.n_min:
+                # a lower value reached only by extra starts: not polished (measured on the hard problems and
+                # flagship_sliding, 30-40 seeds each: such polishes never improved on the best group's, and
+                # cost 9-35 ms per solve; docs/performance.md)
+                continue
             head = screened[group[0]].value
             tol = BEST_RTOL * max(abs(head), self.scale)
             for n, i in enumerate(group):
