@@ -7,7 +7,8 @@ hands the starts to :class:`Search`, which runs them and picks the end point tha
 * ``method`` (``[solver] method``): ``"ipopt"`` runs every start with IPOPT; ``"sqp"`` with the fast method
   (CasADi ``sqpmethod``, dense QP solver DAQP, BFGS; :class:`SQPOptions`); ``"auto"`` screens every start with the
   fast method and polishes the best distinct end points with IPOPT, so the returned optimum, its multipliers and
-  its status are IPOPT's;
+  its status are IPOPT's (an SQP end point stopped on a location bound below the best is run again by IPOPT from
+  its start while such reruns pay; the extra starts of "adaptive"/"global" use ``SQPOptions.for_extras()``);
 * ``strategy`` (``[solver] strategy``): ``"multistart"`` runs exactly the requested starts; ``"adaptive"`` runs
   them, then more (same seeded generator) while the Boender-Rinnooy Kan estimate of the number of local optima
   not yet seen is at least one half, up to a budget; ``"global"`` is the same with a larger budget, a stricter
