@@ -57,7 +57,8 @@ def test_auto_reaches_ipopt_optimum_from_at_least_as_many_starts(catalog, name):
     """Per seed the same optimum as the IPOPT path (1e-8 relative), IPOPT's status, a feasible point; over the
     seeds together (60 starts: one seed's 20 are too few to compare two methods) the default search ("auto",
     adaptive) reaches the best from at least as many starts. (Start for start, SQP reaches the best less often
-    than IPOPT on l_bracket: 43 vs 59 of 60 at the fixed multistart, docs/performance.md.)"""
+    than IPOPT on l_bracket; with the IPOPT reruns of its bound-stopped end points "auto" counts 60 vs 59 of 60
+    at the fixed multistart, tests/test_multistart_rerun.py, docs/performance.md.)"""
     problem, opt, refs = catalog[name]
     n_auto = n_ipopt = 0
     for seed, ref in refs.items():
