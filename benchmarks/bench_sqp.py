@@ -12,7 +12,12 @@ points) against ``graspopt.solve`` (IPOPT on every start) at ``--multistart`` st
 after one warm-up call each: median wall time of the whole call, the ratio, the relative difference of the optima,
 and the starts reaching the best.
 
-Run: python benchmarks/bench_sqp.py [--starts 100] [--seed 0] [--multistart 20] [--repeat 15]
+Part 3 (``--counts``): per catalog problem (problems/*.toml with free locations, the nominal NLP) the starts
+reaching the best summed over seeds 0-2 with "ipopt" and "auto" (strategy "multistart", ``--multistart``
+starts: issue 16's "at least as many starts reaching the best"), the worst relative difference of the optima, and
+the IPOPT reruns of bound-stopped SQP end points "auto" kept.
+
+Run: python benchmarks/bench_sqp.py [--starts 100] [--seed 0] [--multistart 20] [--repeat 15] [--counts]
 """
 
 from __future__ import annotations
@@ -197,6 +202,38 @@ def part2(name: str, problem, multistart: int, seed: int, repeat: int, options: 
           f"{rel(auto.min_eigenvalue, ipopt.min_eigenvalue):.2e}")
 
 
+def part3(multistart: int, seeds=(0, 1, 2)) -> None:
+    print(f"\n## starts reaching the best, multistart {multistart}, strategy multistart, seeds {list(seeds)} summed")
+    print("| problem | ipopt | auto | worst optimum diff (rel) | reruns kept |")
+    print("|---|---|---|---|---|")
+    searches = []
+    original = ms.Search.execute
+
+    def spy(self):
+        searches.append(self)
+        return original(self)
+
+    ms.Search.execute = spy
+    try:
+        for path in sorted((ROOT / "problems").glob("*.toml")):
+            if "study" in path.stem:
+                continue
+            problem = graspopt.load_problem(path).replace(robust=None)
+            opt = GraspOptimizer(problem)
+            n = {"ipopt": 0, "auto": 0}
+            worst, reruns = 0.0, 0
+            for seed in seeds:
+                out = {m: opt.solve(problem, multistart=multistart, seed=seed, method=m, strategy="multistart")
+                       for m in n}
+                reruns += len(searches[-1].reruns)
+                for m, r in out.items():
+                    n[m] += r.multistart.n_reached_best
+                worst = max(worst, abs(rel(out["auto"].min_eigenvalue, out["ipopt"].min_eigenvalue)))
+            print(f"| {path.stem} | {n['ipopt']} | {n['auto']} | {worst:.1e} | {reruns} |", flush=True)
+    finally:
+        ms.Search.execute = original
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--starts", type=int, default=100)
@@ -205,6 +242,7 @@ def main(argv=None) -> None:
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--problems", nargs="*", default=["flagship", "four_fingers"])
     ap.add_argument("--skip-table", action="store_true", help="only part 2")
+    ap.add_argument("--counts", action="store_true", help="also part 3 (catalog counts, ipopt vs auto)")
     args = ap.parse_args(argv)
     problems = {n: graspopt.load_problem(ROOT / "problems" / f"{n}.toml") for n in args.problems}
     if not args.skip_table:
@@ -212,6 +250,8 @@ def main(argv=None) -> None:
             part1(name, problem, args.starts, args.seed)
     for name, problem in problems.items():
         part2(name, problem, args.multistart, args.seed, args.repeat, ms.DEFAULT_SQP)
+    if args.counts:
+        part3(args.multistart)
 
 
 if __name__ == "__main__":
