@@ -7,7 +7,8 @@ hands the starts to :class:`Search`, which runs them and picks the end point tha
 * ``method`` (``[solver] method``): ``"ipopt"`` runs every start with IPOPT; ``"sqp"`` with the fast method
   (CasADi ``sqpmethod``, dense QP solver DAQP, BFGS; :class:`SQPOptions`); ``"auto"`` screens every start with the
   fast method and polishes the best distinct end points with IPOPT, so the returned optimum, its multipliers and
-  its status are IPOPT's;
+  its status are IPOPT's (an SQP end point stopped on a location bound below the best is run again by IPOPT from
+  its start while such reruns pay; the extra starts of "adaptive"/"global" use ``SQPOptions.for_extras()``);
 * ``strategy`` (``[solver] strategy``): ``"multistart"`` runs exactly the requested starts; ``"adaptive"`` runs
   them, then more (same seeded generator) while the Boender-Rinnooy Kan estimate of the number of local optima
   not yet seen is at least one half, up to a budget; ``"global"`` is the same with a larger budget, a stricter
@@ -52,6 +53,8 @@ RECOMPLETE_DELTA = 1e-4
 CONTINUE_VIOLATION = 1e-3
 #: ... and when its value is within this (relative) of the best SQP value
 CONTINUE_RTOL = 1e-3
+#: "auto": a location within this fraction of its range from a bound is on that bound (the SQP's active set)
+BOUND_FRACTION = 1e-6
 
 QP_SOLVERS = ("daqp", "qrqp", "osqp", "qpoases", "proxqp", "hpipm", "highs")
 HESSIANS = ("limited-memory", "exact")
@@ -88,6 +91,10 @@ class SQPOptions:
             polishes; when IPOPT improves on a group's value the group's other members are polished (the extra
             starts of "adaptive"/"global" only when the climb went above every value confirmed so far).
         rerun_failures: "auto": solve every requested start whose SQP run failed again with IPOPT.
+        extra_tol, extra_lbfgs_memory: "auto": ``tol`` and ``lbfgs_memory`` of the starts an "adaptive" or
+            "global" search adds beyond the requested ones (the IPOPT polish restores full accuracy; about 10 %
+            cheaper per start on the superellipses at the same rate of starts reaching the best,
+            docs/performance.md). The requested starts keep ``tol`` and ``lbfgs_memory``.
     """
 
     qpsol: str = "daqp"
@@ -100,21 +107,30 @@ class SQPOptions:
     rerun_failures: bool = True
     line_search: int = 3
     retry: bool = True
+    extra_tol: float = 1e-4
+    extra_lbfgs_memory: int = 40
 
     def __post_init__(self) -> None:
         for name, value, allowed in (("qpsol", self.qpsol, QP_SOLVERS), ("hessian", self.hessian, HESSIANS),
                                      ("convexify", self.convexify, CONVEXIFY)):
             if value not in allowed:
                 raise GraspInputError(name, value, f"must be one of {allowed}")
-        for name, low in (("max_iter", 1), ("polish", 1), ("lbfgs_memory", 1), ("line_search", 0)):
+        for name, low in (("max_iter", 1), ("polish", 1), ("lbfgs_memory", 1), ("line_search", 0),
+                          ("extra_lbfgs_memory", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
                 raise GraspInputError(name, value, f"must be an integer >= {low}")
         if not isinstance(self.retry, bool):
             raise GraspInputError("retry", self.retry, "must be true or false")
-        if isinstance(self.tol, bool) or not isinstance(self.tol, (int, float)) or not (
-                math.isfinite(self.tol) and self.tol > 0):
-            raise GraspInputError("tol", self.tol, "must be a positive number")
+        for name in ("tol", "extra_tol"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and value > 0):
+                raise GraspInputError(name, value, "must be a positive number")
+
+    def for_extras(self) -> SQPOptions:
+        """The options of the extra starts of "auto" (``extra_tol``, ``extra_lbfgs_memory``)."""
+        return dataclasses.replace(self, tol=self.extra_tol, lbfgs_memory=self.extra_lbfgs_memory)
 
     def nlpsol_options(self) -> dict:
         """The ``sqpmethod`` options dict."""
@@ -247,29 +263,72 @@ class Search:
         self._order, self._best = IDENTITY_ORDER, -math.inf
         self.scale = 1e-9 * context.sc.s_ref
         self._epigraph_slots = None
-        self._retry_options = dataclasses.replace(self.sqp, line_search=3)
+        # "auto": the extra starts beyond the requested ones with the cheaper options
+        self._extra_sqp = self.sqp.for_extras() if plan.method == "auto" else self.sqp
+        self._location_index = [i for _, i in opt.location_slots if i is not None]
+        #: "auto": screened starts rerun by IPOPT from their own start (index -> SQP run time, s), and the count
+        #: of those reruns that did / did not reach the best value so far
+        self.reruns: dict[int, float] = {}
+        self._rerun_hits = self._rerun_misses = 0
+        self.rerun_time = 0.0  # s, every IPOPT rerun of a screened start
 
     # ---- runs
-    def _solver(self, method: str, order):
-        if method == "ipopt":
-            return self.opt.ipopt_solver(order)
-        return self.opt.sqp_solver(order, self.sqp)
+    def _sqp_options(self, index: int) -> SQPOptions:
+        return self.sqp if index < self.plan.n_min else self._extra_sqp
 
     def _run_start(self, z, method: str):
+        index = len(self.orders)
         self.orders.append(self._order)
         try:
             x0 = self.opt.complete_start(z, self.context.p, self.context.lo, self._order)
         except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
             return self.context.no_start(f"no start point: {exc}", exc)
-        run = self.context.run(x0, self._solver(method, self._order))
-        if method == "sqp" and run.status == Status.ERROR and self.sqp.retry and self.sqp.line_search == 0:
-            # a diverged full-step SQP run: the same start once more with the line search
-            first = run.time
-            run = self.context.run(x0, self.opt.sqp_solver(self._order, self._retry_options))
-            run.time += first
+        if method == "ipopt":
+            run = self.context.run(x0, self.opt.ipopt_solver(self._order))
+        else:
+            options = self._sqp_options(index)
+            run = self.context.run(x0, self.opt.sqp_solver(self._order, options))
+            if run.status == Status.ERROR and options.retry and options.line_search == 0:
+                # a diverged full-step SQP run: the same start once more with the line search
+                first = run.time
+                run = self.context.run(x0, self.opt.sqp_solver(self._order,
+                                                               dataclasses.replace(options, line_search=3)))
+                run.time += first
+        if method == "sqp" and self.plan.method == "auto" and self._should_rerun(run):
+            sqp_time, best = run.time, self._best
+            again = self.context.run(x0, self.opt.ipopt_solver(self._order))
+            if is_success(again.status) and again.value >= best - BEST_RTOL * max(abs(best), self.scale):
+                self._rerun_hits += 1
+            else:
+                self._rerun_misses += 1
+            self.rerun_time += again.time
+            if is_success(again.status) and again.value > run.value:
+                self.reruns[index] = sqp_time
+                again.time += sqp_time
+                run = again
+            else:
+                run.time += again.time  # the start's time includes the rerun tried
         if is_success(run.status) and run.value > self._best and run.M is not None:
             self._best, self._order = run.value, pivot_order(run.M)
         return run
+
+    def _should_rerun(self, run) -> bool:
+        """"auto": an SQP run that converged below the best value so far with a location on one of its bounds is
+        run again by IPOPT from the same start, while such reruns pay: as long as at least half of them (counting
+        one prior hit and one prior miss) reached the best value so far.
+
+        The SQP is an active-set method: from many starts of l_bracket (per-piece location bounds) it stops where
+        a location reached its bound (1199.3, 1056.1, 409.0 N/m) while IPOPT's interior path from the same start
+        reaches the best (1425.55 N/m) from 59 of 60 starts; on problems where IPOPT from such a start is no
+        better (the superellipses) the first misses stop the reruns (docs/performance.md)."""
+        if not (is_success(run.status) and math.isfinite(self._best) and run.x is not None
+                and run.value < self._best - BEST_RTOL * max(abs(self._best), self.scale)):
+            return False
+        if (self._rerun_hits + 1) < (self._rerun_misses + 1):
+            return False
+        lo, hi = self.context.lo, self.context.hi
+        return any(min(run.x[i] - lo[i], hi[i] - run.x[i]) <= BOUND_FRACTION * (hi[i] - lo[i])
+                   for i in self._location_index)
 
     def locations(self, run) -> tuple[float | None, ...]:
         """Per finger the location parameter at a run's end point (fixed: the problem's; frame: None)."""
@@ -422,12 +481,20 @@ class Search:
         polished: dict[int, object] = {}
         confirmed: list[float] = []  # IPOPT values of the groups polished so far
         for rank, group in enumerate(groups):
+            if rank > 0 and self.plan.strategy == "adaptive" and min(group) >= self.plan.n_min:
+                # a lower value reached only by extra starts: not polished (measured on the hard problems and
+                # flagship_sliding, 30-40 seeds each: such polishes never improved on the best group's, and
+                # cost 9-35 ms per solve; docs/performance.md)
+                continue
             head = screened[group[0]].value
             tol = BEST_RTOL * max(abs(head), self.scale)
             for n, i in enumerate(group):
                 # below the best group the SQP may have stopped at a stationary point that is no optimum: there
                 # the cold polish (which can climb out) goes first
-                polished[i] = run = self._polish(screened[i], starts[i], cold_first=rank > 0)
+                if i in self.reruns:  # already IPOPT's run from its start
+                    polished[i] = run = screened[i]
+                else:
+                    polished[i] = run = self._polish(screened[i], starts[i], cold_first=rank > 0)
                 if is_success(run.status) and run.value - head > tol:
                     # IPOPT left this SQP end point for a better one (a stationary point of the epigraph NLP that
                     # is not a local optimum): the group's other members are polished too, every requested start
@@ -438,7 +505,7 @@ class Search:
                                  for v in confirmed)
                     confirmed.append(run.value)
                     for j in group[n + 1:]:
-                        if j < self.plan.n_min or not landed:
+                        if (j < self.plan.n_min or not landed) and j not in self.reruns:
                             polished[j] = self._polish(screened[j], starts[j], cold_first=True)
                     break
                 if is_success(run.status):
@@ -469,8 +536,10 @@ class Search:
         # 1e-6: it is recorded at IPOPT's value (otherwise the values would exceed the returned optimum by ~1e-9)
         values = [top if (i not in polished and is_success(r.status) and top < r.value <= top + tol) else r.value
                   for i, r in enumerate(merged)]
-        times = [screened[i].time + (polished[i].time if i in polished else 0.0) for i in range(len(screened))]
-        timings = {"screen": sum(r.time for r in screened), "polish": sum(r.time for r in polished.values())}
+        times = [screened[i].time + (polished[i].time if i in polished and i not in self.reruns else 0.0)
+                 for i in range(len(screened))]
+        timings = {"screen": sum(r.time for r in screened) - self.rerun_time, "rerun": self.rerun_time,
+                   "polish": sum(r.time for i, r in polished.items() if i not in self.reruns)}
         if best is None:  # IPOPT failed from every candidate: its verdict is reported (status, message)
             order = sorted(polished)
             return Outcome(merged, [polished[i] for i in order], None, timings, solve_times=times, index_map=order)
