@@ -416,6 +416,7 @@ class GraspOptimizer:
         self._p_dm: tuple[np.ndarray | None, ca.DM | None] = (None, None)  # the last call's p and its DM
         self._order_index: dict[tuple[int, ...], tuple] = {}  # np.ix_(order, order) per pivot order
         self._lo_dm: tuple[np.ndarray | None, ca.DM | None] = (None, None)  # and its lower bounds of x
+        self._buffers: dict[int, tuple] = {}  # id(Function) -> (Function, its _Buffered or None), see _buffered
 
     def _epigraph_rows(self, order: tuple[int, ...]) -> list:
         """Rows ``M_ab - t delta_ab - (L L^T)_{ij}`` for (a, b) in M's lower triangle, i = pos(a), j = pos(b).
@@ -626,14 +627,21 @@ class GraspOptimizer:
     def _complete_start(self, z: np.ndarray, p: np.ndarray, lo: np.ndarray,
                         order: tuple[int, ...] = _IDENTITY_ORDER) -> np.ndarray:
         """Fill the margin slacks, t0 = lambda_min(M0) - 5 % and L0 = chol((M0 - t0 I)[order, order]) into a start."""
-        p_dm = self._dm_of_p(p)
         if self._margin_slots:
-            last, lo_dm = self._lo_dm
-            out = self._start_point.call({"x": ca.DM(z), "p": p_dm, "lo": lo_dm if lo is last else ca.DM(lo)})
-            x0, M0 = _dm_values(out["x0"]), _dm_matrix(out["M"])
+            buffered = self._buffered(self._start_point)
+            if buffered is not None:
+                inputs = buffered.inputs
+                inputs["x"][:], inputs["p"][:], inputs["lo"][:] = z, p, lo
+            if buffered is not None and buffered():
+                x0, M0 = buffered.outputs["x0"].copy(), buffered.outputs["M"].reshape(3, 3).T.copy()
+            else:
+                p_dm = self._dm_of_p(p)
+                last, lo_dm = self._lo_dm
+                out = self._start_point.call({"x": ca.DM(z), "p": p_dm, "lo": lo_dm if lo is last else ca.DM(lo)})
+                x0, M0 = _dm_values(out["x0"]), _dm_matrix(out["M"])
         else:
             x0 = z.copy()
-            M0 = _dm_matrix(self._aux_M.call({"x": ca.DM(x0), "p": p_dm})["M"])
+            M0 = self._M_at(x0, p)
         M0 = 0.5 * (M0 + M0.T)
         if not np.isfinite(M0).all():
             M0 = np.eye(3)
@@ -647,6 +655,25 @@ class GraspOptimizer:
         x0[self._t_slot] = t0
         x0[self._L_slots] = Lc[self._L_rows, self._L_cols]
         return x0
+
+    def _buffered(self, function) -> _Buffered | None:
+        """The buffered evaluation of ``function`` (made on first use, kept per Function; None where it does not
+        apply: see :meth:`_Buffered.applicable`). Not for concurrent use from several threads."""
+        hit = self._buffers.get(id(function))
+        if hit is not None and hit[0] is function:
+            return hit[1]
+        buffered = _Buffered(function) if _Buffered.applicable(function) else None
+        self._buffers[id(function)] = (function, buffered)
+        return buffered
+
+    def _M_at(self, x: np.ndarray, p: np.ndarray, x_dm: ca.DM | None = None) -> np.ndarray:
+        """M = D H D / s_ref at the NLP point ``x`` (``_aux_M``, buffered where it applies; ``x_dm``: x as a DM)."""
+        buffered = self._buffered(self._aux_M)
+        if buffered is not None:
+            buffered.inputs["x"][:], buffered.inputs["p"][:] = x, p
+            if buffered():
+                return buffered.outputs["M"].reshape(3, 3).T.copy()
+        return _dm_matrix(self._aux_M.call({"x": ca.DM(x) if x_dm is None else x_dm, "p": self._dm_of_p(p)})["M"])
 
     def _dm_of_p(self, p: np.ndarray) -> ca.DM:
         """The DM of the parameter vector ``p`` (the current call's, converted once in :class:`_Context`)."""
@@ -883,6 +910,45 @@ def _traceback_text(exc: BaseException) -> str:
     return "".join(_tb.format_exception(type(exc), exc, exc.__traceback__))
 
 
+class _Buffered:
+    """A CasADi Function evaluated on bound numpy arrays (``Function.buffer``: no DM conversions, ~20 us less per
+    call than a DM call and its output conversions; the same numbers, the same routine). ``inputs[name]`` and
+    ``outputs[name]`` are the bound arrays (nonzeros, column-major); :meth:`evaluate` returns False when the
+    evaluation reports a failure (the caller then repeats the call the ordinary way, for its exception).
+    Only for Functions whose inputs and outputs are all dense."""
+
+    __slots__ = ("function", "buffer", "evaluate", "inputs", "outputs")
+
+    def __init__(self, function: ca.Function) -> None:
+        self.function = function  # kept alive with its buffer
+        fb, evaluate = function.buffer()
+        self.inputs = {n: np.zeros(function.nnz_in(i)) for i, n in enumerate(function.name_in())}
+        self.outputs = {n: np.zeros(function.nnz_out(i)) for i, n in enumerate(function.name_out())}
+        for i, n in enumerate(function.name_in()):
+            fb.set_arg(i, memoryview(self.inputs[n]))
+        for i, n in enumerate(function.name_out()):
+            fb.set_res(i, memoryview(self.outputs[n]))
+        self.buffer, self.evaluate = fb, evaluate
+
+    @staticmethod
+    def applicable(function) -> bool:
+        """True for a real CasADi Function with dense inputs and outputs (anything else: the ordinary call)."""
+        return (isinstance(function, ca.Function)
+                and all(function.sparsity_in(i).is_dense() for i in range(function.n_in()))
+                and all(function.sparsity_out(i).is_dense() for i in range(function.n_out())))
+
+    def __call__(self) -> bool:
+        try:
+            self.evaluate()
+        except SystemError as exc:
+            # an exception raised inside the evaluation (a signal handler's, e.g. KeyboardInterrupt on Ctrl-C
+            # while IPOPT checks for signals): the DM call reports it as NonIpopt_Exception_Thrown, stop the same way
+            if isinstance(exc.__context__, KeyboardInterrupt):
+                raise KeyboardInterrupt("a signal interrupted the IPOPT solve") from exc.__context__
+            raise
+        return self.buffer.ret() == 0
+
+
 class _Run:
     """One nlpsol call: its end point x, multipliers, status, message, iterations, time (s), value (lambda_min of
     the scaled H at x, N/m; NaN if none), violation (max scaled NLP constraint/bound violation), M (D H D / s_ref
@@ -935,18 +1001,34 @@ class _Context:
                     "lbg": opt._cached_dm("lbg", lbg), "ubg": opt._cached_dm("ubg", ubg)}
         opt._p_dm, opt._lo_dm = (p, p_dm), (lo, self._dm["lbx"])
         self.seed, self.t_start = seed, t_start
+        self._lam0 = (0.0, 0.0)  # the initial multipliers (lam_x0, lam_g0): nlpsol's default 0
         self.order_build_time = 0.0
         self.force_bounds: dict[tuple[int, int], tuple[float, float]] | None = None  # see _design_bounds_forces
 
     def run(self, x0: np.ndarray, solver: ca.Function | None = None) -> _Run:
         opt = self.opt
         solver = opt._solver if solver is None else solver
-        inputs = {"x0": ca.DM(x0), **self._dm}
+        buffered = opt._buffered(solver)
+        if buffered is not None:  # the inputs copied into the bound arrays (lam_x0 = lam_g0 = 0: nlpsol's default)
+            inputs = buffered.inputs
+            inputs["x0"][:], inputs["p"][:], inputs["lbx"][:], inputs["ubx"][:] = x0, self.p, self.lo, self.hi
+            inputs["lbg"][:], inputs["ubg"][:] = self.lbg, self.ubg
+            lam_x0, lam_g0 = self._lam0
+            inputs["lam_x0"][:], inputs["lam_g0"][:] = lam_x0, lam_g0
         start = time.perf_counter()
         try:
-            sol = solver(**inputs)
-            elapsed = time.perf_counter() - start  # the IPOPT call only (stats and conversions excluded)
-            stats = solver.stats()
+            if buffered is not None and buffered():
+                elapsed = time.perf_counter() - start  # the nlpsol call only (stats and conversions excluded)
+                stats = buffered.buffer.stats()
+                out = buffered.outputs
+                x, g, lam_g, lam_x, x_dm = out["x"].copy(), out["g"], out["lam_g"].copy(), out["lam_x"].copy(), None
+            else:  # the ordinary call (a solver that is no plain Function, or a failed buffered evaluation)
+                start = time.perf_counter()
+                sol = solver(x0=ca.DM(x0), **self._dm)
+                elapsed = time.perf_counter() - start  # the nlpsol call only (stats and conversions excluded)
+                stats = solver.stats()
+                x, g, lam_g, lam_x, x_dm = _dm_values(sol["x"]), _dm_values(sol["g"]), sol["lam_g"], sol["lam_x"], \
+                    sol["x"]
         except RuntimeError as exc:  # CasADi's (and IPOPT's) errors; anything else is a bug and propagates
             return _Run(None, None, None, Status.ERROR, f"{type(exc).__name__}: {exc}", 0,
                         time.perf_counter() - start, math.nan, math.inf, traceback=_traceback_text(exc))
@@ -956,15 +1038,13 @@ class _Context:
             # Ctrl-C) into this status: the caller asked to stop, so stop instead of running the next start
             raise KeyboardInterrupt("a signal interrupted the IPOPT solve")
         status = STATUS_TABLE.get(message, Status.ERROR)
-        x = _dm_values(sol["x"])
-        g = _dm_values(sol["g"])
         violation = max(
             float(np.maximum(self.lbg - g, g - self.ubg).max(initial=0.0)),
             float(np.maximum(self.lo - x, x - self.hi).max(initial=0.0)),
         )
         value, M = math.nan, None
         if np.isfinite(x).all():
-            M = _dm_matrix(opt._aux_M.call({"x": sol["x"], "p": self._p_dm})["M"])
+            M = opt._M_at(x, self.p, x_dm)
             M = 0.5 * (M + M.T)
             if np.isfinite(M).all():
                 value = float(_eigvalsh(M)[0] * self.sc.s_ref)
@@ -976,14 +1056,15 @@ class _Context:
         if not isinstance(iterations, (int, np.integer)) or not 0 <= iterations <= 10 * self.problem.solver.max_iter:
             iterations = 0  # IPOPT failed before iterating: the counter is garbage
         iterations = int(iterations)
-        run = _Run(x, sol["lam_g"], sol["lam_x"], status, message, iterations, elapsed, value, violation, M)
-        run.x_dm = sol["x"]
+        run = _Run(x, lam_g, lam_x, status, message, iterations, elapsed, value, violation, M)
+        run.x_dm = x_dm
         return run
 
     def with_multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray) -> _Context:
         """This call's numbers with initial multipliers (warm-started IPOPT polish of an SQP end point)."""
         ctx = copy.copy(self)
         ctx._dm = {**self._dm, "lam_x0": ca.DM(lam_x), "lam_g0": ca.DM(lam_g)}
+        ctx._lam0 = (lam_x, lam_g)
         return ctx
 
     def no_start(self, message: str, exc: BaseException | None = None) -> _Run:
