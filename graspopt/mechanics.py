@@ -68,6 +68,15 @@ def is_symbolic(*values: Any) -> bool:
 
 
 def _trig(*values: Any):
+    """(sin, cos) for the values' kind: ``math``'s on plain Python floats/ints (numpy scalars would make every
+    following operation a numpy scalar one, ~3x slower; the same IEEE operations), CasADi's on symbols, numpy's
+    otherwise (arrays, numpy scalars)."""
+    for v in values:
+        kind = type(v)
+        if kind is not float and kind is not int:
+            break
+    else:
+        return math.sin, math.cos
     if is_symbolic(*values):
         return ca.sin, ca.cos
     return np.sin, np.cos
@@ -210,13 +219,27 @@ def load_terms(Fx, Fy, qx, qy, moment):
 def grasp_gradient_hessian(
     contacts: Iterable[Contact] | Sequence[Contact], load: Load | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Grasp totals ``G = G_e + sum G_k``, ``H = H_e + sum H_k`` (eq. (12)) as numpy arrays."""
-    G, H = load_gradient_hessian(load)
+    """Grasp totals ``G = G_e + sum G_k``, ``H = H_e + sum H_k`` (eq. (12)) as numpy arrays.
+
+    Summed entry by entry in scalar arithmetic (plain floats for plain-float contacts: the same additions, in the
+    same order, as summing the arrays of :func:`load_gradient_hessian` and :func:`contact_gradient_hessian`)."""
+    G, H = _load_sums(load)
     for contact in contacts:
-        Gk, Hk = contact_gradient_hessian(contact)
-        G = G + Gk
-        H = H + Hk
-    return G, H
+        if not isinstance(contact, Contact):
+            raise TypeError(f"contact: expected a graspopt Contact, got {type(contact).__name__}")
+        Gk, Hk = contact_terms(*contact_parameters(contact), sliding=contact.mode == "sliding")
+        G = [G[i] + float(Gk[i]) for i in range(3)]
+        H = [[H[i][j] + float(Hk[i][j]) for j in range(3)] for i in range(3)]
+    return np.array(G, dtype=float), np.array(H, dtype=float)
+
+
+def _load_sums(load: Load | None) -> tuple[list[float], list[list[float]]]:
+    """G_e and H_e of :func:`load_gradient_hessian` as lists of floats (the starting point of the grasp's sums)."""
+    if load is None:
+        return [0.0, 0.0, 0.0], [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    (Fx, Fy), (qx, qy) = load.force, load.point
+    G, H = load_terms(float(Fx), float(Fy), float(qx), float(qy), float(load.moment))
+    return [float(g) for g in G], [[float(h) for h in row] for row in H]
 
 
 def contact_hessian_magnitude(contact: Contact) -> np.ndarray:

@@ -49,12 +49,12 @@ from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .keypaths import format_path
 from .mechanics import (
     ContactParameters,
+    _load_sums,
     _w_columns,
     contact_parameters,
     contact_terms,
     friction_direction_terms,
     grasp_gradient_hessian,
-    load_gradient_hessian,
     load_terms,
     sliding_margin,
 )
@@ -882,12 +882,12 @@ def _lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _grasp_gradient(contacts, load) -> np.ndarray:
     """G of :func:`graspopt.mechanics.grasp_gradient_hessian` (the same operations: ``G_e + sum_k W_k f_k``,
     eq. (12)) without H."""
-    G = load_gradient_hessian(load)[0]
+    G = _load_sums(load)[0]
     for contact in contacts:
         v = contact_parameters(contact)
         w1, w2 = _w_columns(v.px, v.py, v.angle)
-        G = G + np.array([w1[i] * v.force_x + w2[i] * v.force_y for i in range(3)], dtype=float)
-    return G
+        G = [G[i] + float(w1[i] * v.force_x + w2[i] * v.force_y) for i in range(3)]
+    return np.array(G, dtype=float)
 
 
 def _dm_values(dm: ca.DM) -> np.ndarray:
