@@ -1106,9 +1106,14 @@ class _Context:
     # ---- contacts from an NLP point
     def design_values(self, x: np.ndarray, x_dm: ca.DM | None = None) -> np.ndarray:
         """Per finger the 10 contact parameters and the location at x (``x_dm``: x as a DM, if at hand)."""
-        values = _dm_matrix(self.opt._unpack.call({"x": ca.DM(x) if x_dm is None else x_dm, "p": self._p_dm})
-                            ["values"])
-        return values.reshape(self.opt._n, 11)
+        opt = self.opt
+        buffered = opt._buffered(opt._unpack)
+        if buffered is not None:
+            buffered.inputs["x"][:], buffered.inputs["p"][:] = x, self.p
+            if buffered():  # the (n, 11) output's nonzeros are column-major
+                return buffered.outputs["values"].reshape(11, opt._n).T.copy()
+        values = _dm_matrix(opt._unpack.call({"x": ca.DM(x) if x_dm is None else x_dm, "p": self._p_dm})["values"])
+        return values.reshape(opt._n, 11)
 
     def contacts(self, x: np.ndarray):
         """Contacts at x, with tiny bound violations clipped, and the equilibrium polished (see docs)."""
