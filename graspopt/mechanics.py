@@ -82,9 +82,10 @@ def _trig(*values: Any):
     return np.sin, np.cos
 
 
-def _w_columns(px, py, theta):
-    """Columns of ``W = [R ; p x R]`` (eq. (15)): two 3-vectors as tuples of scalars."""
-    sin, cos = _trig(px, py, theta)
+def _w_columns(px, py, theta, trig=None):
+    """Columns of ``W = [R ; p x R]`` (eq. (15)): two 3-vectors as tuples of scalars (``trig``: (sin, cos) to use,
+    default :func:`_trig`'s choice)."""
+    sin, cos = _trig(px, py, theta) if trig is None else trig
     c, s = cos(theta), sin(theta)
     # R = [[c, -s], [s, c]]; column j: (R0j, R1j, px R1j - py R0j)
     w1 = (c, s, px * s - py * c)
@@ -92,9 +93,9 @@ def _w_columns(px, py, theta):
     return w1, w2
 
 
-def _stiffness_local(sx, sy, phi):
+def _stiffness_local(sx, sy, phi, trig=None):
     """``S_L = Rot(phi) diag(sx, sy) Rot(phi)^T`` (N/m) as (S11, S12, S22)."""
-    sin, cos = _trig(sx, sy, phi)
+    sin, cos = _trig(sx, sy, phi) if trig is None else trig
     c, s = cos(phi), sin(phi)
     s11 = sx * c * c + sy * s * s
     s22 = sx * s * s + sy * c * c
@@ -131,8 +132,20 @@ def contact_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding=
     Returns:
         ``(G, H)``: G a tuple of 3 scalars, H a 3x3 nested tuple (symmetric).
     """
-    w1, w2 = _w_columns(px, py, theta)
-    s11, s12, s22 = _stiffness_local(sx, sy, phi)
+    args = (px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding)
+    try:
+        return _contact_terms(*args)
+    except (ZeroDivisionError, ValueError, OverflowError):
+        if _trig(px, py, theta)[0] is not math.sin and _trig(sx, sy, phi)[0] is not math.sin:
+            raise  # not the plain-float path: numpy's or CasADi's own error
+        # plain floats where numpy scalars give inf/nan (a zero sliding margin, math.sin(inf)): numpy's
+        # trigonometry as before, so the result (or the error) is the one of numpy scalar arithmetic
+        return _contact_terms(*args, trig=(np.sin, np.cos))
+
+
+def _contact_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding=False, trig=None):
+    w1, w2 = _w_columns(px, py, theta, trig)
+    s11, s12, s22 = _stiffness_local(sx, sy, phi, trig)
     K = kappa_o + kappa_f
     # W S_L = [w1 s11 + w2 s12, w1 s12 + w2 s22]
     a = tuple(w1[i] * s11 + w2[i] * s12 for i in range(3))

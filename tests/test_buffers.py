@@ -224,3 +224,20 @@ def test_trig_of_plain_floats_is_maths_and_equals_numpys():
     # the float path returns floats, an array path arrays
     G, H = mechanics.contact_terms(0.01, 0.02, 0.3, 10.0, 50.0, 400.0, 300.0, 0.2, -1.0, 0.1)
     assert all(type(g) is float for g in G) and all(type(h) is float for row in H for h in row)
+
+
+def test_float_terms_give_numpys_inf_where_a_denominator_is_zero():
+    """A zero sliding margin: numpy scalar arithmetic gave inf/nan there (and a warning), plain floats would raise
+    ZeroDivisionError; the float path falls back to numpy's trigonometry, so the terms are numpy's."""
+    args = (0.01, 0.02, 0.3, 10.0, 50.0, 400.0, 400.0, 0.0, 0.0, 0.0)  # s'22 = s_y + 0 = 400: not zero
+    zero = (0.01, 0.02, 0.3, 10.0, 50.0, 400.0, 0.0, 0.0, 0.0, 0.0)  # s'22 = 0
+    for a in (args, zero):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ref = mechanics._contact_terms(*a, sliding=True, trig=(np.sin, np.cos))
+            got = mechanics.contact_terms(*a, sliding=True)
+        assert np.array_equal(np.array(got[1], dtype=float), np.array(ref[1], dtype=float), equal_nan=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = np.array(mechanics.contact_terms(*zero, sliding=True)[1], dtype=float)
+    assert not np.isfinite(H).all()
+    with pytest.raises(ZeroDivisionError):  # K = kappa_o + kappa_f = 0 raised before as well (plain floats)
+        mechanics.contact_terms(0.01, 0.02, 0.3, 10.0, -10.0, 400.0, 300.0, 0.2, -1.0, 0.1)
