@@ -68,14 +68,24 @@ def is_symbolic(*values: Any) -> bool:
 
 
 def _trig(*values: Any):
+    """(sin, cos) for the values' kind: ``math``'s on plain Python floats/ints (numpy scalars would make every
+    following operation a numpy scalar one, ~3x slower; the same IEEE operations), CasADi's on symbols, numpy's
+    otherwise (arrays, numpy scalars)."""
+    for v in values:
+        kind = type(v)
+        if kind is not float and kind is not int:
+            break
+    else:
+        return math.sin, math.cos
     if is_symbolic(*values):
         return ca.sin, ca.cos
     return np.sin, np.cos
 
 
-def _w_columns(px, py, theta):
-    """Columns of ``W = [R ; p x R]`` (eq. (15)): two 3-vectors as tuples of scalars."""
-    sin, cos = _trig(px, py, theta)
+def _w_columns(px, py, theta, trig=None):
+    """Columns of ``W = [R ; p x R]`` (eq. (15)): two 3-vectors as tuples of scalars (``trig``: (sin, cos) to use,
+    default :func:`_trig`'s choice)."""
+    sin, cos = _trig(px, py, theta) if trig is None else trig
     c, s = cos(theta), sin(theta)
     # R = [[c, -s], [s, c]]; column j: (R0j, R1j, px R1j - py R0j)
     w1 = (c, s, px * s - py * c)
@@ -83,9 +93,9 @@ def _w_columns(px, py, theta):
     return w1, w2
 
 
-def _stiffness_local(sx, sy, phi):
+def _stiffness_local(sx, sy, phi, trig=None):
     """``S_L = Rot(phi) diag(sx, sy) Rot(phi)^T`` (N/m) as (S11, S12, S22)."""
-    sin, cos = _trig(sx, sy, phi)
+    sin, cos = _trig(sx, sy, phi) if trig is None else trig
     c, s = cos(phi), sin(phi)
     s11 = sx * c * c + sy * s * s
     s22 = sx * s * s + sy * c * c
@@ -122,8 +132,20 @@ def contact_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding=
     Returns:
         ``(G, H)``: G a tuple of 3 scalars, H a 3x3 nested tuple (symmetric).
     """
-    w1, w2 = _w_columns(px, py, theta)
-    s11, s12, s22 = _stiffness_local(sx, sy, phi)
+    args = (px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding)
+    try:
+        return _contact_terms(*args)
+    except (ZeroDivisionError, ValueError, OverflowError):
+        if _trig(px, py, theta)[0] is not math.sin and _trig(sx, sy, phi)[0] is not math.sin:
+            raise  # not the plain-float path: numpy's or CasADi's own error
+        # plain floats where numpy scalars give inf/nan (a zero sliding margin, math.sin(inf)): numpy's
+        # trigonometry as before, so the result (or the error) is the one of numpy scalar arithmetic
+        return _contact_terms(*args, trig=(np.sin, np.cos))
+
+
+def _contact_terms(px, py, theta, kappa_o, kappa_f, sx, sy, phi, fx, fy, sliding=False, trig=None):
+    w1, w2 = _w_columns(px, py, theta, trig)
+    s11, s12, s22 = _stiffness_local(sx, sy, phi, trig)
     K = kappa_o + kappa_f
     # W S_L = [w1 s11 + w2 s12, w1 s12 + w2 s22]
     a = tuple(w1[i] * s11 + w2[i] * s12 for i in range(3))
@@ -210,13 +232,27 @@ def load_terms(Fx, Fy, qx, qy, moment):
 def grasp_gradient_hessian(
     contacts: Iterable[Contact] | Sequence[Contact], load: Load | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Grasp totals ``G = G_e + sum G_k``, ``H = H_e + sum H_k`` (eq. (12)) as numpy arrays."""
-    G, H = load_gradient_hessian(load)
+    """Grasp totals ``G = G_e + sum G_k``, ``H = H_e + sum H_k`` (eq. (12)) as numpy arrays.
+
+    Summed entry by entry in scalar arithmetic (plain floats for plain-float contacts: the same additions, in the
+    same order, as summing the arrays of :func:`load_gradient_hessian` and :func:`contact_gradient_hessian`)."""
+    G, H = _load_sums(load)
     for contact in contacts:
-        Gk, Hk = contact_gradient_hessian(contact)
-        G = G + Gk
-        H = H + Hk
-    return G, H
+        if not isinstance(contact, Contact):
+            raise TypeError(f"contact: expected a graspopt Contact, got {type(contact).__name__}")
+        Gk, Hk = contact_terms(*contact_parameters(contact), sliding=contact.mode == "sliding")
+        G = [G[i] + float(Gk[i]) for i in range(3)]
+        H = [[H[i][j] + float(Hk[i][j]) for j in range(3)] for i in range(3)]
+    return np.array(G, dtype=float), np.array(H, dtype=float)
+
+
+def _load_sums(load: Load | None) -> tuple[list[float], list[list[float]]]:
+    """G_e and H_e of :func:`load_gradient_hessian` as lists of floats (the starting point of the grasp's sums)."""
+    if load is None:
+        return [0.0, 0.0, 0.0], [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    (Fx, Fy), (qx, qy) = load.force, load.point
+    G, H = load_terms(float(Fx), float(Fy), float(qx), float(qy), float(load.moment))
+    return [float(g) for g in G], [[float(h) for h in row] for row in H]
 
 
 def contact_hessian_magnitude(contact: Contact) -> np.ndarray:
