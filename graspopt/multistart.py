@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import fastcalls
 from .conventions import Status, is_success
 from .model import GraspInputError
 from .problem import SOLVER_METHODS, SOLVER_STRATEGIES
@@ -154,7 +155,7 @@ def pivot_order(A: np.ndarray) -> tuple[int, ...]:
     the ill-determined entries of L are confined to its trailing block.
     """
     A = 0.5 * (A + A.T)
-    B = A - np.linalg.eigvalsh(A)[0] * np.eye(len(A))
+    B = A - fastcalls.eigvalsh(A)[0] * np.eye(len(A))
     order, remaining = [], list(range(len(A)))
     while remaining:
         k = max(remaining, key=lambda i: B[i, i])
@@ -401,10 +402,10 @@ class Search:
             self._epigraph_slots = (names["t"], [(names[f"L{i}{j}"], i, j) for i in range(3) for j in range(i + 1)])
         t_index, l_slots = self._epigraph_slots
         A = 0.5 * (M + M.T)
-        lam = float(np.linalg.eigvalsh(A)[0])
+        lam = float(fastcalls.eigvalsh(A)[0])
         t0 = lam - RECOMPLETE_DELTA * max(abs(lam), 1e-12)
         try:
-            L = np.linalg.cholesky((A - t0 * np.eye(3))[np.ix_(order, order)])
+            L = fastcalls.cholesky((A - t0 * np.eye(3))[np.ix_(order, order)])
         except np.linalg.LinAlgError:
             return x
         out = x.copy()
