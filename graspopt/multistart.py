@@ -21,6 +21,7 @@ succeeds, then the diagonal-pivoting order :func:`pivot_order` of the best point
 
 from __future__ import annotations
 
+import bisect
 import copy
 import dataclasses
 import math
@@ -155,15 +156,21 @@ def pivot_order(A: np.ndarray) -> tuple[int, ...]:
     the ill-determined entries of L are confined to its trailing block.
     """
     A = 0.5 * (A + A.T)
-    B = A - fastcalls.eigvalsh(A)[0] * np.eye(len(A))
-    order, remaining = [], list(range(len(A)))
+    n = len(A)
+    shift = float(fastcalls.eigvalsh(A)[0])
+    B = A.tolist()  # plain floats: the n x n (3 x 3) elimination costs less than numpy's per-call overhead
+    for i in range(n):
+        B[i][i] -= shift
+    order, remaining = [], list(range(n))
     while remaining:
-        k = max(remaining, key=lambda i: B[i, i])
+        k = max(remaining, key=lambda i: B[i][i])
         order.append(k)
         remaining.remove(k)
-        if B[k, k] > 0:
-            v = B[:, k] / math.sqrt(B[k, k])
-            B = B - np.outer(v, v)
+        pivot = B[k][k]
+        if pivot > 0:
+            root = math.sqrt(pivot)
+            v = [B[i][k] / root for i in range(n)]
+            B = [[B[i][j] - v[i] * v[j] for j in range(n)] for i in range(n)]
     return tuple(order)
 
 
@@ -195,10 +202,11 @@ def cluster_optima(points, *, rtol: float = OPTIMUM_RTOL) -> tuple[LocalOptimum,
     return tuple(LocalOptimum(value=float(v), locations=loc, n_starts=c) for v, loc, c in optima)
 
 
-def _count_distinct(values, rtol: float = OPTIMUM_RTOL) -> int:
-    """How many optima :func:`cluster_optima` makes of these values (the same rule, values only)."""
+def _count_distinct(values, rtol: float = OPTIMUM_RTOL, *, ascending: bool = False) -> int:
+    """How many optima :func:`cluster_optima` makes of these values (the same rule, values only); ``ascending``:
+    ``values`` is a list sorted in ascending order already (the search keeps one, see :meth:`Search.screen`)."""
     count, head = 0, math.nan
-    for value in sorted(values, reverse=True):
+    for value in (reversed(values) if ascending else sorted(values, reverse=True)):
         if not (count and abs(value - head) <= rtol * max(abs(value), abs(head))):
             count, head = count + 1, value
     return count
@@ -353,21 +361,29 @@ class Search:
         """Run starts with ``method`` until the plan's stopping rule or budget says stop."""
         plan, runs = self.plan, []
         total = plan.n_min
+        # kept up to date run by run, so that a check of the stopping rule costs no scan of every run: the values
+        # of the successful runs (sorted ascending; the distinct values only, no locations needed to count them)
+        # and the runs stopped by their iteration limit (the candidates of _crawling)
+        ok: list[float] = []
+        limited: list = []
         while True:
             for z in self.starts(total)[len(runs):]:
-                runs.append(self._run_start(z, method))
+                run = self._run_start(z, method)
+                runs.append(run)
+                if is_success(run.status) and math.isfinite(run.value) and run.x is not None:
+                    bisect.insort(ok, run.value)
+                elif run.status == Status.ITERATION_LIMIT:
+                    limited.append(run)
                 if self.progress is not None:
                     self.progress(len(runs), total)
             if len(runs) >= plan.budget:
                 return runs
-            # the distinct values only (no locations needed to count them): cheap at every batch
-            ok = [r.value for r in runs if is_success(r.status) and math.isfinite(r.value) and r.x is not None]
             # an SQP run stopped by its iteration limit just below the best value (BFGS crawling at a degenerate
             # optimum: half the starts of problems/hard/ellipse_four_mixed.toml) is one more sample of the best
             # basin: it counts as a start that reached an optimum already seen
-            top = max(ok, default=math.nan)
-            near = sum(1 for r in runs if self._crawling(r, top)) if ok else 0
-            unseen = estimated_unseen(len(ok) + near, _count_distinct(ok))
+            top = ok[-1] if ok else math.nan
+            near = sum(1 for r in limited if self._crawling(r, top)) if ok else 0
+            unseen = estimated_unseen(len(ok) + near, _count_distinct(ok, ascending=True))
             if unseen < plan.unseen or (len(runs) == plan.n_min and math.isinf(unseen)):
                 # enough starts; or too few requested to estimate anything (a study or sweep asking for one or
                 # two starts per case): exactly those
