@@ -147,6 +147,8 @@ class SQPOptions:
 
 
 DEFAULT_SQP = SQPOptions()
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
 
 
 def pivot_order(A: np.ndarray) -> tuple[int, ...]:
@@ -420,8 +422,10 @@ class Search:
         A = 0.5 * (M + M.T)
         lam = float(fastcalls.eigvalsh(A)[0])
         t0 = lam - RECOMPLETE_DELTA * max(abs(lam), 1e-12)
+        shifted = A - t0 * _EYE3
+        perm = list(order)
         try:
-            L = fastcalls.cholesky((A - t0 * np.eye(3))[np.ix_(order, order)])
+            L = fastcalls.cholesky(shifted[perm][:, perm])
         except np.linalg.LinAlgError:
             return x
         out = x.copy()
