@@ -489,7 +489,8 @@ def plot_grasp(grasp, *, shape=None, load=_REQUIRED, ax: Axes | None = None, leg
             of the local object circles (curvature kappa_o, eq. (3)) are drawn at the contacts.
         load: external :class:`Load` (None: no load); default the result's; required for bare contacts.
         ax: axes to draw into; a new figure when None.
-        legend, scale_bar: draw a legend (right of the axes in a new figure, inside given axes), a length
+        legend, scale_bar: draw a legend (right of the axes: a figure legend in a new figure, an axes legend
+            anchored outside given axes, which a constrained or tight layout makes room for), a length
             scale bar and a force scale bar.
         units: "auto" (mm for objects under 1 m), "m" or "mm": the unit of the tick labels and scale bar. The
             drawn data stay in metres.
@@ -620,8 +621,9 @@ def plot_grasp(grasp, *, shape=None, load=_REQUIRED, ax: Axes | None = None, leg
         _add_force_bar(ax, force_scale, f_max, unit)
     if legend and own_figure:  # constrained layout makes room for a figure legend, not for an axes one
         fig.legend(handles=handles, loc="outside right upper", fontsize=7.5)
-    elif legend:  # the caller's axes: stay inside them
-        ax.legend(handles=handles, loc="best", fontsize=6.5, framealpha=0.85, frameon=True)
+    elif legend:  # the caller's axes: right of them (as the charts' legends), never over the object or arrows
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=6.5,
+                  frameon=False)
     return fig
 
 

@@ -330,6 +330,32 @@ def test_grasp_accepts_result_like_object_and_axes(tmp_path):
     write_png(fig, tmp_path / "grasp_in_axes.png")
 
 
+def test_grasp_legend_in_caller_axes_covers_nothing_drawn(tmp_path):
+    """In the caller's axes (here a grid of two, constrained layout) the legend lies right of the axes: its box
+    overlaps neither the data area (the object, springs, arrows) nor the other axes, and stays in the figure."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    shape, contacts = ellipse_grasp()
+    load = Load(force=(0.0, -1.0), point=(0.0, 0.01))
+    result = SimpleNamespace(contacts=tuple(contacts), problem=SimpleNamespace(shape=shape, load=load),
+                             characteristic_length=0.04)
+    fig = Figure(figsize=(9, 4), layout="constrained")
+    left, right = fig.subplots(1, 2)
+    plot_grasp(result, ax=left)
+    plot_grasp(result, ax=right)
+    FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for ax in (left, right):
+        box = ax.get_legend().get_window_extent(renderer)
+        assert not box.overlaps(ax.get_window_extent(renderer))
+        outline = by_gid(ax, "outline-0").get_window_extent(renderer)
+        assert not box.overlaps(outline)
+    assert not left.get_legend().get_window_extent(renderer).overlaps(right.get_window_extent(renderer))
+    check_layout(fig)
+    write_png(fig, tmp_path / "grasp_legends_in_axes.png")
+
+
 def test_bad_inputs_name_the_field():
     contacts = block_contacts()
     with pytest.raises(GraspInputError, match=r"contacts\[1\]"):
