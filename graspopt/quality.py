@@ -13,11 +13,17 @@ characteristic length L_c in m).
   (every normal force at most 1).
 
 The grasp is in force closure when the origin lies strictly inside the hull (the primitive wrenches positively
-span R^3); both metrics are 0 otherwise. Hulls are computed by qhull (``scipy.spatial.ConvexHull``).
+span R^3); both metrics are 0 otherwise. Small wrench sets (at most ``FAST_MAX_WRENCHES`` primitive wrenches)
+take a fast path without qhull: the ball radius is the smallest support value over every candidate facet normal
+(the cross products of triples for Q1, of summands' edges for Q-infinity); larger sets and the cases the fast path
+cannot decide with a clear margin go to qhull (``scipy.spatial.ConvexHull``), the reference the tests check it
+against.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -28,10 +34,15 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .model import GraspInputError, _finite_scalar
 
-__all__ = ["GraspQuality", "grasp_quality", "primitive_wrenches", "CLOSURE_TOLERANCE"]
+__all__ = ["GraspQuality", "grasp_quality", "primitive_wrenches", "CLOSURE_TOLERANCE", "FAST_MAX_WRENCHES"]
 
 #: the origin is strictly inside a hull when its distance to every facet exceeds this (dimensionless wrench units)
 CLOSURE_TOLERANCE = 1e-10
+#: wrench sets up to this many rows take the fast path (no qhull); larger ones go to qhull
+FAST_MAX_WRENCHES = 12
+#: the fast path decides a threshold comparison (closure, Q-infinity > 0) only outside this factor of the threshold
+_MARGIN = 2.0
+_EPS = float(np.finfo(float).eps)
 
 
 @dataclass(frozen=True)
@@ -158,15 +169,133 @@ def grasp_quality(contacts: Sequence[Any], friction: Any, *, characteristic_leng
     """Force closure, Ferrari-Canny Q1 and Q-infinity of the contacts (moments scaled by L_c in m).
 
     A sliding contact contributes its normal only, whatever its coefficient. Degenerate wrench sets (rank < 3,
-    or fewer than 4 primitive wrenches) are not in force closure and have both metrics 0.
+    or fewer than 4 primitive wrenches) are not in force closure and have both metrics 0. Up to
+    ``FAST_MAX_WRENCHES`` primitive wrenches the hulls are not built (see :func:`_fast_quality`); the values are
+    those of the qhull path to rounding.
     """
     wrenches, owner = primitive_wrenches(contacts, friction, characteristic_length=characteristic_length)
-    scale = float(np.abs(wrenches).max())
-    rank = int(np.linalg.matrix_rank(wrenches, tol=1e-12 * scale))
-    q1 = _ball_radius(wrenches) if rank == 3 else 0.0
-    qinf = _ball_radius(_minkowski_vertices(wrenches, owner, len(contacts))) if q1 > 0.0 else 0.0
+    fast = _fast_quality(wrenches, owner, len(contacts)) if len(wrenches) <= FAST_MAX_WRENCHES else None
+    rank, q1, qinf = fast if fast is not None else _qhull_quality(wrenches, owner, len(contacts))
     wrenches.setflags(write=False)
     return GraspQuality(force_closure=q1 > 0.0, epsilon_l1=q1, epsilon_linf=qinf, wrenches=wrenches,
                         finger_of_wrench=owner, grasp_matrix_rank=rank,
                         characteristic_length=float(characteristic_length))
 
+
+def _matrix_rank(wrenches: np.ndarray) -> int:
+    """Rank of the primitive wrenches (singular values above 1e-12 times the largest component)."""
+    return int(np.linalg.matrix_rank(wrenches, tol=1e-12 * float(np.abs(wrenches).max())))
+
+
+def _qhull_quality(wrenches: np.ndarray, owner: tuple[int, ...], n: int) -> tuple[int, float, float]:
+    """(rank, Q1, Q-infinity) with qhull hulls: the reference path, and the path for large wrench sets."""
+    rank = _matrix_rank(wrenches)
+    q1 = _ball_radius(wrenches) if rank == 3 else 0.0
+    qinf = _ball_radius(_minkowski_vertices(wrenches, owner, n)) if q1 > 0.0 else 0.0
+    return rank, q1, qinf
+
+
+#: rows appended to the wrenches: the origin, then the unit axes (candidate directions e_x = e_y x e_z, ...)
+_TAIL = np.vstack([np.zeros(3), np.eye(3)])
+#: (cross, factor, point) -> component: N_c = a_(c+1) b_(c+2) - a_(c+2) b_(c+1)
+_COMPONENTS = np.array([[[1, 2, 0], [2, 0, 1]], [[2, 0, 1], [1, 2, 0]]], dtype=np.intp)
+#: added to every support value and normal length so that an exactly zero normal (collinear points, parallel
+#: edges) gives the ratio _DEGENERATE_RATIO, larger than any radius (<= the number of fingers, see below)
+_TINY = 1e-300
+_DEGENERATE_RATIO = 1e6
+
+
+@functools.lru_cache(maxsize=256)
+def _layout(owner: tuple[int, ...]) -> tuple[np.ndarray, int, np.ndarray]:
+    """Candidate facet normals of the fast path as index arrays, for wrenches owned by fingers ``owner``.
+
+    The rows are the m wrenches followed by ``_TAIL`` (origin at row m, the unit axes after it). Every
+    candidate is a cross product ``(X[h_a] - X[t_a]) x (X[h_b] - X[t_b])``, listed in both orders (both
+    signs). Returns the index array ``(2, 2, 2, 3, C)`` into the flattened rows (term of the cross product,
+    factor, head/tail, component, candidate), the number of Q1 candidates (first; every triple of wrenches),
+    and the rows of each finger's summand ``conv({0, w_k1[, w_k2]})`` padded with the origin, shape (n, 3).
+    The Q-infinity candidates are the pairs of summand edges (``w_k1``, ``w_k2``, ``w_k2 - w_k1``) from two
+    fingers, one pair per triangle (its plane), and the unit axes (their supports give the largest component).
+    """
+    m = len(owner)
+    zero, ex, ey, ez = m, m + 1, m + 2, m + 3
+    pairs = [((j, i), (k, i)) for i, j, k in itertools.combinations(range(m), 3)] if m >= 4 else []
+    rows: dict[int, list[int]] = {}
+    for j, k in enumerate(owner):
+        rows.setdefault(k, []).append(j)
+    pad, edges = [], []
+    for k in sorted(rows):
+        own = rows[k]
+        pad.append(own + [zero] * (3 - len(own)))
+        finger_edges = [(own[0], zero)] if len(own) == 1 else [(own[0], zero), (own[1], zero), (own[1], own[0])]
+        edges += [(k, edge) for edge in finger_edges]
+    minkowski = [(e, h) for (f, e), (g, h) in itertools.combinations(edges, 2)
+                 if f != g or (e[1] == zero and h[1] == zero)]
+    axes = [((ey, zero), (ez, zero)), ((ez, zero), (ex, zero)), ((ex, zero), (ey, zero))]
+    both = [(a, b) if sign else (b, a) for group in (pairs, minkowski, axes) for sign in (1, 0) for a, b in group]
+    n_q1 = 2 * len(pairs)
+    rows_of = np.array([[a[0], a[1], b[0], b[1]] for a, b in both], dtype=np.intp).T.reshape(2, 2, 1, -1)
+    index = 3 * rows_of[None, :, :, :, :] + _COMPONENTS[:, :, None, :, None]  # (term, factor, point, comp, C)
+    index = np.broadcast_to(index, (2, 2, 2, 3, len(both))).copy()
+    return index, n_q1, np.array(pad, dtype=np.intp)
+
+
+def _surely_full_rank(wrenches: np.ndarray, scale: float) -> bool:
+    """True when the smallest singular value of the wrenches is surely above twice the rank tolerance
+    1e-12 * scale (so numpy's SVD rank is 3): lambda_min(W^T W) >= 4 det / trace^2, with the rounding of the
+    Gram matrix and of its determinant bounded by 100 m eps trace^3."""
+    (a, b, c), (_, d, e), (_, _, f) = (wrenches.T @ wrenches).tolist()
+    det = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)
+    trace = a + d + f
+    tol = 2e-12 * scale
+    return det > tol * tol * trace * trace + 100.0 * len(wrenches) * _EPS * trace**3
+
+
+def _fast_quality(wrenches: np.ndarray, owner: tuple[int, ...], n: int) -> tuple[int, float, float] | None:
+    """(rank, Q1, Q-infinity) without building hulls, or None to leave the case to qhull.
+
+    The radius of the largest origin-centred ball in a polytope P containing the origin is the minimum of its
+    support function ``h(u) = max_{x in P} u . x`` over unit directions u, reached at the nearest facet's normal;
+    any other direction gives ``h(u) >= radius``. So the minimum over a finite set of directions that contains
+    every facet normal is the radius, and no facet test is needed:
+
+    - Q1, ``P = conv(W)``: every facet holds three affinely independent wrenches, so the normals of all triples
+      ``(w_j - w_i) x (w_k - w_i)`` (both signs) contain the facet normals. ``h(u) = max_i w_i . u``. If the
+      origin is not inside, some facet has ``h < 0`` and the minimum is <= 0 (no closure).
+    - Q-infinity, ``P = sum_k conv({0} + W_k)``: a facet of a Minkowski sum is a sum of faces of the summands
+      whose edges span it, so its normal is the cross product of two edges of the summands (of one triangle, or
+      of two fingers). ``h(u) = sum_k max(0, max_j w_kj . u)``.
+
+    Closure, and Q-infinity > 0, are decided only when the radius is outside a factor ``_MARGIN`` of the
+    threshold (``CLOSURE_TOLERANCE`` times the largest component of the set, as the qhull path uses): there the
+    two paths agree whatever their rounding. The rank is 3 in closure (the ball of radius Q1 bounds every
+    singular value from below); otherwise it comes from the Gram determinant when that is conclusive, else from
+    the SVD as on the qhull path.
+    """
+    scale = float(np.abs(wrenches).max())
+    if not math.isfinite(scale):
+        return None
+    m = len(wrenches)
+    if m < 4:
+        return (3 if _surely_full_rank(wrenches, scale) else _matrix_rank(wrenches)), 0.0, 0.0
+    index, n_q1, pad = _layout(owner)
+    rows = np.concatenate((wrenches, _TAIL))
+    factors = rows.ravel()[index]
+    factors = factors[:, :, 0] - factors[:, :, 1]
+    terms = factors[:, 0] * factors[:, 1]
+    normals = terms[0] - terms[1]
+    norm = np.sqrt(np.einsum("ij,ij->j", normals, normals)) + _TINY
+    support = rows[: m + 1] @ normals
+    radius = float(((support[:m, :n_q1].max(axis=0) + _DEGENERATE_RATIO * _TINY) / norm[:n_q1]).min())
+    threshold = CLOSURE_TOLERANCE * scale
+    if threshold / _MARGIN < radius < threshold * _MARGIN or math.isnan(radius):
+        return None
+    if radius <= threshold:
+        return (3 if _surely_full_rank(wrenches, scale) else _matrix_rank(wrenches)), 0.0, 0.0
+    q1 = radius
+    summed = support[:, n_q1:][pad].max(axis=1).sum(axis=0)  # h(u) of the Minkowski sum
+    radius = float(((summed + _DEGENERATE_RATIO * _TINY) / norm[n_q1:]).min())
+    threshold = CLOSURE_TOLERANCE * float(summed[-6:].max())  # the largest |component| of the sum's vertices
+    if threshold / _MARGIN < radius < threshold * _MARGIN or math.isnan(radius):
+        return 3, q1, _ball_radius(_minkowski_vertices(wrenches, owner, n))
+    return 3, q1, radius if radius > threshold else 0.0
