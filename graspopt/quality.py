@@ -200,7 +200,8 @@ _TAIL = np.vstack([np.zeros(3), np.eye(3)])
 #: (cross, factor, point) -> component: N_c = a_(c+1) b_(c+2) - a_(c+2) b_(c+1)
 _COMPONENTS = np.array([[[1, 2, 0], [2, 0, 1]], [[2, 0, 1], [1, 2, 0]]], dtype=np.intp)
 #: added to every support value and normal length so that an exactly zero normal (collinear points, parallel
-#: edges) gives the ratio _DEGENERATE_RATIO, larger than any radius (<= the number of fingers, see below)
+#: edges) gives the ratio _DEGENERATE_RATIO, larger than any radius: Q1 <= h(e_x) <= 1 (unit forces) and
+#: Q-infinity <= the number of fingers
 _TINY = 1e-300
 _DEGENERATE_RATIO = 1e6
 
@@ -290,7 +291,7 @@ def _fast_quality(wrenches: np.ndarray, owner: tuple[int, ...], n: int) -> tuple
     threshold = CLOSURE_TOLERANCE * scale
     if threshold / _MARGIN < radius < threshold * _MARGIN or math.isnan(radius):
         return None
-    if radius <= threshold:
+    if radius <= threshold or radius > 2.0:  # Q1 <= h(e_x) <= 1: above, every triple was collinear (no interior)
         return (3 if _surely_full_rank(wrenches, scale) else _matrix_rank(wrenches)), 0.0, 0.0
     q1 = radius
     summed = support[:, n_q1:][pad].max(axis=1).sum(axis=0)  # h(u) of the Minkowski sum
