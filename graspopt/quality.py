@@ -81,6 +81,11 @@ class GraspQuality:
 
 
 def _frictions(friction: Any, n: int) -> list[float]:
+    if type(friction) is float and 0.0 <= friction < math.inf:  # the common cases first: plain valid floats
+        return [friction] * n
+    if type(friction) in (list, tuple) and len(friction) == n and all(
+            type(mu) is float and 0.0 <= mu < math.inf for mu in friction):
+        return list(friction)
     if isinstance(friction, (str, bytes)):
         raise GraspInputError("friction", friction, "expected a coefficient >= 0 or one per finger")
     if isinstance(friction, Sequence) or isinstance(friction, np.ndarray):
@@ -106,27 +111,36 @@ def primitive_wrenches(contacts: Sequence[Any], friction: Any, *,
     ``contacts`` are :class:`graspopt.Contact` (or objects with ``position``, ``angle`` and ``mode``);
     ``friction`` is one coefficient mu >= 0 for all fingers or a sequence with one per finger.
     """
-    if isinstance(contacts, (str, bytes)) or not isinstance(contacts, Sequence):
+    if type(contacts) not in (list, tuple) and (isinstance(contacts, (str, bytes))
+                                                or not isinstance(contacts, Sequence)):
         raise GraspInputError("contacts", contacts, "expected a sequence of contacts")
     if len(contacts) == 0:
         raise GraspInputError("contacts", contacts, "at least one contact is needed")
-    lc = _finite_scalar("characteristic_length", characteristic_length)
-    if not lc > 0:
-        raise GraspInputError("characteristic_length", lc, "must be > 0 (m)")
+    lc = characteristic_length
+    if not (type(lc) is float and 0.0 < lc < math.inf):  # the common case first: a plain valid float
+        lc = _finite_scalar("characteristic_length", characteristic_length)
+        if not lc > 0:
+            raise GraspInputError("characteristic_length", lc, "must be > 0 (m)")
     mus = _frictions(friction, len(contacts))
-    rows, owner = [], []
+    rows: list[float] = []
+    owner: list[int] = []
+    cos, sin = math.cos, math.sin
     for k, (contact, mu) in enumerate(zip(contacts, mus, strict=True)):
         try:
             (px, py), theta, mode = contact.position, float(contact.angle), contact.mode
         except (AttributeError, TypeError, ValueError):
             raise GraspInputError(f"contacts[{k}]", contact,
                                   "expected a Contact (position, angle, mode)") from None
-        beta = 0.0 if (mode == "sliding" or mu == 0.0) else math.atan(mu)
-        for edge in ((0.0,) if beta == 0.0 else (beta, -beta)):
-            fx, fy = math.cos(theta + edge), math.sin(theta + edge)
-            rows.append((fx, fy, (px * fy - py * fx) / lc))
+        if mode == "sliding" or mu == 0.0:
+            fx, fy = cos(theta), sin(theta)
+            rows += (fx, fy, (px * fy - py * fx) / lc)
             owner.append(k)
-    return np.array(rows, dtype=float), tuple(owner)
+        else:
+            beta = math.atan(mu)
+            fx, fy, gx, gy = cos(theta + beta), sin(theta + beta), cos(theta - beta), sin(theta - beta)
+            rows += (fx, fy, (px * fy - py * fx) / lc, gx, gy, (px * gy - py * gx) / lc)
+            owner += (k, k)
+    return np.array(rows, dtype=float).reshape(-1, 3), tuple(owner)
 
 
 def _ball_radius(points: np.ndarray) -> float:
@@ -197,7 +211,7 @@ def _qhull_quality(wrenches: np.ndarray, owner: tuple[int, ...], n: int) -> tupl
 
 #: rows appended to the wrenches: the origin, then the unit axes (candidate directions e_x = e_y x e_z, ...)
 _TAIL = np.vstack([np.zeros(3), np.eye(3)])
-#: (cross, factor, point) -> component: N_c = a_(c+1) b_(c+2) - a_(c+2) b_(c+1)
+#: (factor, term) -> component: N_c = a_(c+1) b_(c+2) - a_(c+2) b_(c+1)
 _COMPONENTS = np.array([[[1, 2, 0], [2, 0, 1]], [[2, 0, 1], [1, 2, 0]]], dtype=np.intp)
 #: added to every support value and normal length so that an exactly zero normal (collinear points, parallel
 #: edges) gives the ratio _DEGENERATE_RATIO, larger than any radius: Q1 <= h(e_x) <= 1 (unit forces) and
@@ -208,19 +222,24 @@ _DEGENERATE_RATIO = 1e6
 
 @functools.lru_cache(maxsize=256)
 def _layout(owner: tuple[int, ...]) -> tuple[np.ndarray, int, np.ndarray]:
-    """Candidate facet normals of the fast path as index arrays, for wrenches owned by fingers ``owner``.
+    """Candidate facet normals of the fast path as index arrays, for m >= 4 wrenches owned by fingers ``owner``.
 
-    The rows are the m wrenches followed by ``_TAIL`` (origin at row m, the unit axes after it). Every
+    The rows X are the m wrenches followed by ``_TAIL`` (the origin at row m, the unit axes after it). Every
     candidate is a cross product ``(X[h_a] - X[t_a]) x (X[h_b] - X[t_b])``, listed in both orders (both
-    signs). Returns the index array ``(2, 2, 2, 3, C)`` into the flattened rows (term of the cross product,
-    factor, head/tail, component, candidate), the number of Q1 candidates (first; every triple of wrenches),
-    and the rows of each finger's summand ``conv({0, w_k1[, w_k2]})`` padded with the origin, shape (n, 3).
-    The Q-infinity candidates are the pairs of summand edges (``w_k1``, ``w_k2``, ``w_k2 - w_k1``) from two
-    fingers, one pair per triangle (its plane), and the unit axes (their supports give the largest component).
+    signs). Returns
+
+    - the index array ``(2, 2, 2, 3, C)`` into the flattened rows (head/tail, factor, term of the cross
+      product, component, candidate; outer axes first, so that each step works on contiguous halves);
+    - the number of Q1 candidates, which come first: the normals of every triple of wrenches, then the six
+      unit axes ``+-e_x = +-(e_y x e_z)``, ... (their supports give the largest |component|). The Q-infinity
+      candidates follow: the pairs of summand edges (``w_k1``, ``w_k2``, ``w_k2 - w_k1``) from two fingers, one
+      pair per triangle (its plane), then the six unit axes again;
+    - the rows of each finger's summand ``conv({0, w_k1[, w_k2]})`` padded with the origin, shape (3, n)
+      (slot, finger).
     """
     m = len(owner)
     zero, ex, ey, ez = m, m + 1, m + 2, m + 3
-    pairs = [((j, i), (k, i)) for i, j, k in itertools.combinations(range(m), 3)] if m >= 4 else []
+    triples = [((j, i), (k, i)) for i, j, k in itertools.combinations(range(m), 3)]
     rows: dict[int, list[int]] = {}
     for j, k in enumerate(owner):
         rows.setdefault(k, []).append(j)
@@ -233,12 +252,12 @@ def _layout(owner: tuple[int, ...]) -> tuple[np.ndarray, int, np.ndarray]:
     minkowski = [(e, h) for (f, e), (g, h) in itertools.combinations(edges, 2)
                  if f != g or (e[1] == zero and h[1] == zero)]
     axes = [((ey, zero), (ez, zero)), ((ez, zero), (ex, zero)), ((ex, zero), (ey, zero))]
-    both = [(a, b) if sign else (b, a) for group in (pairs, minkowski, axes) for sign in (1, 0) for a, b in group]
-    n_q1 = 2 * len(pairs)
-    rows_of = np.array([[a[0], a[1], b[0], b[1]] for a, b in both], dtype=np.intp).T.reshape(2, 2, 1, -1)
-    index = 3 * rows_of[None, :, :, :, :] + _COMPONENTS[:, :, None, :, None]  # (term, factor, point, comp, C)
+    both = [(a, b) if sign else (b, a) for group in (triples, axes, minkowski, axes) for sign in (1, 0)
+            for a, b in group]
+    rows_of = np.array([[a[0], b[0], a[1], b[1]] for a, b in both], dtype=np.intp).T.reshape(2, 2, 1, 1, -1)
+    index = 3 * rows_of + _COMPONENTS[None, :, :, :, None]  # (point, factor, term, component, candidate)
     index = np.broadcast_to(index, (2, 2, 2, 3, len(both))).copy()
-    return index, n_q1, np.array(pad, dtype=np.intp)
+    return index, 2 * (len(triples) + len(axes)), np.array(pad, dtype=np.intp).T.copy()
 
 
 def _surely_full_rank(wrenches: np.ndarray, scale: float) -> bool:
@@ -273,30 +292,39 @@ def _fast_quality(wrenches: np.ndarray, owner: tuple[int, ...], n: int) -> tuple
     singular value from below); otherwise it comes from the Gram determinant when that is conclusive, else from
     the SVD as on the qhull path.
     """
-    scale = float(np.abs(wrenches).max())
-    if not math.isfinite(scale):
-        return None
     m = len(wrenches)
-    if m < 4:
+    if m < 4:  # no interior: Q1 = 0 (as on the qhull path)
+        scale = float(np.abs(wrenches).max())
+        if not math.isfinite(scale):
+            return None
         return (3 if _surely_full_rank(wrenches, scale) else _matrix_rank(wrenches)), 0.0, 0.0
+    flat = wrenches.ravel()
+    if not math.isfinite(float(flat @ flat)):  # an overflowed moment (or a huge one): left to qhull
+        return None
     index, n_q1, pad = _layout(owner)
     rows = np.concatenate((wrenches, _TAIL))
-    factors = rows.ravel()[index]
-    factors = factors[:, :, 0] - factors[:, :, 1]
-    terms = factors[:, 0] * factors[:, 1]
+    points = rows.ravel()[index]
+    factors = points[0] - points[1]  # the edge vectors a, b (rotated components), (2, 2, 3, C)
+    terms = factors[0] * factors[1]
     normals = terms[0] - terms[1]
-    norm = np.sqrt(np.einsum("ij,ij->j", normals, normals)) + _TINY
-    support = rows[: m + 1] @ normals
-    radius = float(((support[:m, :n_q1].max(axis=0) + _DEGENERATE_RATIO * _TINY) / norm[:n_q1]).min())
+    norm = np.hypot(np.hypot(normals[0], normals[1]), normals[2]) + _TINY
+    # max(0, max_j w_kj . u) per finger (the padding rows are the origin), shape (n, C)
+    per_finger = (rows[pad.ravel()] @ normals).reshape(3, n, -1).max(axis=0)
+    support = np.empty(len(norm))
+    per_finger[:, :n_q1].max(axis=0, out=support[:n_q1])  # max(0, h(u)) of conv(W)
+    per_finger[:, n_q1:].sum(axis=0, out=support[n_q1:])  # h(u) of the Minkowski sum
+    ratio = (support + _DEGENERATE_RATIO * _TINY) / norm
+    scale = float(support[n_q1 - 6:n_q1].max())  # the largest |component| of the wrenches
+    # with the origin among the points, the minimum is 0 rather than negative when the origin is outside
+    radius = float(ratio[:n_q1 - 6].min())
     threshold = CLOSURE_TOLERANCE * scale
     if threshold / _MARGIN < radius < threshold * _MARGIN or math.isnan(radius):
         return None
     if radius <= threshold or radius > 2.0:  # Q1 <= h(e_x) <= 1: above, every triple was collinear (no interior)
         return (3 if _surely_full_rank(wrenches, scale) else _matrix_rank(wrenches)), 0.0, 0.0
     q1 = radius
-    summed = support[:, n_q1:][pad].max(axis=1).sum(axis=0)  # h(u) of the Minkowski sum
-    radius = float(((summed + _DEGENERATE_RATIO * _TINY) / norm[n_q1:]).min())
-    threshold = CLOSURE_TOLERANCE * float(summed[-6:].max())  # the largest |component| of the sum's vertices
+    radius = float(ratio[n_q1:].min())
+    threshold = CLOSURE_TOLERANCE * float(support[-6:].max())  # the largest |component| of the sum's vertices
     if threshold / _MARGIN < radius < threshold * _MARGIN or math.isnan(radius):
         return 3, q1, _ball_radius(_minkowski_vertices(wrenches, owner, n))
     return 3, q1, radius if radius > threshold else 0.0
