@@ -39,7 +39,7 @@ __all__ = ["GraspQuality", "grasp_quality", "primitive_wrenches", "CLOSURE_TOLER
 #: the origin is strictly inside a hull when its distance to every facet exceeds this (dimensionless wrench units)
 CLOSURE_TOLERANCE = 1e-10
 #: wrench sets up to this many rows take the fast path (no qhull); larger ones go to qhull
-FAST_MAX_WRENCHES = 12
+FAST_MAX_WRENCHES = 16
 #: the fast path decides a threshold comparison (closure, Q-infinity > 0) only outside this factor of the threshold
 _MARGIN = 2.0
 _EPS = float(np.finfo(float).eps)

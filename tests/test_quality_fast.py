@@ -3,6 +3,7 @@ qhull path (the reference) over random and degenerate planar grasps, and against
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -81,7 +82,7 @@ def assert_same(fast, ref):
 
 
 @settings(max_examples=400, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), family=st.sampled_from(FAMILIES), n=st.integers(1, 6),
+@given(seed=st.integers(0, 2**32 - 1), family=st.sampled_from(FAMILIES), n=st.integers(1, 8),
        perturbation=st.none() | st.floats(-13, -4).map(lambda e: 10.0**e))
 def test_the_fast_path_equals_the_qhull_path(seed, family, n, perturbation):
     contacts, mus, lc = random_case(np.random.default_rng(seed), family, n, perturbation)
@@ -107,7 +108,7 @@ def test_the_fast_path_decides_almost_every_case_and_both_verdicts():
     total = 0
     for family in FAMILIES:
         for _ in range(150):
-            contacts, mus, lc = random_case(rng, family, int(rng.integers(1, 7)), None)
+            contacts, mus, lc = random_case(rng, family, int(rng.integers(1, 9)), None)
             wrenches, owner = primitive_wrenches(contacts, mus, characteristic_length=lc)
             fast = _fast_quality(wrenches, owner, len(contacts))
             total += 1
@@ -120,15 +121,15 @@ def test_the_fast_path_decides_almost_every_case_and_both_verdicts():
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_seven_or_more_frictional_fingers_take_the_qhull_path(seed, monkeypatch):
+def test_nine_or_more_frictional_fingers_take_the_qhull_path(seed, monkeypatch):
     rng = np.random.default_rng(seed)
-    fingers = on_disk(np.sort(rng.uniform(0, 2 * math.pi, 7)))
+    fingers = on_disk(np.sort(rng.uniform(0, 2 * math.pi, 9)))
     calls = []
     monkeypatch.setattr(quality, "_fast_quality", lambda *args: calls.append(args))
     q = grasp_quality(fingers, 0.4, characteristic_length=R)
-    assert calls == []  # 14 wrenches > FAST_MAX_WRENCHES: never offered to the fast path
+    assert calls == []  # 18 wrenches > FAST_MAX_WRENCHES: never offered to the fast path
     wrenches, owner = primitive_wrenches(fingers, 0.4, characteristic_length=R)
-    assert (q.grasp_matrix_rank, q.epsilon_l1, q.epsilon_linf) == _qhull_quality(wrenches, owner, 7)
+    assert (q.grasp_matrix_rank, q.epsilon_l1, q.epsilon_linf) == _qhull_quality(wrenches, owner, 9)
 
 
 def test_a_radius_near_the_closure_threshold_is_left_to_qhull():
@@ -161,6 +162,44 @@ def test_non_finite_wrenches_are_left_to_qhull():
     wrenches, owner = primitive_wrenches(fingers, 0.5, characteristic_length=1e-320)
     assert not np.isfinite(wrenches).all()
     assert _fast_quality(wrenches, owner, 3) is None
+
+
+def supporting_plane_radius(points):
+    """Signed distance of the origin to the nearest supporting plane of conv(points), enumerating every triple
+    and keeping the planes with all points on one side (no qhull, no support-function minimum)."""
+    best = math.inf
+    scale = np.abs(points).max()
+    for i, j, k in itertools.combinations(range(len(points)), 3):
+        n = np.cross(points[j] - points[i], points[k] - points[i])
+        length = np.linalg.norm(n)
+        if length < 1e-9 * scale**2:
+            continue
+        side = points @ n - points[i] @ n
+        if np.all(side <= 1e-12 * length * scale):
+            best = min(best, points[i] @ n / length)
+        elif np.all(side >= -1e-12 * length * scale):
+            best = min(best, -points[i] @ n / length)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_the_fast_path_equals_a_facet_enumeration(seed):
+    """Independent of qhull: Q1 is the nearest supporting plane of the wrenches, Q-infinity that of every sum
+    of one point of {0, w_k1, w_k2} per finger (3^n points; up to 3 fingers)."""
+    rng = np.random.default_rng(1000 + seed)
+    for _ in range(200):  # the first grasp in force closure
+        contacts, mus, lc = random_case(rng, ("shape", "random", "regular")[seed % 3], int(rng.integers(2, 5)), None)
+        wrenches, owner = primitive_wrenches(contacts, mus, characteristic_length=lc)
+        fast = _fast_quality(wrenches, owner, len(contacts))
+        if fast is not None and fast[1] > 0:
+            break
+    assert fast is not None and fast[1] > 0
+    assert fast[1] == pytest.approx(supporting_plane_radius(wrenches), rel=1e-12)
+    if len(contacts) <= 3:  # (4 fingers: 81 sums, too many triples for this enumeration)
+        per_finger = [[np.zeros(3)] + [wrenches[j] for j in range(len(owner)) if owner[j] == k]
+                      for k in range(len(contacts))]
+        sums = np.array([sum(choice) for choice in itertools.product(*per_finger)])
+        assert fast[2] == pytest.approx(supporting_plane_radius(sums), rel=1e-12)
 
 
 # ------------------------------------------------------------------------------------------------ hand cases
