@@ -25,7 +25,7 @@ import numpy as np
 
 import graspopt
 from graspopt import Contact, grasp_quality, quality
-from graspopt.quality import _fast_quality, _qhull_quality, primitive_wrenches
+from graspopt.quality import _TAIL, _fast_quality, _qhull_quality, primitive_wrenches
 from graspopt.shapes import Polygon
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,15 +71,16 @@ def qhull_only(fn):
 
 def compare(label: str, contacts, mus, lc: float, repeat: int) -> None:
     wrenches, owner = primitive_wrenches(contacts, mus, characteristic_length=lc)
+    rows = np.vstack([wrenches, _TAIL])  # the fast path's input: the wrenches, the origin, the unit axes
     n = len(contacts)
     call = lambda: grasp_quality(contacts, mus, characteristic_length=lc)  # noqa: E731
     fast, ref = call(), qhull_only(call)()
     diff = max(abs(fast.epsilon_l1 - ref.epsilon_l1), abs(fast.epsilon_linf - ref.epsilon_linf))
     same = (fast.force_closure, fast.grasp_matrix_rank) == (ref.force_closure, ref.grasp_matrix_rank)
     us = interleaved_us({"fast": call, "qhull": qhull_only(call),
-                         "fast alone": lambda: _fast_quality(wrenches, owner, n),
+                         "fast alone": lambda: _fast_quality(rows, owner, n),
                          "qhull alone": lambda: _qhull_quality(wrenches, owner, n)}, repeat)
-    taken = "fast" if len(wrenches) <= quality.FAST_MAX_WRENCHES and _fast_quality(wrenches, owner, n) else "qhull"
+    taken = "fast" if len(wrenches) <= quality.FAST_MAX_WRENCHES and _fast_quality(rows, owner, n) else "qhull"
     print(f"  {label:22s} {len(wrenches):2d} wrenches ({taken:5s}): grasp_quality {us['fast']:7.1f} us "
           f"(qhull path {us['qhull']:7.1f} us, x{us['qhull'] / us['fast']:5.1f}); paths alone "
           f"{us['fast alone']:6.1f} / {us['qhull alone']:6.1f} us; closure {fast.force_closure} "

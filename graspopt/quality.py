@@ -111,6 +111,13 @@ def primitive_wrenches(contacts: Sequence[Any], friction: Any, *,
     ``contacts`` are :class:`graspopt.Contact` (or objects with ``position``, ``angle`` and ``mode``);
     ``friction`` is one coefficient mu >= 0 for all fingers or a sequence with one per finger.
     """
+    rows, owner = _wrench_rows(contacts, friction, characteristic_length)
+    return np.array(rows, dtype=float).reshape(-1, 3), owner
+
+
+def _wrench_rows(contacts: Sequence[Any], friction: Any, characteristic_length: float,
+                 ) -> tuple[list[float], tuple[int, ...]]:
+    """The primitive wrenches as one flat list of floats (3 a row) and the owner of each row, inputs checked."""
     if type(contacts) not in (list, tuple) and (isinstance(contacts, (str, bytes))
                                                 or not isinstance(contacts, Sequence)):
         raise GraspInputError("contacts", contacts, "expected a sequence of contacts")
@@ -140,7 +147,7 @@ def primitive_wrenches(contacts: Sequence[Any], friction: Any, *,
             fx, fy, gx, gy = cos(theta + beta), sin(theta + beta), cos(theta - beta), sin(theta - beta)
             rows += (fx, fy, (px * fy - py * fx) / lc, gx, gy, (px * gy - py * gx) / lc)
             owner += (k, k)
-    return np.array(rows, dtype=float).reshape(-1, 3), tuple(owner)
+    return rows, tuple(owner)
 
 
 def _ball_radius(points: np.ndarray) -> float:
@@ -187,9 +194,16 @@ def grasp_quality(contacts: Sequence[Any], friction: Any, *, characteristic_leng
     ``FAST_MAX_WRENCHES`` primitive wrenches the hulls are not built (see :func:`_fast_quality`); the values are
     those of the qhull path to rounding.
     """
-    wrenches, owner = primitive_wrenches(contacts, friction, characteristic_length=characteristic_length)
-    fast = _fast_quality(wrenches, owner, len(contacts)) if len(wrenches) <= FAST_MAX_WRENCHES else None
-    rank, q1, qinf = fast if fast is not None else _qhull_quality(wrenches, owner, len(contacts))
+    flat, owner = _wrench_rows(contacts, friction, characteristic_length)
+    m, n, fast = len(owner), len(contacts), None
+    # sum: not finite when a moment overflowed (inf, or inf - inf = nan); such sets go to qhull
+    if m <= FAST_MAX_WRENCHES and math.isfinite(sum(flat)):
+        rows = np.array(flat + _TAIL_ROWS, dtype=float).reshape(-1, 3)
+        wrenches = rows[:m]
+        fast = _fast_quality(rows, owner, n)
+    else:
+        wrenches = np.array(flat, dtype=float).reshape(-1, 3)
+    rank, q1, qinf = fast if fast is not None else _qhull_quality(wrenches, owner, n)
     wrenches.setflags(write=False)
     return GraspQuality(force_closure=q1 > 0.0, epsilon_l1=q1, epsilon_linf=qinf, wrenches=wrenches,
                         finger_of_wrench=owner, grasp_matrix_rank=rank,
@@ -211,6 +225,7 @@ def _qhull_quality(wrenches: np.ndarray, owner: tuple[int, ...], n: int) -> tupl
 
 #: rows appended to the wrenches: the origin, then the unit axes (candidate directions e_x = e_y x e_z, ...)
 _TAIL = np.vstack([np.zeros(3), np.eye(3)])
+_TAIL_ROWS = _TAIL.ravel().tolist()
 #: (factor, term) -> component: N_c = a_(c+1) b_(c+2) - a_(c+2) b_(c+1)
 _COMPONENTS = np.array([[[1, 2, 0], [2, 0, 1]], [[2, 0, 1], [1, 2, 0]]], dtype=np.intp)
 #: added to every support value and normal length so that an exactly zero normal (collinear points, parallel
@@ -234,8 +249,8 @@ def _layout(owner: tuple[int, ...]) -> tuple[np.ndarray, int, np.ndarray]:
       unit axes ``+-e_x = +-(e_y x e_z)``, ... (their supports give the largest |component|). The Q-infinity
       candidates follow: the pairs of summand edges (``w_k1``, ``w_k2``, ``w_k2 - w_k1``) from two fingers, one
       pair per triangle (its plane), then the six unit axes again;
-    - the rows of each finger's summand ``conv({0, w_k1[, w_k2]})`` padded with the origin, shape (3, n)
-      (slot, finger).
+    - the rows of each finger's summand ``conv({0, w_k1[, w_k2]})`` padded with the origin, slot by slot
+      (the first rows of every finger, then the second ones, then the origin: 3 n rows).
     """
     m = len(owner)
     zero, ex, ey, ez = m, m + 1, m + 2, m + 3
@@ -257,7 +272,7 @@ def _layout(owner: tuple[int, ...]) -> tuple[np.ndarray, int, np.ndarray]:
     rows_of = np.array([[a[0], b[0], a[1], b[1]] for a, b in both], dtype=np.intp).T.reshape(2, 2, 1, 1, -1)
     index = 3 * rows_of + _COMPONENTS[None, :, :, :, None]  # (point, factor, term, component, candidate)
     index = np.broadcast_to(index, (2, 2, 2, 3, len(both))).copy()
-    return index, 2 * (len(triples) + len(axes)), np.array(pad, dtype=np.intp).T.copy()
+    return index, 2 * (len(triples) + len(axes)), np.array(pad, dtype=np.intp).T.ravel()
 
 
 def _surely_full_rank(wrenches: np.ndarray, scale: float) -> bool:
@@ -271,8 +286,9 @@ def _surely_full_rank(wrenches: np.ndarray, scale: float) -> bool:
     return det > tol * tol * trace * trace + 100.0 * len(wrenches) * _EPS * trace**3
 
 
-def _fast_quality(wrenches: np.ndarray, owner: tuple[int, ...], n: int) -> tuple[int, float, float] | None:
-    """(rank, Q1, Q-infinity) without building hulls, or None to leave the case to qhull.
+def _fast_quality(rows: np.ndarray, owner: tuple[int, ...], n: int) -> tuple[int, float, float] | None:
+    """(rank, Q1, Q-infinity) of the finite wrenches ``rows[:m]`` (m = len(owner), followed by ``_TAIL`` in
+    ``rows``) without building hulls, or None to leave the case to qhull.
 
     The radius of the largest origin-centred ball in a polytope P containing the origin is the minimum of its
     support function ``h(u) = max_{x in P} u . x`` over unit directions u, reached at the nearest facet's normal;
@@ -292,24 +308,19 @@ def _fast_quality(wrenches: np.ndarray, owner: tuple[int, ...], n: int) -> tuple
     singular value from below); otherwise it comes from the Gram determinant when that is conclusive, else from
     the SVD as on the qhull path.
     """
-    m = len(wrenches)
+    m = len(owner)
+    wrenches = rows[:m]
     if m < 4:  # no interior: Q1 = 0 (as on the qhull path)
         scale = float(np.abs(wrenches).max())
-        if not math.isfinite(scale):
-            return None
         return (3 if _surely_full_rank(wrenches, scale) else _matrix_rank(wrenches)), 0.0, 0.0
-    flat = wrenches.ravel()
-    if not math.isfinite(float(flat @ flat)):  # an overflowed moment (or a huge one): left to qhull
-        return None
     index, n_q1, pad = _layout(owner)
-    rows = np.concatenate((wrenches, _TAIL))
     points = rows.ravel()[index]
     factors = points[0] - points[1]  # the edge vectors a, b (rotated components), (2, 2, 3, C)
     terms = factors[0] * factors[1]
     normals = terms[0] - terms[1]
     norm = np.hypot(np.hypot(normals[0], normals[1]), normals[2]) + _TINY
     # max(0, max_j w_kj . u) per finger (the padding rows are the origin), shape (n, C)
-    per_finger = (rows[pad.ravel()] @ normals).reshape(3, n, -1).max(axis=0)
+    per_finger = (rows[pad] @ normals).reshape(3, n, -1).max(axis=0)
     support = np.empty(len(norm))
     per_finger[:, :n_q1].max(axis=0, out=support[:n_q1])  # max(0, h(u)) of conv(W)
     per_finger[:, n_q1:].sum(axis=0, out=support[n_q1:])  # h(u) of the Minkowski sum

@@ -12,7 +12,7 @@ from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from graspopt import Contact, grasp_quality, load_problem, quality
-from graspopt.quality import FAST_MAX_WRENCHES, _fast_quality, _qhull_quality, primitive_wrenches
+from graspopt.quality import _TAIL, FAST_MAX_WRENCHES, _qhull_quality, primitive_wrenches
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 R = 0.05  # disk radius (m)
@@ -68,6 +68,11 @@ def random_case(rng, family, n, perturbation):
            float(rng.choice([rng.uniform(0.0, 1.0), 1.0, 1e-3, math.tan(math.pi / 6)])) for _ in range(n)]
     lc = float(rng.choice([R, rng.uniform(0.005, 0.2)]))
     return [contact(p, a, mode) for (p, a), mode in zip(places, modes, strict=True)], mus, lc
+
+
+def _fast_quality(wrenches, owner, n):
+    """The fast path on the wrenches (its rows: the wrenches, then the origin and the unit axes)."""
+    return quality._fast_quality(np.vstack([wrenches, _TAIL]), owner, n)
 
 
 def assert_same(fast, ref):
@@ -156,12 +161,16 @@ def test_a_radius_near_the_closure_threshold_is_left_to_qhull():
     assert (q.grasp_matrix_rank, q.epsilon_l1, q.epsilon_linf) == ref
 
 
-def test_non_finite_wrenches_are_left_to_qhull():
-    # L_c so small that the moments overflow: the fast path declines, the qhull path's answer stands
+def test_non_finite_wrenches_are_left_to_qhull(monkeypatch):
+    # L_c so small that the moments overflow: never offered to the fast path, the qhull path's answer stands
     fingers = on_disk([0.0, 2.0, 4.0])
     wrenches, owner = primitive_wrenches(fingers, 0.5, characteristic_length=1e-320)
     assert not np.isfinite(wrenches).all()
-    assert _fast_quality(wrenches, owner, 3) is None
+    calls = []
+    monkeypatch.setattr(quality, "_fast_quality", lambda *args: calls.append(args))
+    q = grasp_quality(fingers, 0.5, characteristic_length=1e-320)
+    assert calls == []
+    np.testing.assert_array_equal(q.wrenches, wrenches)
 
 
 def supporting_plane_radius(points):
