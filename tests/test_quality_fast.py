@@ -105,6 +105,30 @@ def test_the_fast_path_equals_the_qhull_path(seed, family, n, perturbation):
     assert q.force_closure == (fast[1] > 0)
 
 
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), family=st.sampled_from(FAMILIES), n=st.integers(2, 8),
+       lc=st.floats(-5, 2).map(lambda e: 10.0**e), perturbation=st.none() | st.floats(-13, -4).map(lambda e: 10.0**e))
+def test_the_fast_path_equals_the_qhull_path_at_extreme_characteristic_lengths(seed, family, n, lc, perturbation):
+    """L_c from 10 um to 100 m: the moments reach ~1e4 times the forces, and qhull's own rounding (about 1e-14
+    times the largest component, e.g. a nearest facet plane that cuts the set by 1e-11 when the moments are
+    ~700) exceeds 1e-12 relative; the paths then agree to that scale."""
+    contacts, mus, _ = random_case(np.random.default_rng(seed), family, n, perturbation)
+    wrenches, owner = primitive_wrenches(contacts, mus, characteristic_length=lc)
+    if len(wrenches) > FAST_MAX_WRENCHES:
+        wrenches, owner = wrenches[:FAST_MAX_WRENCHES], owner[:FAST_MAX_WRENCHES]
+        n = owner[-1] + 1
+    ref = _qhull_quality(wrenches, owner, n)
+    fast = _fast_quality(wrenches, owner, n)
+    if fast is None:
+        event("left to qhull")
+        fast = ref
+    scale = float(np.abs(wrenches).max())
+    assert fast[0] == ref[0]
+    assert (fast[1] > 0) == (ref[1] > 0) and (fast[2] > 0) == (ref[2] > 0)
+    assert fast[1] == pytest.approx(ref[1], rel=1e-12, abs=1e-13 * scale)
+    assert fast[2] == pytest.approx(ref[2], rel=1e-12, abs=1e-13 * n * scale)
+
+
 def test_the_fast_path_decides_almost_every_case_and_both_verdicts():
     """The property above is not vacuous: the fast path answers (not None) nearly always, in and out of closure,
     on every family, and the catalog's optima go through it."""
