@@ -235,7 +235,7 @@ _TINY = 1e-300
 _DEGENERATE_RATIO = 1e6
 
 
-@functools.lru_cache(maxsize=256)
+@functools.lru_cache(maxsize=32)  # up to ~0.3 MB each (16 wrenches)
 def _layout(owner: tuple[int, ...]) -> tuple[np.ndarray, int, np.ndarray]:
     """Candidate facet normals of the fast path as index arrays, for m >= 4 wrenches owned by fingers ``owner``.
 

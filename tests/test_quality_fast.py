@@ -277,10 +277,18 @@ def test_two_opposed_frictional_fingers_q1_and_q_infinity_by_hand():
 
 @pytest.mark.parametrize("lc_over_r", [1.0, 0.5])
 def test_three_fingers_at_120_degrees_q1_by_hand(lc_over_r):
-    """mu = tan 30 deg: the six wrenches are the unit circle at 60 deg spacing with alternating heights +-s,
-    s = R sin 30 deg / L_c (a triangular antiprism); its top/bottom faces are at distance s and its lateral faces
-    at (3/4) / sqrt(1 + 1/(16 s^2)) (derivation in tests/test_quality.py): Q1 = 1/2 for L_c = R (top/bottom),
-    3 / sqrt(17) for L_c = R/2 (lateral)."""
+    """mu = tan 30 deg (b = 30 deg), L_c = lc_over_r * R, s = R sin b / L_c.
+
+    A finger at polar angle a pushes along n = -(cos a, sin a) from p = -R n; its edges Rot(+-b) n have moments
+    p x Rot(+-b) n = -R sin(+-b), i.e. heights -+s after dividing by L_c. The "+" edges sit at the directions
+    theta_k + 30 deg, the "-" edges at theta_k - 30 deg, with theta_k 120 deg apart: six points at 60 deg spacing
+    on the unit circle with alternating heights -s, +s, a triangular antiprism. Its faces: the top and bottom
+    triangles (distance s) and six lateral triangles; by symmetry take the one through the top vertices at +-60
+    deg and the bottom vertex at 0 deg: normal (a, 0, c) with a/2 + c s = d (top) and a - c s = d (bottom), so
+    c = a / (4 s), d = 3a/4 and the distance is d / |(a, 0, c)| = (3/4) / sqrt(1 + 1/(16 s^2)). Q1 is the smaller:
+    L_c = R gives s = 1/2 and Q1 = 1/2 (top/bottom; the lateral faces are at 3/(4 sqrt(5/4)) = 0.67); L_c = R/2
+    gives s = 1 and Q1 = (3/4) / sqrt(17/16) = 3/sqrt(17) (lateral).
+    """
     expected = 0.5 if lc_over_r == 1.0 else 3 / math.sqrt(17)
     rank, q1, qinf = fast_of(on_disk([0.3, 0.3 + 2 * math.pi / 3, 0.3 + 4 * math.pi / 3]),
                              math.tan(math.radians(30)), lc_over_r * R)
