@@ -24,6 +24,7 @@ key path (``fingers[2].stiffness``, 0-based like Python) and what was expected.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import math
 import numbers
@@ -57,6 +58,7 @@ __all__ = [
     "FileIssue",
     "ProblemFileError",
     "ProblemFile",
+    "CaseReader",
     "load_problem",
     "load_problem_file",
     "problem_from_dict",
@@ -589,6 +591,112 @@ def _read_finger(reader: _Reader, data: Any, i: int, defaults: dict[str, tuple[A
     return finger, paths
 
 
+def _read_name(reader: _Reader, data: Mapping[str, Any], default_name: str):
+    name = default_name
+    if "name" not in data and not (isinstance(default_name, str) and NAME_PATTERN.match(default_name)):
+        reader.error("name", f"missing, and the default {str(default_name)[:40]!r}"
+                             f"{'...' if len(str(default_name)) > 40 else ''} (from the file name) cannot name a "
+                             "results folder: give name = \"...\" (letters, digits, '.', '_' and '-', starting "
+                             "with a letter or digit, at most 100 characters)")
+        name = _BAD
+    if "name" in data:
+        name = reader.string(data["name"], "name")
+        if name is not _BAD and not NAME_PATTERN.match(name):
+            reader.error("name", f"{name!r} cannot name a results folder: use letters, digits, '.', '_' and '-' "
+                                 "only, starting with a letter or digit (at most 100 characters)")
+            name = _BAD
+    return name
+
+
+def _read_object_section(reader: _Reader, data: Mapping[str, Any]):
+    """(shape, characteristic length) of the [object] table of ``data``."""
+    obj = reader.table(data.get("object"), "object")
+    return (None, None) if obj in (None, _BAD) else _read_object(reader, obj)
+
+
+def _read_section(reader: _Reader, data: Mapping[str, Any], name: str, read):
+    """``read(reader, table)`` of the table ``data[name]`` (None when absent), or _BAD when it is not a table."""
+    table = reader.table(data.get(name), name)
+    return table if table is _BAD else read(reader, table)
+
+
+def _read_defaults(reader: _Reader, data: Mapping[str, Any]) -> dict[str, tuple[Any, str]]:
+    table = reader.table(data.get("finger_defaults"), "finger_defaults")
+    if not isinstance(table, Mapping):
+        return {}
+    reader.check_keys(table, _FINGER_SHARED_KEYS, "finger_defaults", "[finger_defaults]")
+    return _read_shared(reader, table, "finger_defaults")
+
+
+def _read_fingers(reader: _Reader, fingers_raw: Any, defaults: dict[str, tuple[Any, str]], has_shape: bool):
+    """(fingers, their key paths) of the [[fingers]] array: a finger that failed is _BAD with paths {}."""
+    fingers: list[Any] = []
+    paths: list[dict[str, str]] = []
+    if fingers_raw is None:
+        reader.error("fingers", "missing: a problem needs at least one [[fingers]] table")
+    elif not isinstance(fingers_raw, (list, tuple)) or not fingers_raw:
+        reader.error("fingers", f"expected an array of tables ([[fingers]]), at least one, got "
+                                f"{_describe(fingers_raw)}")
+    else:
+        for i, finger_data in enumerate(fingers_raw):
+            result = _read_finger(reader, finger_data, i, defaults, has_shape)
+            fingers.append(_BAD if result is _BAD else result[0])
+            paths.append({} if result is _BAD else result[1])
+    return fingers, paths
+
+
+def _assemble(reader: _Reader, parts: Mapping[str, Any], source: str | None, *, consistency: bool,
+              n_fingers: int | None, check_consistency: bool = True) -> Problem:
+    """The budgets, the :class:`Problem` of the parts read, and the consistency checks; raises
+    :class:`ProblemFileError` with every issue of ``reader``. ``n_fingers``: the length of the [[fingers]] array
+    (None when it is not an array)."""
+    constraints = parts["constraints"]
+    if consistency and isinstance(constraints, Constraints) and n_fingers is not None:
+        _check_budgets(reader, constraints, n_fingers)
+    fingers = parts["fingers"]
+    values = [parts[k] for k in ("name", "description", "shape", "lc", "load", "constraints", "solver", "robust")]
+    if reader.issues or any(p is _BAD for p in (*values, *fingers)) or not fingers:
+        raise ProblemFileError(source, reader.issues or [FileIssue("", "invalid problem")])
+    try:
+        problem = Problem(fingers=tuple(fingers), shape=parts["shape"], load=parts["load"],
+                          characteristic_length=parts["lc"], constraints=constraints, solver=parts["solver"],
+                          name=parts["name"], description=parts["description"], source=source,
+                          robust=parts["robust"])
+    except GraspInputError as exc:
+        reader.from_exception("", exc)
+        raise ProblemFileError(source, reader.issues) from None
+    if consistency and check_consistency:
+        _check_consistency(reader, problem, parts["paths"])
+    if reader.issues:
+        raise ProblemFileError(source, reader.issues)
+    return problem
+
+
+def _read_parts(reader: _Reader, data: Mapping[str, Any], default_name: str) -> dict[str, Any]:
+    """Every section of a problem dict, in the order the reader reports issues."""
+    reader.check_keys(data, _TOP_KEYS, "", "the top level")
+    parts: dict[str, Any] = {"name": _read_name(reader, data, default_name),
+                             "description": reader.string(data.get("description", ""), "description")}
+    parts["shape"], parts["lc"] = _read_object_section(reader, data)
+    parts["load"] = _read_section(reader, data, "load", _read_load)
+    parts["defaults"] = _read_defaults(reader, data)
+    # a _BAD shape counts as present: no extra "needs a shape" errors
+    parts["fingers"], parts["paths"] = _read_fingers(reader, data.get("fingers"), parts["defaults"],
+                                                     parts["shape"] is not None)
+    parts["constraints"] = _read_section(reader, data, "constraints", _read_constraints)
+    parts["solver"] = _read_section(reader, data, "solver", _read_solver)
+    parts["robust"] = _read_section(reader, data, "robust", _read_robust)
+    study = data.get("study")
+    if study is not None and not isinstance(study, Mapping):
+        reader.error("study", f"expected a table ([study]), got {_describe(study)}")
+    return parts
+
+
+def _n_fingers(data: Mapping[str, Any]) -> int | None:
+    fingers = data.get("fingers")
+    return len(fingers) if isinstance(fingers, (list, tuple)) else None
+
+
 def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem",
                            consistency: bool = True,
                            substituted: Mapping[tuple[str | int, ...], Any] | None = None) -> ProblemFile:
@@ -606,82 +714,113 @@ def problem_file_from_dict(data: Mapping[str, Any], *, source: str | None = None
     if issues:
         raise ProblemFileError(source, issues if substituted is None else _scan(data) or issues)  # full scan order
     raw = copy.deepcopy(dict(data)) if substituted is None else {}
-    reader.check_keys(data, _TOP_KEYS, "", "the top level")
-
-    name = default_name
-    if "name" not in data and not (isinstance(default_name, str) and NAME_PATTERN.match(default_name)):
-        reader.error("name", f"missing, and the default {str(default_name)[:40]!r}"
-                             f"{'...' if len(str(default_name)) > 40 else ''} (from the file name) cannot name a "
-                             "results folder: give name = \"...\" (letters, digits, '.', '_' and '-', starting "
-                             "with a letter or digit, at most 100 characters)")
-        name = _BAD
-    if "name" in data:
-        name = reader.string(data["name"], "name")
-        if name is not _BAD and not NAME_PATTERN.match(name):
-            reader.error("name", f"{name!r} cannot name a results folder: use letters, digits, '.', '_' and '-' "
-                                 "only, starting with a letter or digit (at most 100 characters)")
-            name = _BAD
-    description = reader.string(data.get("description", ""), "description")
-
-    obj = reader.table(data.get("object"), "object")
-    shape, lc = (None, None) if obj in (None, _BAD) else _read_object(reader, obj)
-    load = reader.table(data.get("load"), "load")
-    load = load if load is _BAD else _read_load(reader, load)
-
-    defaults_table = reader.table(data.get("finger_defaults"), "finger_defaults")
-    defaults: dict[str, tuple[Any, str]] = {}
-    if isinstance(defaults_table, Mapping):
-        reader.check_keys(defaults_table, _FINGER_SHARED_KEYS, "finger_defaults", "[finger_defaults]")
-        defaults = _read_shared(reader, defaults_table, "finger_defaults")
-
-    fingers_raw = data.get("fingers")
-    fingers: list[Any] = []
-    paths: list[dict[str, str]] = []
-    if fingers_raw is None:
-        reader.error("fingers", "missing: a problem needs at least one [[fingers]] table")
-    elif not isinstance(fingers_raw, (list, tuple)) or not fingers_raw:
-        reader.error("fingers", f"expected an array of tables ([[fingers]]), at least one, got "
-                                f"{_describe(fingers_raw)}")
-    else:
-        has_shape = shape is not None  # a _BAD shape counts as present: no extra "needs a shape" errors
-        for i, finger_data in enumerate(fingers_raw):
-            result = _read_finger(reader, finger_data, i, defaults, has_shape)
-            if result is _BAD:
-                fingers.append(_BAD)
-                paths.append({})
-            else:
-                fingers.append(result[0])
-                paths.append(result[1])
-
-    constraints = reader.table(data.get("constraints"), "constraints")
-    constraints = constraints if constraints is _BAD else _read_constraints(reader, constraints)
-    solver = reader.table(data.get("solver"), "solver")
-    solver = solver if solver is _BAD else _read_solver(reader, solver)
-    robust = reader.table(data.get("robust"), "robust")
-    robust = robust if robust is _BAD else _read_robust(reader, robust)
+    parts = _read_parts(reader, data, default_name)
+    problem = _assemble(reader, parts, source, consistency=consistency, n_fingers=_n_fingers(data))
     study = data.get("study")
-    if study is not None and not isinstance(study, Mapping):
-        reader.error("study", f"expected a table ([study]), got {_describe(study)}")
-
-    if consistency and isinstance(constraints, Constraints) and isinstance(fingers_raw, (list, tuple)):
-        _check_budgets(reader, constraints, len(fingers_raw))
-
-    parts = [name, description, shape, lc, load, constraints, solver, robust, *fingers]
-    if reader.issues or any(p is _BAD for p in parts) or not fingers:
-        raise ProblemFileError(source, reader.issues or [FileIssue("", "invalid problem")])
-    try:
-        problem = Problem(fingers=tuple(fingers), shape=shape, load=load, characteristic_length=lc,
-                          constraints=constraints, solver=solver, name=name, description=description,
-                          source=source, robust=robust)
-    except GraspInputError as exc:
-        reader.from_exception("", exc)
-        raise ProblemFileError(source, reader.issues) from None
-    if consistency:
-        _check_consistency(reader, problem, paths)
-    if reader.issues:
-        raise ProblemFileError(source, reader.issues)
     return ProblemFile(problem=problem, study=None if study is None else copy.deepcopy(dict(study)), raw=raw,
                        source=source)
+
+
+#: The top-level tables a :class:`CaseReader` re-reads on their own (a key path starting elsewhere, e.g. at
+#: ``name`` or ``description``, is read by the full reader).
+_CASE_SECTIONS = ("object", "load", "finger_defaults", "constraints", "solver", "robust")
+
+
+class CaseReader:
+    """Reads the problems of a study's cases fast: dicts that differ from one valid base dict only at a few key
+    paths (:func:`graspopt.study.case_problem_dict`).
+
+    The base dict is read once, section by section. A case re-reads only the sections its key paths touch, with
+    the reader's own functions (the same values, coercions, defaults inherited from [finger_defaults]: a finger
+    whose table or defaults changed is read again), reuses the base's parts for the rest, and builds the
+    :class:`Problem` with its validation; the consistency checks (:mod:`graspopt.problem_checks`) run again unless
+    their inputs (fingers, shape, ``sliding_margin``, ``min_contact_distance``) are the base's. :meth:`read` returns
+    None, and the caller reads the case in full, whenever the fast path finds an issue (the full reader then reports
+    it: the same errors, in its order) or cannot tell that it builds the full reader's problem (a key path outside
+    :data:`_CASE_SECTIONS` and ``fingers[k]``, a changed number of fingers, a shape that appears or goes away).
+    """
+
+    def __init__(self, data: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem"):
+        """Read the base dict ``data``; raises :class:`ProblemFileError` when it is not a valid problem (or its
+        structural scan finds something: only values a case substitutes are scanned)."""
+        if not isinstance(data, Mapping):
+            raise ProblemFileError(source, [FileIssue("", f"expected a table of keys, got {_describe(data)}")])
+        issues = _scan(data)
+        if issues:
+            raise ProblemFileError(source, issues)
+        reader = _Reader(source)
+        self.source = source
+        self.parts = _read_parts(reader, data, default_name)
+        self.problem = _assemble(reader, self.parts, source, consistency=True, n_fingers=_n_fingers(data))
+        self.finger_values = dict(reader.finger_values)
+        self._moded: dict[str, tuple[FingerSpec, ...]] = {}
+
+    def read(self, data: Mapping[str, Any], substituted: Mapping[tuple[str | int, ...], Any],
+             mode: str = "as_given") -> Problem | None:
+        """The problem of ``data`` (the base dict with ``substituted``: key path tokens -> value), every finger in
+        ``mode`` unless "as_given" (:meth:`Problem.with_modes`); None: read it with the full reader."""
+        sections: set[str] = set()
+        changed: set[int] = set()
+        for tokens, value in substituted.items():
+            head = tokens[0] if tokens else None
+            if head in _CASE_SECTIONS:
+                sections.add(head)
+            elif head == "fingers" and len(tokens) >= 2 and isinstance(tokens[1], int):
+                changed.add(tokens[1])
+            else:
+                return None
+            if _scan(value, tuple(tokens)):
+                return None
+        base = self.parts
+        fingers_raw = data.get("fingers")
+        if not isinstance(fingers_raw, (list, tuple)) or len(fingers_raw) != len(base["fingers"]):
+            return None
+        reader = _Reader(self.source)
+        parts = dict(base)
+        if "object" in sections:
+            parts["shape"], parts["lc"] = _read_object_section(reader, data)
+            if (parts["shape"] is None) != (base["shape"] is None):
+                return None
+        if "load" in sections:
+            parts["load"] = _read_section(reader, data, "load", _read_load)
+        if "finger_defaults" in sections:
+            parts["defaults"] = _read_defaults(reader, data)
+            changed = set(range(len(fingers_raw)))
+        if changed:
+            reader.finger_values = {i: v for i, v in self.finger_values.items() if i not in changed}
+            fingers, paths = list(base["fingers"]), list(base["paths"])
+            for i in sorted(changed):
+                result = _read_finger(reader, fingers_raw[i], i, parts["defaults"], parts["shape"] is not None)
+                if result is _BAD:
+                    return None
+                fingers[i], paths[i] = result
+            parts["fingers"], parts["paths"] = fingers, paths
+            # in finger order, as the full reader fills it (the budgets sum over it: the same rounding)
+            reader.finger_values = dict(sorted(reader.finger_values.items()))
+        else:
+            reader.finger_values = self.finger_values
+        for name, read in (("constraints", _read_constraints), ("solver", _read_solver), ("robust", _read_robust)):
+            if name in sections:
+                parts[name] = _read_section(reader, data, name, read)
+        if reader.issues:
+            return None
+        cons, cons0 = parts["constraints"], base["constraints"]
+        same = (not changed and parts["shape"] is base["shape"] and isinstance(cons, Constraints)
+                and cons.sliding_margin == cons0.sliding_margin
+                and cons.min_contact_distance == cons0.min_contact_distance)
+        try:
+            problem = _assemble(reader, parts, self.source, consistency=True, n_fingers=len(fingers_raw),
+                                check_consistency=not same)
+        except ProblemFileError:
+            return None
+        if mode == "as_given":
+            return problem
+        if changed:
+            return problem.with_modes(mode)
+        moded = self._moded.get(mode)
+        if moded is None:
+            moded = self._moded[mode] = self.problem.with_modes(mode).fingers
+        return dataclasses.replace(problem, fingers=moded)
 
 
 def problem_from_dict(data: Mapping[str, Any], *, source: str | None = None, default_name: str = "problem",

@@ -43,6 +43,7 @@ from .keypaths import KeyPathError, _kind, format_path, get_path, parse_path, se
 from .problem import Problem
 from .problem_file import (
     NAME_PATTERN,
+    CaseReader,
     FileIssue,
     ProblemFileError,
     _scan,
@@ -67,6 +68,7 @@ __all__ = [
     "case_id",
     "case_problem_dict",
     "case_problem",
+    "case_reader",
     "base_scan_clean",
     "plan_study",
     "load_study",
@@ -509,18 +511,36 @@ def case_problem_dict(problem: Mapping[str, Any], params: Mapping[str, Any]) -> 
 
 
 def case_problem(problem: Mapping[str, Any], case: Case, *, source: str | None = None,
-                 default_name: str = "problem", base_scanned: bool = False) -> Problem:
+                 default_name: str = "problem", base_scanned: bool = False,
+                 reader: CaseReader | None = None) -> Problem:
     """The validated :class:`Problem` of a case: values substituted, read by the problem-file reader, and for the
     modes "rolling"/"sliding" every finger put in that mode (:meth:`Problem.with_modes`).
 
     ``base_scanned``: the caller has checked that the structural scan of ``problem`` finds nothing
     (:func:`base_scan_clean`); then only the case's values are scanned (``substituted`` of
     :func:`graspopt.problem_file.problem_file_from_dict`: the same problem and errors, ~0.1 ms less a case).
+    ``reader``: a :class:`graspopt.problem_file.CaseReader` of ``problem`` (with the same ``source`` and
+    ``default_name``; implies ``base_scanned``): only the sections the case's values touch are read again, the full
+    reader being the fallback (the same problem and errors, ~0.1 ms a case instead of ~0.7 on the flagship).
     """
     data = case_problem_dict(problem, case.params)
-    values = {parse_key_path(path): value for path, value in case.params.items()} if base_scanned else None
+    values = ({parse_key_path(path): value for path, value in case.params.items()}
+              if base_scanned or reader is not None else None)
+    if reader is not None:
+        built = reader.read(data, values, case.mode)
+        if built is not None:
+            return built
     built = problem_file_from_dict(data, source=source, default_name=default_name, substituted=values).problem
     return built if case.mode == "as_given" else built.with_modes(case.mode)
+
+
+def case_reader(problem: Any, *, source: str | None = None, default_name: str = "problem") -> CaseReader | None:
+    """The :class:`graspopt.problem_file.CaseReader` of a study's raw problem dict for :func:`case_problem`, or
+    None when the dict is not a valid problem by itself (then every case is read in full)."""
+    try:
+        return CaseReader(problem, source=source, default_name=default_name)
+    except ProblemFileError:
+        return None
 
 
 def base_scan_clean(problem: Any) -> bool:
@@ -566,10 +586,15 @@ class StudyPlan:
         not changed after planning)."""
         return base_scan_clean(self.problem)
 
+    @functools.cached_property
+    def _case_reader(self) -> CaseReader | None:
+        """The fast reader of the cases' problems (built once per plan), or None."""
+        return case_reader(self.problem, source=self.source, default_name=self.base.name)
+
     def problem_for(self, case: Case) -> Problem:
         """The problem of one case: the base problem with the case's values applied."""
         return case_problem(self.problem, case, source=self.source, default_name=self.base.name,
-                            base_scanned=self._base_scanned)
+                            base_scanned=self._base_scanned, reader=self._case_reader)
 
 
 def _reissue(key: str, path: str, value: Any, exc: ProblemFileError) -> list[FileIssue]:

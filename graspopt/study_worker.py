@@ -9,9 +9,11 @@ is ``failed`` with its traceback (re-run with ``retry_failed``).
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import math
 import os
+import pickle
 import signal
 import socket
 import sys
@@ -26,7 +28,7 @@ import orjson
 from .conventions import Status, is_success
 from .keypaths import format_path
 from .problem_file import ProblemFileError
-from .study import Case, base_scan_clean, case_problem
+from .study import Case, base_scan_clean, case_problem, case_reader
 
 __all__ = ["run_chunk", "run_case", "design_values", "design_key_path", "quality_values", "solve_case_problem"]
 
@@ -193,17 +195,18 @@ def _json(data: Any) -> str:
         return json.dumps(json_ready(data), separators=(",", ":"), allow_nan=False)
 
 
-def run_case(context: Mapping[str, Any], case: Mapping[str, Any], *, base_scanned: bool = False) -> dict[str, Any]:
+def run_case(context: Mapping[str, Any], case: Mapping[str, Any], *, base_scanned: bool = False,
+             reader: Any = None) -> dict[str, Any]:
     """Solve one case (a dict with id, index, params, mode) of the study ``context`` (raw problem, source,
     default_name, multistart); its result row. Never raises for the case (``failed`` with the traceback).
-    ``base_scanned``: see :func:`graspopt.study.case_problem`."""
+    ``base_scanned``, ``reader``: see :func:`graspopt.study.case_problem`."""
     started, t0 = time.time(), time.perf_counter()
     row: dict[str, Any] = {"id": case["id"], "worker": worker_name(), "started_at": started, "build_time": 0.0}
     try:
         try:
             problem = case_problem(context["problem"], Case(case["id"], case["index"], case["params"], case["mode"]),
                                    source=context.get("source"), default_name=context.get("default_name", "problem"),
-                                   base_scanned=base_scanned)
+                                   base_scanned=base_scanned, reader=reader)
         except ProblemFileError as exc:  # this combination of values is not a valid problem: a finished case
             row.update(status=Status.INVALID.value, success=0, stable=0, error=str(exc))
             return row
@@ -240,9 +243,36 @@ def run_case(context: Mapping[str, Any], case: Mapping[str, Any], *, base_scanne
     return row
 
 
+#: Worker-global cache: digest of (raw problem, source, default_name) -> its CaseReader (or None), the few last.
+_READERS: dict[bytes, Any] = {}
+_MAX_READERS = 4
+
+
+def chunk_reader(context: Mapping[str, Any]):
+    """The :class:`graspopt.problem_file.CaseReader` of the study ``context``'s raw problem (None when it is not a
+    valid problem by itself), cached per worker under the SHA-1 of the pickled (problem, source, default_name): a
+    chunk's context arrives as a new copy, and equal pickles are equal dicts, types included."""
+    problem, source, default_name = context.get("problem"), context.get("source"), context.get("default_name",
+                                                                                               "problem")
+    try:
+        key = hashlib.sha1(pickle.dumps((problem, source, default_name), protocol=pickle.HIGHEST_PROTOCOL)).digest()
+    except Exception:  # noqa: BLE001 - an unpicklable context: no cache, a reader of its own
+        key = None
+    if key is not None and key in _READERS:
+        return _READERS[key]
+    reader = case_reader(problem, source=source, default_name=default_name)
+    if key is not None:
+        if len(_READERS) >= _MAX_READERS:
+            _READERS.pop(next(iter(_READERS)))
+        _READERS[key] = reader
+    return reader
+
+
 def run_chunk(context: Mapping[str, Any], cases: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Worker entry point: :func:`run_case` for each of ``cases`` in turn; one result row per case. The study's
-    raw problem is scanned once for the chunk (:func:`graspopt.study.base_scan_clean`), each case's values on
-    their own."""
-    scanned = base_scan_clean(context.get("problem"))
-    return [run_case(context, case, base_scanned=scanned) for case in cases]
+    raw problem is read once per worker (:func:`chunk_reader`: a valid problem is scanned and read once, each case
+    re-reads only what its values change), else scanned once for the chunk (:func:`graspopt.study.base_scan_clean`)
+    and each case read in full."""
+    reader = chunk_reader(context)
+    scanned = reader is not None or base_scan_clean(context.get("problem"))
+    return [run_case(context, case, base_scanned=scanned, reader=reader) for case in cases]
