@@ -41,9 +41,9 @@ import numpy as np
 
 from .keypaths import KeyPathError, _kind, format_path, get_path, parse_path, set_path, walk
 from .problem import Problem
+from .problem_cases import CaseReader
 from .problem_file import (
     NAME_PATTERN,
-    CaseReader,
     FileIssue,
     ProblemFileError,
     _scan,
@@ -519,7 +519,7 @@ def case_problem(problem: Mapping[str, Any], case: Case, *, source: str | None =
     ``base_scanned``: the caller has checked that the structural scan of ``problem`` finds nothing
     (:func:`base_scan_clean`); then only the case's values are scanned (``substituted`` of
     :func:`graspopt.problem_file.problem_file_from_dict`: the same problem and errors, ~0.1 ms less a case).
-    ``reader``: a :class:`graspopt.problem_file.CaseReader` of ``problem`` (with the same ``source`` and
+    ``reader``: a :class:`graspopt.problem_cases.CaseReader` of ``problem`` (with the same ``source`` and
     ``default_name``; implies ``base_scanned``): only the sections the case's values touch are read again, the full
     reader being the fallback (the same problem and errors, ~0.1 ms a case instead of ~0.7 on the flagship).
     """
@@ -535,7 +535,7 @@ def case_problem(problem: Mapping[str, Any], case: Case, *, source: str | None =
 
 
 def case_reader(problem: Any, *, source: str | None = None, default_name: str = "problem") -> CaseReader | None:
-    """The :class:`graspopt.problem_file.CaseReader` of a study's raw problem dict for :func:`case_problem`, or
+    """The :class:`graspopt.problem_cases.CaseReader` of a study's raw problem dict for :func:`case_problem`, or
     None when the dict is not a valid problem by itself (then every case is read in full)."""
     try:
         return CaseReader(problem, source=source, default_name=default_name)

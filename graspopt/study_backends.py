@@ -38,9 +38,10 @@ class LocalBackend:
         methods = multiprocessing.get_all_start_methods()
         self._context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
         if self._context.get_start_method() == "forkserver":
-            # The fork server imports graspopt (and CasADi) once; every worker forks from it ready to solve. Only
-            # effective when this process has not started its fork server yet.
-            self._context.set_forkserver_preload(["__main__", "graspopt.study_worker", "graspopt.optimize"])
+            # The fork server imports graspopt (and CasADi, with the solver plugins: graspopt.study_preload) once;
+            # every worker forks from it ready to solve. Only effective when this process has not started its fork
+            # server yet.
+            self._context.set_forkserver_preload(["__main__", "graspopt.study_preload"])
         self._pool: cf.ProcessPoolExecutor | None = None
         self._start()
 

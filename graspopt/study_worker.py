@@ -249,7 +249,7 @@ _MAX_READERS = 4
 
 
 def chunk_reader(context: Mapping[str, Any]):
-    """The :class:`graspopt.problem_file.CaseReader` of the study ``context``'s raw problem (None when it is not a
+    """The :class:`graspopt.problem_cases.CaseReader` of the study ``context``'s raw problem (None when it is not a
     valid problem by itself), cached per worker under the SHA-1 of the pickled (problem, source, default_name): a
     chunk's context arrives as a new copy, and equal pickles are equal dicts, types included."""
     problem, source, default_name = context.get("problem"), context.get("source"), context.get("default_name",

@@ -1,4 +1,4 @@
-"""The fast reader of a study case's problem (:class:`graspopt.problem_file.CaseReader`) against the full reader.
+"""The fast reader of a study case's problem (:class:`graspopt.problem_cases.CaseReader`) against the full reader.
 
 For the catalog problems and a grid of substituted values at every key path of each file (numbers scaled, negated,
 zeroed, made huge; arrays, tables, strings and booleans in their place; keys the reader knows that the file does
@@ -21,7 +21,8 @@ from hypothesis import strategies as st
 
 from graspopt.keypaths import format_path
 from graspopt.problem import Problem
-from graspopt.problem_file import CaseReader, ProblemFileError, problem_file_from_dict
+from graspopt.problem_cases import CaseReader
+from graspopt.problem_file import ProblemFileError, problem_file_from_dict
 from graspopt.problem_writer import problem_to_dict
 from graspopt.study import Case, case_problem, case_problem_dict, case_reader, parse_key_path, plan_study
 
