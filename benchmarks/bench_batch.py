@@ -9,7 +9,9 @@ for a cheaper solve, which shows what the study layer costs more clearly. Measur
 variants alternate run by run, ``--repeat`` times, and the medians are printed):
 
 * per case in this process (``--steps`` cases, medians): each step a study adds to (or shares with) a bare solve:
-  the case's problem, the solve, the quality columns, ``to_dict`` + JSON, pickling, the store write, progress;
+  the case's problem (and, for comparison, the same by the full problem-file reader), the solve, the quality
+  columns, ``to_dict`` + JSON, pickling, the store write (alone, and 25 rows a transaction as a run writes them),
+  progress;
 * bare loop vs worker code: the same cases solved in this process (case problem + the cached optimizer's solve)
   against ``graspopt.study_worker.run_chunk`` (adds the row: quality, design values, the result's JSON);
 * bare ``multiprocessing.Pool(2)``: ``graspopt.solve`` of each case's problem in a plain pool (``Pool.map``, its
@@ -142,6 +144,7 @@ def study_layer_steps(plan, n: int) -> dict[str, float]:
 
     from graspopt import study_worker
     from graspopt.optimize import GraspOptimizer, structure_key
+    from graspopt.study import case_problem
     from graspopt.study_progress import Progress
     from graspopt.study_store import ResultStore
 
@@ -159,8 +162,11 @@ def study_layer_steps(plan, n: int) -> dict[str, float]:
     study_worker.run_chunk(context, [cases[0].to_dict()])  # the worker cache built
     with tempfile.TemporaryDirectory() as tmp, ResultStore(Path(tmp) / "s.sqlite") as store:
         progress = Progress("bench", len(cases), quiet=True, stream=None)
+        rows: list[dict] = []
         for case in cases:
             problem = timed("the case's problem (plan.problem_for)", lambda c=case: plan.problem_for(c))
+            timed("  the same by the full reader (no CaseReader)", lambda c=case: case_problem(
+                plan.problem, c, source=plan.source, default_name=plan.base.name, base_scanned=True))
             timed("optimizer cache lookup (structure_key)", lambda p=problem: structure_key(p))
             result = timed("the solve", lambda p=problem: opt.solve(p, multistart=plan.study.multistart))
             timed("SolveResult.stable", lambda r=result: r.stable)
@@ -174,6 +180,13 @@ def study_layer_steps(plan, n: int) -> dict[str, float]:
             row.update(case_index=case.index, params=json.dumps(case.params), mode=case.mode, run_id=1)
             timed("store write (1 row, own transaction)", lambda r=row: store.write([r]))
             timed("progress update", lambda r=row: progress.update([r]))
+            rows.append(row)
+        for i in range(0, len(rows) - 24, 25):  # a chunk's rows in one transaction, as a run stores them
+            batch = [dict(r, id=f"{r['id']}-{i}") for r in rows[i:i + 25]]
+            t0 = time.perf_counter()
+            store.write(batch)
+            times.setdefault("store write (25 rows a transaction), a row", []).append(
+                (time.perf_counter() - t0) / len(batch))
     return {name: 1e3 * statistics.median(values) for name, values in times.items()}
 
 

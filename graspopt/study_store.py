@@ -69,6 +69,10 @@ CASE_COLUMNS = ("id", "case_index", "params", "mode", "status", "success", "stab
                 "worst_case_min_eigenvalue", "force_closure", "epsilon_l1", "epsilon_linf", "eigenvalues",
                 "design", "n_starts", "n_reached_best", "starts_min", "starts_max", "solve_time", "build_time",
                 "case_time", "worker", "started_at", "finished_at", "error", "result", "run_id")
+#: The statement of :meth:`ResultStore.write` (sqlite3 keeps it compiled in its statement cache).
+_WRITE_SQL = (f"INSERT INTO cases ({', '.join(CASE_COLUMNS)}) VALUES ({', '.join('?' for _ in CASE_COLUMNS)}) "
+              f"ON CONFLICT (id) DO UPDATE SET {', '.join(f'{c} = excluded.{c}' for c in CASE_COLUMNS if c != 'id')}, "
+              "attempts = cases.attempts + 1")
 #: JSON columns decoded by :meth:`ResultStore.rows`.
 _JSON_COLUMNS = ("params", "eigenvalues", "design")
 
@@ -264,14 +268,10 @@ class ResultStore:
         """Insert or replace (a re-run failed case: attempts + 1) case rows, in one transaction."""
         if not rows:
             return
-        columns = ", ".join(CASE_COLUMNS)
-        marks = ", ".join("?" for _ in CASE_COLUMNS)
-        updates = ", ".join(f"{c} = excluded.{c}" for c in CASE_COLUMNS if c != "id")
-        sql = (f"INSERT INTO cases ({columns}) VALUES ({marks}) ON CONFLICT (id) DO UPDATE SET {updates}, "
-               "attempts = cases.attempts + 1")
+        values = [tuple(map(row.get, CASE_COLUMNS)) for row in rows]
         try:
             with self._transaction():
-                self.conn.executemany(sql, [tuple(row.get(c) for c in CASE_COLUMNS) for row in rows])
+                self.conn.executemany(_WRITE_SQL, values)  # one statement, compiled once per connection
         except sqlite3.DatabaseError as exc:  # damage found only now, a full disk, an I/O error: the run stops
             if isinstance(exc, sqlite3.OperationalError):
                 raise BatchError(f"{self.path}: cannot store results: {exc} (the cases stored so far are kept)",
