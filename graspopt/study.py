@@ -94,7 +94,12 @@ class StudyError(ProblemFileError):
 
 def parse_key_path(path: str) -> tuple[str | int, ...]:
     """``"fingers[1].stiffness.max[0]"`` -> ``("fingers", 1, "stiffness", "max", 0)``
-    (:func:`graspopt.keypaths.parse_path`)."""
+    (:func:`graspopt.keypaths.parse_path`; a string's tokens are cached: a study parses its few paths per case)."""
+    return _parse_cached(path) if isinstance(path, str) else parse_path(path)
+
+
+@functools.lru_cache(maxsize=4096)
+def _parse_cached(path: str) -> tuple[str | int, ...]:
     return parse_path(path)
 
 
