@@ -541,10 +541,11 @@ def case_problem(problem: Mapping[str, Any], case: Case, *, source: str | None =
 
 def case_reader(problem: Any, *, source: str | None = None, default_name: str = "problem") -> CaseReader | None:
     """The :class:`graspopt.problem_cases.CaseReader` of a study's raw problem dict for :func:`case_problem`, or
-    None when the dict is not a valid problem by itself (then every case is read in full)."""
+    None when the dict is not a valid problem by itself (then every case is read in full, and whatever the reader
+    raises is raised, or recorded by the worker, case by case as without a reader)."""
     try:
         return CaseReader(problem, source=source, default_name=default_name)
-    except ProblemFileError:
+    except Exception:  # noqa: BLE001 - each case's full read reports it
         return None
 
 
