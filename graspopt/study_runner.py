@@ -25,11 +25,11 @@ from pathlib import Path
 from typing import IO, Any
 
 from .conventions import Status
-from .results_io import html_table, results_dir, versions
+from .results_io import html_table, results_dir
 from .study import Case, StudyPlan
 from .study_backends import DaskBackend, LocalBackend
 from .study_progress import Progress
-from .study_store import DATABASE_NAME, BatchError, ResultStore, StudyLock, move_aside
+from .study_store import DATABASE_NAME, BatchError, ResultStore, StudyLock, move_aside, process_versions
 
 __all__ = ["BatchSummary", "run_study"]
 
@@ -215,7 +215,7 @@ def _backend(summary: BatchSummary, *, workers, scheduler, dask_local):
     if scheduler is None and dask_local is None:
         return LocalBackend(workers or os.cpu_count() or 1)
     backend = DaskBackend(scheduler=scheduler, local_workers=dask_local)
-    mine = versions()
+    mine = process_versions()
     for name in ("graspopt", "casadi"):
         if backend.probe.get(name) != mine.get(name):
             summary.warnings.append(f"the Dask workers have {name} {backend.probe.get(name)}, this process "

@@ -121,6 +121,17 @@ _ADDED_COLUMNS = {"stable": "INTEGER", "eigenvalues": "TEXT", "design": "TEXT", 
 _TABLES = {"meta", "cases", "runs"}
 
 
+_VERSIONS: dict[str, str | None] = {}
+
+
+def process_versions() -> dict[str, str | None]:
+    """:func:`graspopt.results_io.versions` read once per process (a copy; reading the installed packages'
+    metadata takes ~25 ms, which a notebook running study after study would pay for each)."""
+    if not _VERSIONS:
+        _VERSIONS.update(versions())
+    return dict(_VERSIONS)
+
+
 def now_iso() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
@@ -255,7 +266,7 @@ class ResultStore:
             update.update(
                 fingerprint=fingerprint, problem=plan.problem, source=plan.source,
                 multistart=plan.study.multistart, sampling_seed=plan.study.seed, solver_seed=plan.base.solver.seed,
-                versions=versions(), created=now_iso())
+                versions=process_versions(), created=now_iso())
         self.set_meta(update)
 
     # ---- cases
