@@ -84,7 +84,8 @@ class CaseReader:
                 return None
         base = self.parts
         fingers_raw = data.get("fingers")
-        if not isinstance(fingers_raw, (list, tuple)) or len(fingers_raw) != len(base["fingers"]):
+        if (not isinstance(fingers_raw, (list, tuple)) or len(fingers_raw) != len(base["fingers"])
+                or not changed <= set(range(len(fingers_raw)))):
             return None
         reader = _Reader(self.source)
         parts = dict(base)

@@ -271,6 +271,8 @@ _PATHS = ["constraints.stiffness_budget", "constraints.min_normal_force", "const
           "finger_defaults.mode", "fingers[0].location.init", "fingers[1].location.max", "fingers[2].stiffness",
           "fingers[1].friction", "fingers[0].mode", "object.semi_axes[1]", "object.characteristic_length",
           "solver.multistart", "solver.tol", "solver.method", "solver.seed"]
+#: The flagship's reader, built once for all the examples.
+_FLAGSHIP_READER: dict = {}
 _VALUES = st.one_of(
     st.floats(allow_nan=False, allow_infinity=False, min_value=-1e4, max_value=1e4),
     st.floats(allow_nan=True, allow_infinity=True),
@@ -290,8 +292,8 @@ def test_hypothesis_swept_values_read_as_the_full_reader(params, mode):
     if any(a != b and (a[:len(b)] == b or b[:len(a)] == a) for a in tokens for b in tokens):
         return  # overlapping paths: a study refuses them
     raw = base_of(ROOT / "problems" / "flagship.toml")
-    reader = _FLAGSHIP_READER.setdefault("r", CaseReader(raw, source="f.toml", default_name="flagship"))
+    if "r" not in _FLAGSHIP_READER:
+        _FLAGSHIP_READER["r"] = CaseReader(raw, source="f.toml", default_name="flagship")
+    reader = _FLAGSHIP_READER["r"]
     check(reader, raw, params, "f.toml", "flagship", mode)
 
-
-_FLAGSHIP_READER: dict = {}
