@@ -135,13 +135,14 @@ def default_chunk_size(pending: int, workers: int) -> int:
     return max(1, min(16, math.ceil(pending / (8 * workers))))
 
 
-#: An automatic chunk holds about this much work (s) once the run has timed some cases, and at most MAX_CHUNK cases.
+#: An automatic chunk holds about this much work (s of the worker's CPU time: on a loaded machine a case's wall time
+#: grows, its work does not) once the run has timed some cases, and at most MAX_CHUNK cases.
 CHUNK_SECONDS = 0.15
 MAX_CHUNK = 32
 
 
 def timed_chunk_size(case_time: float, pending: int, workers: int) -> int:
-    """The automatic chunk size once a case's mean time (s, NLP construction excluded) is known: about
+    """The automatic chunk size once a case's mean time (s of CPU time, NLP construction excluded) is known: about
     :data:`CHUNK_SECONDS` of work (a round trip costs the coordinator ~1 ms, so a fast solve wants more cases a
     chunk), at most :data:`MAX_CHUNK` and ``ceil(pending / (8 workers))`` cases, at least 1."""
     by_time = math.ceil(CHUNK_SECONDS / case_time) if case_time > 0 else MAX_CHUNK
@@ -262,8 +263,9 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
             return
         for row in rows:
             case = by_id[row["id"]]
-            if row.get("case_time") is not None:
-                timed[0] += max(0.0, row["case_time"] - (row.get("build_time") or 0.0))
+            work = row.get("cpu_time", row.get("case_time"))  # a worker of an older graspopt: the wall time
+            if work is not None:
+                timed[0] += max(0.0, work - (row.get("build_time") or 0.0))
                 timed[1] += 1
             row.update(case_index=case.index, params=json.dumps(case.params, allow_nan=False), mode=case.mode,
                        run_id=run_id)

@@ -200,7 +200,7 @@ def run_case(context: Mapping[str, Any], case: Mapping[str, Any], *, base_scanne
     """Solve one case (a dict with id, index, params, mode) of the study ``context`` (raw problem, source,
     default_name, multistart); its result row. Never raises for the case (``failed`` with the traceback).
     ``base_scanned``, ``reader``: see :func:`graspopt.study.case_problem`."""
-    started, t0 = time.time(), time.perf_counter()
+    started, t0, c0 = time.time(), time.perf_counter(), time.thread_time()
     row: dict[str, Any] = {"id": case["id"], "worker": worker_name(), "started_at": started, "build_time": 0.0}
     try:
         try:
@@ -239,6 +239,8 @@ def run_case(context: Mapping[str, Any], case: Mapping[str, Any], *, base_scanne
         row.update(status=Status.FAILED.value, success=0, error="".join(traceback.format_exception(exc)).strip())
     finally:
         row["case_time"] = time.perf_counter() - t0
+        # CPU time of this thread (s; not a column): what the runner sizes its chunks by, the same on a loaded machine
+        row["cpu_time"] = time.thread_time() - c0
         row["finished_at"] = time.time()
     return row
 
