@@ -4,6 +4,10 @@ needs before its first case, loaded once in the server so that each forked worke
 The modules a study's row uses (the solve, its result and JSON, the quality columns) and the CasADi plugins the
 solve methods open (the ``ipopt`` and ``sqpmethod`` NLP solvers, the ``sqpmethod`` QP solver): loading the plugins
 takes a worker ~14 ms of its first case (measured on the flagship), the server ~5 ms once. No solve runs here.
+
+The ``ipopt`` plugin loads CasADi's own OpenBLAS, which starts its thread pool; like numpy's OpenBLAS (already loaded
+by the imports) it shuts the pool down before every fork (its ``pthread_atfork`` handler: the server is down to one
+thread after forking a worker, checked by hand), so a worker starts single-threaded and builds its pools anew.
 """
 
 from __future__ import annotations
