@@ -1,8 +1,12 @@
-"""The automatic chunks of a run are sized by the cases' CPU time in the worker (a row's ``cpu_time``), not by their
-wall time, which another load on the machine stretches."""
+"""The local pool's run: the automatic chunks are sized by the cases' CPU time in the worker (a row's ``cpu_time``),
+not by their wall time, which another load on the machine stretches; the fork server's preload leaves no thread in
+a forked worker."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -51,3 +55,32 @@ def test_chunks_follow_the_cpu_time_of_the_cases(tmp_path, monkeypatch):
     assert summary.stored == 40 and summary.failed == 0
     assert sum(sizes) == 40 and sizes[:4] == [3, 3, 3, 3]  # 2 chunks a worker in flight before any row is back
     assert set(sizes[4:]) == {1}
+
+
+def test_the_fork_servers_preload_is_fork_safe():
+    """graspopt.study_preload loads the ipopt plugin, whose OpenBLAS (CasADi's own) starts a thread pool in the fork
+    server. A forked worker gets only the forking thread, so the pools must be shut down around the fork (OpenBLAS's
+    pthread_atfork handler; they start again when used): the forking process is down to one thread after it, and
+    a forked child solves."""
+    code = """
+import os
+import graspopt.study_preload
+def threads():
+    return len(os.listdir('/proc/self/task'))
+before = threads()
+pid = os.fork()
+if pid == 0:
+    from graspopt.examples import flagship_problem
+    from graspopt.optimize import GraspOptimizer
+    problem = flagship_problem()
+    os._exit(0 if GraspOptimizer(problem).solve(problem, multistart=1).success else 3)
+after = threads()
+_, status = os.waitpid(pid, 0)
+print(before, after, os.waitstatus_to_exitcode(status))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    before, after, child = map(int, out.stdout.split())
+    if os.cpu_count() > 1 and "OPENBLAS_NUM_THREADS" not in os.environ:
+        assert before >= 2  # the pools exist before the fork
+    assert after == 1  # ... and were shut down for it
+    assert child == 0  # the forked child solved
