@@ -7,12 +7,14 @@ overhead (start completion, conversions, result assembly, the independent checks
 Then one "adaptive" solve of ``--adaptive-starts`` (default 200) starts on ``--adaptive-problem`` (default
 problems/hard/superellipse_heavy.toml) per method, ``--adaptive-repeat`` times: the overhead per start of a long
 search. Medians printed in ms; ``--fresh`` solves a new (equal) problem object each call, as a study does, so that
-nothing keyed on the object can help; ``--profile`` prints the functions that cost most outside CasADi.
+nothing keyed on the object can help; ``--profile`` prints the functions that cost most (method
+``--profile-method``, default "ipopt"; sorted by ``--profile-sort``).
 
 A/B against another tree (interleaved, same machine state): run this script alternately with that tree's
 interpreter, e.g. ``cd /work/main && /work/venv/bin/python <this worktree>/benchmarks/bench_overhead.py --json``.
 
-Run: python benchmarks/bench_overhead.py [--problem flagship] [--repeat 300] [--starts 20] [--fresh] [--profile]
+Run: python benchmarks/bench_overhead.py [--problem flagship] [--repeat 300] [--starts 20] [--fresh]
+     [--profile [--profile-method sqp] [--profile-sort cumulative]]
 """
 
 from __future__ import annotations
@@ -72,6 +74,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fresh", action="store_true", help="a new problem object per call")
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON object (s)")
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--profile-method", default="ipopt", choices=METHODS, help="the method --profile profiles")
+    ap.add_argument("--profile-sort", default="tottime", help="pstats sort key of --profile (tottime, cumulative)")
     args = ap.parse_args(argv)
     methods = [m for m in args.methods.split(",") if m]
     problem = graspopt.load_problem(ROOT / "problems" / f"{args.problem}.toml")
@@ -105,9 +109,9 @@ def main(argv=None) -> int:
         profile = cProfile.Profile()
         profile.enable()
         for _ in range(args.repeat):
-            opt.solve(problem, multistart=args.multistart, method="ipopt", strategy="multistart")
+            opt.solve(problem, multistart=args.multistart, method=args.profile_method, strategy="multistart")
         profile.disable()
-        pstats.Stats(profile).sort_stats("tottime").print_stats(20)
+        pstats.Stats(profile).sort_stats(args.profile_sort).print_stats(30)
     return 0
 
 

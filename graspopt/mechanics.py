@@ -240,10 +240,53 @@ def grasp_gradient_hessian(
     for contact in contacts:
         if not isinstance(contact, Contact):
             raise TypeError(f"contact: expected a graspopt Contact, got {type(contact).__name__}")
-        Gk, Hk = contact_terms(*contact_parameters(contact), sliding=contact.mode == "sliding")
-        G = [G[i] + float(Gk[i]) for i in range(3)]
-        H = [[H[i][j] + float(Hk[i][j]) for j in range(3)] for i in range(3)]
+        terms = _float_terms(contact)
+        if terms is None:
+            Gk, Hk = contact_terms(*contact_parameters(contact), sliding=contact.mode == "sliding")
+            G = [G[i] + float(Gk[i]) for i in range(3)]
+            H = [[H[i][j] + float(Hk[i][j]) for j in range(3)] for i in range(3)]
+        else:
+            g0, g1, g2, h00, h01, h02, h11, h12, h22 = terms
+            G = [G[0] + g0, G[1] + g1, G[2] + g2]
+            (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = H
+            H = [[a00 + h00, a01 + h01, a02 + h02], [a10 + h01, a11 + h11, a12 + h12],
+                 [a20 + h02, a21 + h12, a22 + h22]]
     return np.array(G, dtype=float), np.array(H, dtype=float)
+
+
+def _float_terms(contact: Contact):
+    """G_k and the upper triangle of H_k of a plain-float contact, (g0, g1, g2, h00, h01, h02, h11, h12, h22): the
+    operations of :func:`contact_terms` in the same order (the same bits), without its tuples and dicts; None when
+    a field is no plain float or the arithmetic fails (then :func:`contact_terms` decides, with its fallback)."""
+    (px, py), (sx, sy), (fx, fy) = contact.position, contact.stiffness, contact.force
+    theta, ko, kf, phi = contact.angle, contact.object_curvature, contact.finger_curvature, contact.stiffness_angle
+    flt = float
+    if not (type(px) is flt and type(py) is flt and type(theta) is flt and type(ko) is flt and type(kf) is flt
+            and type(sx) is flt and type(sy) is flt and type(phi) is flt and type(fx) is flt and type(fy) is flt):
+        return None
+    try:
+        c, s = math.cos(theta), math.sin(theta)
+        w12, w22 = px * s - py * c, px * c + py * s  # w1 = (c, s, w12), w2 = (-s, c, w22)
+        cp, sp = math.cos(phi), math.sin(phi)
+        s11 = sx * cp * cp + sy * sp * sp
+        s22 = sx * sp * sp + sy * cp * cp
+        s12 = (sx - sy) * cp * sp
+        K = ko + kf
+        a0, a1, a2 = c * s11 + -s * s12, s * s11 + c * s12, w12 * s11 + w22 * s12
+        b0, b1, b2 = c * s12 + -s * s22, s * s12 + c * s22, w12 * s12 + w22 * s22
+        g0, g1, g2 = c * fx + -s * fy, s * fx + c * fy, w12 * fx + w22 * fy
+        geometric = fx * (-(c * px + s * py) - 1.0 / K) + fy * (s * px - c * py)
+        h00, h01, h02 = a0 * c + b0 * -s, a0 * s + b0 * c, a0 * w12 + b0 * w22
+        h11, h12 = a1 * s + b1 * c, a1 * w12 + b1 * w22
+        h22 = a2 * w12 + b2 * w22 + geometric
+        if contact.mode == "sliding":
+            x2 = b2 - kf * fx / K
+            scale = 1.0 / (s22 + ko * kf / K * fx)
+            h00, h01, h02 = h00 - scale * (b0 * b0), h01 - scale * (b0 * b1), h02 - scale * (b0 * x2)
+            h11, h12, h22 = h11 - scale * (b1 * b1), h12 - scale * (b1 * x2), h22 - scale * (x2 * x2)
+    except (ZeroDivisionError, ValueError, OverflowError):
+        return None
+    return g0, g1, g2, h00, h01, h02, h11, h12, h22
 
 
 def _load_sums(load: Load | None) -> tuple[list[float], list[list[float]]]:

@@ -825,15 +825,40 @@ def _rules_out_prechecks(result: SolveResult) -> bool:
     return eig > _NOT_DEGENERATE_RTOL * float(np.diag(result.scaled_H).max())
 
 
-def _grasp_gradient(contacts, load) -> np.ndarray:
+def _grasp_gradient(contacts, load) -> list[float]:
     """G of :func:`graspopt.mechanics.grasp_gradient_hessian` (the same operations: ``G_e + sum_k W_k f_k``,
-    eq. (12)) without H."""
+    eq. (12)) without H, as a list of 3 floats."""
     G = _load_sums(load)[0]
     for contact in contacts:
+        (px, py), (fx, fy), theta = contact.position, contact.force, contact.angle
+        if type(px) is float and type(py) is float and type(theta) is float and type(fx) is float and (
+                type(fy) is float):  # plain floats: _w_columns' operations written out
+            c, s = math.cos(theta), math.sin(theta)
+            G = [G[0] + (c * fx + -s * fy), G[1] + (s * fx + c * fy),
+                 G[2] + ((px * s - py * c) * fx + (px * c + py * s) * fy)]
+            continue
         v = contact_parameters(contact)
         w1, w2 = _w_columns(v.px, v.py, v.angle)
         G = [G[i] + float(w1[i] * v.force_x + w2[i] * v.force_y) for i in range(3)]
-    return np.array(G, dtype=float)
+    return G
+
+
+def _max_abs(values) -> float:
+    """``np.abs(values).max()`` of a few floats: NaN when any is NaN."""
+    out = 0.0 if values else math.nan
+    for v in values:
+        if v != v:
+            return math.nan
+        out = max(out, abs(v))
+    return out
+
+
+def _with_force(contact: Contact, force) -> Contact:
+    """``contact.replace_checked(force=...)`` (the force as floats) without the field dict."""
+    return Contact.checked(position=contact.position, angle=contact.angle, object_curvature=contact.object_curvature,
+                           finger_curvature=contact.finger_curvature, stiffness=contact.stiffness,
+                           force=(float(force[0]), float(force[1])), stiffness_angle=contact.stiffness_angle,
+                           mode=contact.mode, friction=contact.friction)
 
 
 def _traceback_text(exc: BaseException) -> str:
@@ -1044,12 +1069,14 @@ class _Context:
         """
         problem, sc = self.problem, self.sc
         G = _grasp_gradient(contacts, problem.load)
-        D = np.array(scaling_diagonal(sc.L_c))
-        r = D * G
-        if np.abs(r).max() == 0.0:
+        d2 = 1.0 / sc.L_c  # D = diag(1, 1, 1/L_c): r = D G entry by entry
+        r0, r1, r2 = G[0], G[1], d2 * G[2]
+        r_max = _max_abs((r0, r1, r2))
+        if r_max == 0.0:
             return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         columns, slots = [], []
         bounds = self.force_bounds
+        f_ref, L_c = sc.f_ref, sc.L_c
         for k, (c, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
             if not finger.force.is_free:
                 continue
@@ -1058,30 +1085,32 @@ class _Context:
                 if bounds is not None and (k, comp) in bounds:
                     lo, hi = bounds[k, comp]
                 else:
-                    lo, hi = cons.variable_bounds(finger, problem.constraints, ("force_x", "force_y")[comp],
-                                                  sc.f_ref)
+                    lo, hi = cons.variable_bounds(finger, problem.constraints, ("force_x", "force_y")[comp], f_ref)
                 v = c.force[comp]
-                if min(v - lo, hi - v) <= 1e-6 * max(abs(lo), abs(hi), sc.f_ref):
+                if min(v - lo, hi - v) <= 1e-6 * max(abs(lo), abs(hi), f_ref):
                     continue  # at a bound: keep it there
-                if c.mode == "rolling" and finger.friction * abs(c.force[0]) - abs(c.force[1]) <= 1e-6 * sc.f_ref:
+                if c.mode == "rolling" and finger.friction * abs(c.force[0]) - abs(c.force[1]) <= 1e-6 * f_ref:
                     continue  # on the friction cone
                 th = c.angle
                 # column comp of R = Rot(theta): (cos, sin) or (-sin, cos)
                 u0, u1 = (math.cos(th), math.sin(th)) if comp == 0 else (-math.sin(th), math.cos(th))
-                columns.append((u0, u1, (c.position[0] * u1 - c.position[1] * u0) / sc.L_c))
+                columns.append((u0, u1, (c.position[0] * u1 - c.position[1] * u0) / L_c))
                 slots.append((k, comp))
         if not columns:
             return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         A = np.array(columns).T
-        delta = _lstsq(A, -r)
-        if np.abs(delta).max() > 1e-7 * sc.f_ref:
+        delta = _lstsq(A, np.array((-r0, -r1, -r2)))
+        delta = delta.tolist()
+        if _max_abs(delta) > 1e-7 * f_ref:
             return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         new = [list(c.force) for c in contacts]
         for (k, comp), d in zip(slots, delta, strict=True):
             new[k][comp] += d
-        polished = [c.replace_checked(force=(float(f[0]), float(f[1]))) for c, f in zip(contacts, new, strict=True)]
+        moved = {k for k, _ in slots}  # the other contacts keep their forces (the same floats)
+        polished = [_with_force(c, f) if k in moved else c for k, (c, f) in enumerate(zip(contacts, new, strict=True))]
         G2, H2 = grasp_gradient_hessian(polished, problem.load)
-        if np.abs(D * G2).max() < np.abs(r).max():
+        g0, g1, g2 = G2.tolist()
+        if _max_abs((g0, g1, d2 * g2)) < r_max:
             return polished, G2, H2
         return (contacts, *grasp_gradient_hessian(contacts, problem.load))
 
