@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass
 
 from . import constraints as cons
-from .keypaths import format_path
 from .mechanics import contact_parameters, grasp_gradient_hessian
 from .problem import Problem
 from .structure import _location_bounds, _Scales, _scales
@@ -96,36 +95,38 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
     c = problem.constraints
     refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
     rows: list[ConstraintRow] = []
+    append = rows.append
+    fingers = problem.fingers
     locations = locations if locations is not None else [None] * len(contacts)
     params = [contact_parameters(contact) for contact in contacts]
     if G is None:
         G, _ = grasp_gradient_hessian(contacts, problem.load)
-    def bound(tag, name, value, lo, hi, unit):
-        rows.append(_row(f"{tag}.{name}", "bounds", float(value), lo, hi, max(abs(lo), abs(hi), 1e-12), unit))
 
-    for k, (contact, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
-        tag = format_path("fingers", k)
+    # "bounds": each free variable within its own bounds (scale: the larger bound's size, at least 1e-12)
+    for k, (contact, finger) in enumerate(zip(contacts, fingers, strict=True)):
+        tag = f"fingers[{k}]"  # format_path("fingers", k)
         if finger.location is not None and finger.location.is_free and locations[k] is not None:
             lo, hi = _location_bounds(problem, k)
-            bound(tag, "location", locations[k], lo, hi, "")
+            append(_row(f"{tag}.location", "bounds", float(locations[k]), lo, hi, max(abs(lo), abs(hi), 1e-12), ""))
         if finger.stiffness.is_free:
-            lower, upper = finger.stiffness.lower, finger.stiffness.upper
-            bound(tag, "stiffness_x", contact.stiffness[0], lower[0], upper[0], "N/m")
-            bound(tag, "stiffness_y", contact.stiffness[1], lower[1], upper[1], "N/m")
+            (l0, l1), (u0, u1), (s0, s1) = finger.stiffness.lower, finger.stiffness.upper, contact.stiffness
+            append(_row(f"{tag}.stiffness_x", "bounds", float(s0), l0, u0, max(abs(l0), abs(u0), 1e-12), "N/m"))
+            append(_row(f"{tag}.stiffness_y", "bounds", float(s1), l1, u1, max(abs(l1), abs(u1), 1e-12), "N/m"))
         if finger.force.is_free:
-            lower, upper = finger.force.lower, finger.force.upper
-            bound(tag, "force_x", contact.force[0], lower[0], upper[0], "N")
+            (l0, l1), (u0, u1), (f0, f1) = finger.force.lower, finger.force.upper, contact.force
+            append(_row(f"{tag}.force_x", "bounds", float(f0), l0, u0, max(abs(l0), abs(u0), 1e-12), "N"))
             if finger.mode == "rolling":
-                bound(tag, "force_y", contact.force[1], lower[1], upper[1], "N")
+                append(_row(f"{tag}.force_y", "bounds", float(f1), l1, u1, max(abs(l1), abs(u1), 1e-12), "N"))
         if finger.stiffness_angle.is_free:
-            bound(tag, "stiffness_angle", contact.stiffness_angle, finger.stiffness_angle.lower[0],
-                  finger.stiffness_angle.upper[0], "rad")
+            lo, hi = finger.stiffness_angle.lower[0], finger.stiffness_angle.upper[0]
+            append(_row(f"{tag}.stiffness_angle", "bounds", float(contact.stiffness_angle), lo, hi,
+                        max(abs(lo), abs(hi), 1e-12), "rad"))
 
     def add(spec, name, value, lo, hi, scale):
         floor = 1e-9 * refs[spec.reference]
         if spec.squared:
             value, lo, hi, scale = (math.sqrt(max(a, 0.0)) for a in (value, lo, hi, scale))
-        rows.append(_row(name, spec.name, float(value), lo, hi, max(scale, floor), spec.unit))
+        append(_row(name, spec.name, float(value), lo, hi, max(scale, floor), spec.unit))
 
     for spec in cons.CONSTRAINTS:
         if not spec.present(c):
@@ -133,20 +134,23 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
         lo, hi = spec.bounds(c)
         size = max((abs(b) for b in (lo, hi) if math.isfinite(b)), default=0.0)
         most_binding = max if math.isfinite(hi) else min  # graspopt.constraints.check_value
-        if spec.scope == cons.GRASP:
+        scope = spec.scope
+        if scope == cons.GRASP:
             for label, value in zip(spec.labels, spec.pieces(G, sc.L_c, 1.0), strict=True):
-                rows.append(_row(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
-        elif spec.scope == cons.FINGER:
-            for k, (v, finger) in enumerate(zip(params, problem.fingers, strict=True)):
-                if cons.applies(spec, finger):
-                    scale = spec.scale(v, finger, c) if spec.scale is not None else size
-                    add(spec, f"fingers[{k}].{spec.name}",
-                        most_binding([float(p) for p in spec.pieces(v, finger)]), lo, hi, scale)
-        elif spec.scope == cons.TOTAL:
-            terms = [spec.pieces(v, f) for v, f in zip(params, problem.fingers, strict=True) if cons.applies(spec, f)]
+                append(_row(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
+        elif scope == cons.FINGER:
+            modes, scale_of, pieces = spec.modes, spec.scale, spec.pieces
+            for k, (v, finger) in enumerate(zip(params, fingers, strict=True)):
+                if finger.mode in modes:  # cons.applies
+                    scale = scale_of(v, finger, c) if scale_of is not None else size
+                    values = pieces(v, finger)
+                    value = float(values[0]) if len(values) == 1 else most_binding([float(p) for p in values])
+                    add(spec, f"fingers[{k}].{spec.name}", value, lo, hi, scale)
+        elif scope == cons.TOTAL:
+            terms = [spec.pieces(v, f) for v, f in zip(params, fingers, strict=True) if cons.applies(spec, f)]
             total = [sum(float(t[i]) for t in terms) for i in range(len(spec.labels))]
             add(spec, spec.name, most_binding([float(p) for p in total]), lo, hi, size)
-        elif spec.scope == cons.PAIR:
+        elif scope == cons.PAIR:
             for i in range(len(contacts)):
                 for j in range(i + 1, len(contacts)):
                     value = cons.check_value(spec, spec.pieces(contacts[i].position, contacts[j].position), c)

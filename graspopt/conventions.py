@@ -134,7 +134,7 @@ def definiteness_margin(H: Any) -> float:
         return float("-inf")
     s = 1.0 / np.sqrt(diag)
     A = H * s[:, None] * s[None, :]
-    return float(np.linalg.eigvalsh(0.5 * (A + A.T))[0])
+    return float(_eigvalsh(0.5 * (A + A.T))[0])
 
 
 def definiteness_noise(H: Any, magnitude: Any) -> float:
@@ -153,7 +153,17 @@ def definiteness_noise(H: Any, magnitude: Any) -> float:
         return float("inf")
     s = 1.0 / np.sqrt(diag)
     A = M * s[:, None] * s[None, :]
-    return float(ROUNDING_RTOL * np.linalg.eigvalsh(0.5 * (A + A.T))[-1])
+    return float(ROUNDING_RTOL * _eigvalsh(0.5 * (A + A.T))[-1])
+
+
+def _eigvalsh(A: np.ndarray) -> np.ndarray:
+    """``np.linalg.eigvalsh(A)``: the same LAPACK routine without numpy's wrapper for a float matrix
+    (:func:`graspopt.fastcalls.eigvalsh`, the same bits), numpy's own call otherwise."""
+    if A.dtype == np.float64 and A.ndim == 2:
+        from .fastcalls import eigvalsh
+
+        return eigvalsh(A)
+    return np.linalg.eigvalsh(A)
 
 
 def is_positive_definite(H: Any, rtol: float = DEFINITENESS_RTOL, magnitude: Any = None) -> bool:

@@ -328,12 +328,62 @@ def contact_hessian_magnitude(contact: Contact) -> np.ndarray:
 def grasp_hessian_magnitude(contacts: Iterable[Contact], load: Load | None = None) -> np.ndarray:
     """Magnitude of the terms whose sum is the grasp's H (eq. (12)): the contacts' :func:`contact_hessian_magnitude`
     and the load's ``|F_x q_x| + |F_y q_y|`` in the rotation entry (3, 3)."""
-    M = np.zeros((3, 3))
+    M = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
     if load is not None:
-        M[2, 2] = abs(load.force[0] * load.point[0]) + abs(load.force[1] * load.point[1])
+        M[2][2] = float(abs(load.force[0] * load.point[0]) + abs(load.force[1] * load.point[1]))
     for contact in contacts:
-        M = M + contact_hessian_magnitude(contact)
-    return M
+        Mk = _float_magnitude(contact)
+        if Mk is None:
+            Mk = contact_hessian_magnitude(contact).tolist()
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = M
+        (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = Mk
+        M = [[a00 + b00, a01 + b01, a02 + b02], [a10 + b10, a11 + b11, a12 + b12], [a20 + b20, a21 + b21, a22 + b22]]
+    return np.array(M, dtype=float)
+
+
+def _float_magnitude(contact: Contact) -> list[list[float]] | None:
+    """:func:`contact_hessian_magnitude` of a plain-float contact as nested lists: its operations in the same
+    order on floats (the same bits, without the small numpy arrays); None when a field is no plain float or the
+    arithmetic fails (then :func:`contact_hessian_magnitude` decides)."""
+    (px, py), (sx, sy), (fx, fy) = contact.position, contact.stiffness, contact.force
+    theta, ko, kf, phi = contact.angle, contact.object_curvature, contact.finger_curvature, contact.stiffness_angle
+    flt = float
+    if not (type(px) is flt and type(py) is flt and type(theta) is flt and type(ko) is flt and type(kf) is flt
+            and type(sx) is flt and type(sy) is flt and type(phi) is flt and type(fx) is flt and type(fy) is flt):
+        return None
+    try:
+        c, s = abs(math.cos(theta)), abs(math.sin(theta))
+        px, py = abs(px), abs(py)
+        w1 = (c, s, px * s + py * c)
+        w2 = (s, c, px * c + py * s)
+        cp, sp = abs(math.cos(phi)), abs(math.sin(phi))
+        sx, sy = abs(sx), abs(sy)
+        s11, s22, s12 = sx * cp * cp + sy * sp * sp, sx * sp * sp + sy * cp * cp, (sx + sy) * cp * sp
+        K = ko + kf
+        w10, w11, w12 = w1
+        w20, w21, w22 = w2
+        a0, a1, a2 = w10 * s11 + w20 * s12, w11 * s11 + w21 * s12, w12 * s11 + w22 * s12
+        b0, b1, b2 = w10 * s12 + w20 * s22, w11 * s12 + w21 * s22, w12 * s12 + w22 * s22
+        m00, m01, m02 = a0 * w10 + b0 * w20, a0 * w11 + b0 * w21, a0 * w12 + b0 * w22
+        m10, m11, m12 = a1 * w10 + b1 * w20, a1 * w11 + b1 * w21, a1 * w12 + b1 * w22
+        m20, m21, m22 = a2 * w10 + b2 * w20, a2 * w11 + b2 * w21, a2 * w12 + b2 * w22
+        m22 = m22 + (abs(fx) * (c * px + s * py + 1.0 / abs(K)) + abs(fy) * (s * px + c * py))
+        if contact.mode == "sliding":
+            x0, x1, x2 = b0, b1, b2 + abs(kf * fx / K)
+            margin = abs(sliding_margin(contact))
+            if margin > 0:
+                m00, m01, m02 = m00 + x0 * x0 / margin, m01 + x0 * x1 / margin, m02 + x0 * x2 / margin
+                m10, m11, m12 = m10 + x1 * x0 / margin, m11 + x1 * x1 / margin, m12 + x1 * x2 / margin
+                m20, m21, m22 = m20 + x2 * x0 / margin, m21 + x2 * x1 / margin, m22 + x2 * x2 / margin
+            else:
+                inf = math.inf
+                m00, m01, m02, m10, m11, m12, m20, m21, m22 = (v + inf for v in (m00, m01, m02, m10, m11, m12,
+                                                                                 m20, m21, m22))
+    except (ZeroDivisionError, ValueError, OverflowError):
+        return None
+    return [[0.5 * (m00 + m00), 0.5 * (m01 + m10), 0.5 * (m02 + m20)],
+            [0.5 * (m10 + m01), 0.5 * (m11 + m11), 0.5 * (m12 + m21)],
+            [0.5 * (m20 + m02), 0.5 * (m21 + m12), 0.5 * (m22 + m22)]]
 
 
 def to_casadi(G, H):
