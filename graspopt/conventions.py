@@ -127,6 +127,8 @@ def definiteness_margin(H: Any) -> float:
     NaN when H has a non-finite entry.
     """
     H = np.asarray(H, dtype=float)
+    if H.shape == (3, 3):
+        return _margin_3x3(H.tolist())
     if not np.all(np.isfinite(H)):
         return float("nan")
     diag = np.diag(H)
@@ -148,12 +150,42 @@ def definiteness_noise(H: Any, magnitude: Any) -> float:
     """
     H = np.asarray(H, dtype=float)
     M = np.abs(np.asarray(magnitude, dtype=float))
+    if H.shape == (3, 3) and M.shape == (3, 3):
+        return _noise_3x3(H.tolist(), M.tolist())
     diag = np.diag(H)
     if not (np.all(np.isfinite(M)) and np.all(np.isfinite(diag))) or np.any(diag <= 0):
         return float("inf")
     s = 1.0 / np.sqrt(diag)
     A = M * s[:, None] * s[None, :]
     return float(ROUNDING_RTOL * _eigvalsh(0.5 * (A + A.T))[-1])
+
+
+def _scaled_symmetric(A: list, s: list) -> np.ndarray:
+    """``0.5 (B + B^T)`` with ``B = A * s[:, None] * s[None, :]`` of a 3x3 nested list (the numpy expression's
+    operations on floats, entry by entry: the same bits)."""
+    B = [[A[i][j] * s[i] * s[j] for j in range(3)] for i in range(3)]
+    return np.array([[0.5 * (B[i][j] + B[j][i]) for j in range(3)] for i in range(3)])
+
+
+def _margin_3x3(H: list) -> float:
+    """:func:`definiteness_margin` of a 3x3 float matrix given as nested lists."""
+    if not all(math.isfinite(v) for row in H for v in row):
+        return float("nan")
+    diag = (H[0][0], H[1][1], H[2][2])
+    if any(d <= 0 for d in diag):
+        return float("-inf")
+    s = [1.0 / math.sqrt(d) for d in diag]
+    return float(_eigvalsh(_scaled_symmetric(H, s))[0])
+
+
+def _noise_3x3(H: list, M: list) -> float:
+    """:func:`definiteness_noise` of 3x3 float matrices given as nested lists (M: the absolute magnitudes)."""
+    diag = (H[0][0], H[1][1], H[2][2])
+    if not (all(math.isfinite(v) for row in M for v in row) and all(math.isfinite(d) for d in diag)) or any(
+            d <= 0 for d in diag):
+        return float("inf")
+    s = [1.0 / math.sqrt(d) for d in diag]
+    return float(ROUNDING_RTOL * _eigvalsh(_scaled_symmetric(M, s))[-1])
 
 
 def _eigvalsh(A: np.ndarray) -> np.ndarray:
