@@ -192,10 +192,15 @@ def _eigvalsh(A: np.ndarray) -> np.ndarray:
     """``np.linalg.eigvalsh(A)``: the same LAPACK routine without numpy's wrapper for a float matrix
     (:func:`graspopt.fastcalls.eigvalsh`, the same bits), numpy's own call otherwise."""
     if A.dtype == np.float64 and A.ndim == 2:
-        from .fastcalls import eigvalsh
+        if not _FAST:
+            from .fastcalls import eigvalsh
 
-        return eigvalsh(A)
+            _FAST.append(eigvalsh)
+        return _FAST[0](A)
     return np.linalg.eigvalsh(A)
+
+
+_FAST: list = []  # fastcalls.eigvalsh, imported on first use (fastcalls imports CasADi)
 
 
 def is_positive_definite(H: Any, rtol: float = DEFINITENESS_RTOL, magnitude: Any = None) -> bool:

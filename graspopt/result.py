@@ -156,7 +156,16 @@ def _array_to_json(array: np.ndarray) -> Any:
     array = np.asarray(array, dtype=float)
     if array.ndim == 0:
         return json_number(array)
+    if array.ndim == 1:
+        return [_number(v) for v in array.tolist()]
     return [_array_to_json(a) for a in array]
+
+
+def _number(value: Any) -> float | str | None:
+    """:func:`graspopt.results_io.json_number` (a finite float is itself)."""
+    if type(value) is float and math.isfinite(value):
+        return value
+    return json_number(value)
 
 
 def _array_from_json(data: Any) -> np.ndarray:
@@ -494,7 +503,7 @@ class SolveResult:
             elif f.name == "problem":
                 value = problem_to_dict(value)
             elif f.name in ("residuals", "residual_groups", "multipliers", "timings"):
-                value = {k: json_number(v) for k, v in value.items()}
+                value = {k: _number(v) for k, v in value.items()}
             elif f.name in ("min_eigenvalue", "characteristic_length", "epigraph", "equilibrium_residual"):
                 value = json_number(value)
             elif f.name in ("sliding_margins",):
