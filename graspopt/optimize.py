@@ -207,6 +207,7 @@ class GraspOptimizer:
         start = time.perf_counter()
         self.key = structure_key(problem)
         self._n = len(problem.fingers)
+        self._tags = tuple(format_path("fingers", k) for k in range(self._n))  # "fingers[k]"
         self._structure = tuple(_finger_structure(f) for f in problem.fingers)
         self._build(problem)
         self.build_time = time.perf_counter() - start
@@ -506,14 +507,11 @@ class GraspOptimizer:
                 + "); build a new GraspOptimizer(problem) or use graspopt.solve")
 
     def _parameters(self, problem: Problem, sc: _Scales) -> np.ndarray:
-        p = np.zeros(len(self.p_names))
-        idx = self._p_index
         load = problem.load
         values = {"s_ref": sc.s_ref, "f_ref": sc.f_ref, "L_c": sc.L_c,
                   "load.force_x": load.force[0], "load.force_y": load.force[1],
                   "load.point_x": load.point[0], "load.point_y": load.point[1], "load.moment": load.moment}
-        for k, finger in enumerate(problem.fingers):
-            tag = format_path("fingers", k)
+        for k, (tag, finger) in enumerate(zip(self._tags, problem.fingers, strict=True)):
             if finger.frame is not None:
                 (px, py), theta, kappa_o = finger.frame
                 values.update({f"{tag}.px": px, f"{tag}.py": py, f"{tag}.theta": theta, f"{tag}.kappa_o": kappa_o})
@@ -528,9 +526,7 @@ class GraspOptimizer:
             values[f"{tag}.stiffness_angle"] = finger.stiffness_angle.value[0]
         if problem.shape is not None and _parametric_shape(problem.shape):
             values.update(_shape_sizes(problem.shape))
-        for name, i in idx.items():
-            p[i] = values[name]
-        return p
+        return np.array([values[name] for name in self.p_names], dtype=float)  # p_names: in index order
 
     def _design_bounds(self, problem: Problem, sc: _Scales):
         """Scaled bounds (lo, hi) per x entry: the variables' own bounds intersected with the declared constraints
