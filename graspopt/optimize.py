@@ -937,7 +937,10 @@ class _Context:
                 x, g, lam_g, lam_x, x_dm = out["x"].copy(), out["g"], out["lam_g"].copy(), out["lam_x"].copy(), None
             else:  # the ordinary call (a solver that is no plain Function, or a failed buffered evaluation)
                 start = time.perf_counter()
-                sol = solver(x0=ca.DM(x0), **self._dm)
+                dms = self._dm
+                if not isinstance(self._lam0[0], float):  # initial multipliers given: as DMs too
+                    dms = {**dms, "lam_x0": ca.DM(self._lam0[0]), "lam_g0": ca.DM(self._lam0[1])}
+                sol = solver(x0=ca.DM(x0), **dms)
                 elapsed = time.perf_counter() - start  # the nlpsol call only (stats and conversions excluded)
                 stats = solver.stats()
                 x, g, lam_g, lam_x, x_dm = _dm_values(sol["x"]), _dm_values(sol["g"]), sol["lam_g"], sol["lam_x"], \
@@ -976,8 +979,7 @@ class _Context:
     def with_multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray) -> _Context:
         """This call's numbers with initial multipliers (warm-started IPOPT polish of an SQP end point)."""
         ctx = copy.copy(self)
-        ctx._dm = {**self._dm, "lam_x0": ca.DM(lam_x), "lam_g0": ca.DM(lam_g)}
-        ctx._lam0 = (lam_x, lam_g)
+        ctx._lam0 = (lam_x, lam_g)  # as DMs only where the ordinary call needs them (see run)
         return ctx
 
     def no_start(self, message: str, exc: BaseException | None = None) -> _Run:
