@@ -91,10 +91,16 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
     frame fingers). ``G``: the grasp's G at ``contacts`` when the caller has computed it already
     (:func:`graspopt.mechanics.grasp_gradient_hessian`).
     """
+    return [_row(*t) for t in _row_tuples(problem, contacts, locations, scales=scales, G=G)]
+
+
+def _row_tuples(problem: Problem, contacts, locations=None, *, scales: _Scales | None = None, G=None) -> list[tuple]:
+    """The rows of :func:`constraint_rows` as tuples ``(name, group, value, lower, upper, scale, unit)`` (the
+    optimizer reads them without making the row objects)."""
     sc = _scales(problem) if scales is None else scales
     c = problem.constraints
     refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
-    rows: list[ConstraintRow] = []
+    rows: list[tuple] = []
     append = rows.append
     fingers = problem.fingers
     locations = locations if locations is not None else [None] * len(contacts)
@@ -107,26 +113,26 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
         tag = f"fingers[{k}]"  # format_path("fingers", k)
         if finger.location is not None and finger.location.is_free and locations[k] is not None:
             lo, hi = _location_bounds(problem, k)
-            append(_row(f"{tag}.location", "bounds", float(locations[k]), lo, hi, max(abs(lo), abs(hi), 1e-12), ""))
+            append((f"{tag}.location", "bounds", float(locations[k]), lo, hi, max(abs(lo), abs(hi), 1e-12), ""))
         if finger.stiffness.is_free:
             (l0, l1), (u0, u1), (s0, s1) = finger.stiffness.lower, finger.stiffness.upper, contact.stiffness
-            append(_row(f"{tag}.stiffness_x", "bounds", float(s0), l0, u0, max(abs(l0), abs(u0), 1e-12), "N/m"))
-            append(_row(f"{tag}.stiffness_y", "bounds", float(s1), l1, u1, max(abs(l1), abs(u1), 1e-12), "N/m"))
+            append((f"{tag}.stiffness_x", "bounds", float(s0), l0, u0, max(abs(l0), abs(u0), 1e-12), "N/m"))
+            append((f"{tag}.stiffness_y", "bounds", float(s1), l1, u1, max(abs(l1), abs(u1), 1e-12), "N/m"))
         if finger.force.is_free:
             (l0, l1), (u0, u1), (f0, f1) = finger.force.lower, finger.force.upper, contact.force
-            append(_row(f"{tag}.force_x", "bounds", float(f0), l0, u0, max(abs(l0), abs(u0), 1e-12), "N"))
+            append((f"{tag}.force_x", "bounds", float(f0), l0, u0, max(abs(l0), abs(u0), 1e-12), "N"))
             if finger.mode == "rolling":
-                append(_row(f"{tag}.force_y", "bounds", float(f1), l1, u1, max(abs(l1), abs(u1), 1e-12), "N"))
+                append((f"{tag}.force_y", "bounds", float(f1), l1, u1, max(abs(l1), abs(u1), 1e-12), "N"))
         if finger.stiffness_angle.is_free:
             lo, hi = finger.stiffness_angle.lower[0], finger.stiffness_angle.upper[0]
-            append(_row(f"{tag}.stiffness_angle", "bounds", float(contact.stiffness_angle), lo, hi,
+            append((f"{tag}.stiffness_angle", "bounds", float(contact.stiffness_angle), lo, hi,
                         max(abs(lo), abs(hi), 1e-12), "rad"))
 
     def add(spec, name, value, lo, hi, scale):
         floor = 1e-9 * refs[spec.reference]
         if spec.squared:
             value, lo, hi, scale = (math.sqrt(max(a, 0.0)) for a in (value, lo, hi, scale))
-        append(_row(name, spec.name, float(value), lo, hi, max(scale, floor), spec.unit))
+        append((name, spec.name, float(value), lo, hi, max(scale, floor), spec.unit))
 
     for spec in cons.CONSTRAINTS:
         if not spec.present(c):
@@ -137,7 +143,7 @@ def constraint_rows(problem: Problem, contacts, locations=None, *, scales: _Scal
         scope = spec.scope
         if scope == cons.GRASP:
             for label, value in zip(spec.labels, spec.pieces(G, sc.L_c, 1.0), strict=True):
-                append(_row(f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
+                append((f"{spec.name}{label}", spec.name, float(value), lo, hi, sc.f_ref, spec.unit))
         elif scope == cons.FINGER:
             modes, scale_of, pieces = spec.modes, spec.scale, spec.pieces
             for k, (v, finger) in enumerate(zip(params, fingers, strict=True)):

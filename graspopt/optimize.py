@@ -44,7 +44,15 @@ import numpy as np
 
 from . import constraints as cons
 from . import degeneracy
-from .checks import ACTIVE_RTOL, FEASIBILITY_RTOL, ConstraintRow, _diagnosis, constraint_rows  # noqa: F401
+from .checks import (  # noqa: F401 - ConstraintRow re-exported
+    ACTIVE_RTOL,
+    FEASIBILITY_RTOL,
+    ConstraintRow,
+    _diagnosis,
+    _row,
+    _row_tuples,
+    constraint_rows,
+)
 from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .fastcalls import Buffered as _Buffered
 from .fastcalls import cholesky as _cholesky
@@ -1174,8 +1182,6 @@ class _Context:
     def _result(self, status, message, diagnosis, contacts, locations, runs, run, x, *, best, gh=None,
                 annotation=None):
         problem, sc, opt = self.problem, self.sc, self.opt
-        nan3, nan33 = np.full(3, np.nan), np.full((3, 3), np.nan)
-        G, H, SH, eigval, eigvec = nan3, nan33, nan33, nan3, nan33
         residuals, groups, active, margins = {}, {}, (), ()
         eq_res, min_eig = math.nan, math.nan
         if contacts:
@@ -1185,28 +1191,31 @@ class _Context:
             SH = 0.5 * (SH + SH.T)
             eigval, eigvec = _eigh(SH) if np.isfinite(SH).all() else np.linalg.eigh(SH)
             min_eig = float(eigval[0])
-            eq_res = float(np.abs(np.diag(D) * G).max())
-            rows = constraint_rows(problem, contacts, locations, scales=sc, G=G)
+            g0, g1, g2 = G.tolist()
+            eq_res = _max_abs((g0, g1, float(D[2, 2]) * g2))  # max |D G|
+            row_tuples = _row_tuples(problem, contacts, locations, scales=sc, G=G)  # constraint_rows' rows
             violated, active_names = set(), []
-            for r in rows:  # the rows' properties, each evaluated once
-                violation = max(r.lower - r.value, r.value - r.upper, 0.0)
-                relative = violation / r.scale
-                residuals[r.name] = violation
-                groups[r.group] = max(groups.get(r.group, 0.0), relative)
+            for name, group, value, lower, upper, scale, _ in row_tuples:  # each row's properties, evaluated once
+                violation = max(lower - value, value - upper, 0.0)  # ConstraintRow.violation
+                relative = violation / scale
+                residuals[name] = violation
+                groups[group] = max(groups.get(group, 0.0), relative)
                 if relative > FEASIBILITY_RTOL:
-                    violated.add(r.group)
-                if r.lower != r.upper and min(abs(r.value - r.lower), abs(r.value - r.upper)) <= (
-                        ACTIVE_RTOL * r.scale):
-                    active_names.append(r.name)
+                    violated.add(group)
+                if lower != upper and min(abs(value - lower), abs(value - upper)) <= ACTIVE_RTOL * scale:
+                    active_names.append(name)  # ConstraintRow.active
             active = tuple(active_names)
             margins = tuple(sliding_margin(c) for c in contacts)
             if violated and status in SUCCESS_STATUSES:
                 status = Status.INFEASIBLE
                 message = message + " (but the returned point violates constraints)"
             if status not in SUCCESS_STATUSES and diagnosis is None:
-                diagnosis = _diagnosis(rows, status)
-        elif diagnosis is None:
-            diagnosis = "no point to diagnose"
+                diagnosis = _diagnosis([_row(*t) for t in row_tuples], status)
+        else:
+            nan3, nan33 = np.full(3, np.nan), np.full((3, 3), np.nan)
+            G, H, SH, eigval, eigvec = nan3, nan33, nan33, nan3, nan33
+            if diagnosis is None:
+                diagnosis = "no point to diagnose"
         multipliers = {}
         if run is not None and run.lam_g is not None:
             multipliers = dict(zip(opt.g_names, run.lam_g.tolist(), strict=True))
