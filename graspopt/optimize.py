@@ -27,7 +27,6 @@ optimizers by structure key.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import datetime as _dt
 import math
@@ -131,6 +130,8 @@ STATUS_TABLE: dict[str, Status] = {
 }
 
 _TRI = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
 _IDENTITY_ORDER = IDENTITY_ORDER
 #: IPOPT options of a warm start from a converged point of another method (see GraspOptimizer.warm_solver)
 _WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ipopt.warm_start_bound_push": 1e-9,
@@ -662,7 +663,7 @@ class GraspOptimizer:
         index = self._order_index.get(order)
         if index is None:
             index = self._order_index[order] = np.ix_(order, order)
-        Lc = _cholesky((M0 - t0 * np.eye(3))[index])
+        Lc = _cholesky((M0 - t0 * _EYE3)[index])
         x0[self._t_slot] = t0
         x0[self._L_slots] = Lc[self._L_rows, self._L_cols]
         return x0
@@ -986,7 +987,8 @@ class _Context:
 
     def with_multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray) -> _Context:
         """This call's numbers with initial multipliers (warm-started IPOPT polish of an SQP end point)."""
-        ctx = copy.copy(self)
+        ctx = object.__new__(_Context)  # a shallow copy (copy.copy's protocol costs more than the copy)
+        ctx.__dict__.update(self.__dict__)
         ctx._lam0 = (lam_x, lam_g)  # as DMs only where the ordinary call needs them (see run)
         return ctx
 
