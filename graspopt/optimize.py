@@ -854,7 +854,9 @@ def _max_abs(values) -> float:
     for v in values:
         if v != v:
             return math.nan
-        out = max(out, abs(v))
+        v = abs(v)
+        if v > out:
+            out = v
     return out
 
 
@@ -1197,15 +1199,26 @@ class _Context:
             eq_res = _max_abs((g0, g1, float(D[2, 2]) * g2))  # max |D G|
             row_tuples = _row_tuples(problem, contacts, locations, scales=sc, G=G)  # constraint_rows' rows
             violated, active_names = set(), []
-            for name, group, value, lower, upper, scale, _ in row_tuples:  # each row's properties, evaluated once
-                violation = max(lower - value, value - upper, 0.0)  # ConstraintRow.violation
+            # each row's properties (ConstraintRow.violation, relative_violation, active), evaluated once; the
+            # builtin max/min written as the comparisons they make (the same values, NaN included)
+            for name, group, value, lower, upper, scale, _ in row_tuples:
+                violation, above = lower - value, value - upper  # max(lower - value, value - upper, 0.0)
+                if above > violation:
+                    violation = above
+                if 0.0 > violation:
+                    violation = 0.0
                 relative = violation / scale
                 residuals[name] = violation
-                groups[group] = max(groups.get(group, 0.0), relative)
+                worst = groups.get(group, 0.0)  # max(worst, relative)
+                groups[group] = relative if relative > worst else worst
                 if relative > FEASIBILITY_RTOL:
                     violated.add(group)
-                if lower != upper and min(abs(value - lower), abs(value - upper)) <= ACTIVE_RTOL * scale:
-                    active_names.append(name)  # ConstraintRow.active
+                if lower != upper:
+                    gap, gap_upper = abs(value - lower), abs(value - upper)  # min(gap, gap_upper)
+                    if gap_upper < gap:
+                        gap = gap_upper
+                    if gap <= ACTIVE_RTOL * scale:
+                        active_names.append(name)
             active = tuple(active_names)
             margins = tuple(sliding_margin(c) for c in contacts)
             if violated and status in SUCCESS_STATUSES:

@@ -137,3 +137,28 @@ def test_constraint_row_names_are_the_key_paths():
     bound_rows = [r.name for r in rows if r.group == "bounds"]
     assert bound_rows and all(name.startswith(tuple(format_path("fingers", k) + "." for k in range(3)))
                               for name in bound_rows)
+
+
+def test_the_results_row_verdicts_are_the_constraint_rows_properties():
+    """residuals, residual_groups and active_constraints of a result: ConstraintRow's own properties of the rows
+    recomputed at the returned contacts (the optimizer reads the rows as tuples and inlines max/min)."""
+    from dataclasses import replace
+
+    from graspopt.problem import SolverOptions
+
+    base = flagship_problem()
+    cases = [base, base.replace(load=Load(force=(0.0, -40.0))),
+             base.replace(solver=SolverOptions(max_iter=3, multistart=1))]
+    cases.append(base.replace(constraints=replace(base.constraints, stiffness_budget=400.0)))
+    for problem in cases:
+        for method in ("ipopt", "sqp"):
+            result = optimize.GraspOptimizer(problem).solve(problem, multistart=2, method=method)
+            rows = constraint_rows(problem, result.contacts, result.locations)
+            assert result.residuals == {r.name: r.violation for r in rows}
+            groups = {}
+            for r in rows:
+                groups[r.group] = max(groups.get(r.group, 0.0), r.relative_violation)
+            assert result.residual_groups == groups
+            assert result.active_constraints == tuple(r.name for r in rows if r.active)
+            if any(r.relative_violation > 1e-6 for r in rows):  # a violated point is never reported a success
+                assert not result.success
