@@ -549,32 +549,37 @@ class GraspOptimizer:
         forces = {}
         c = problem.constraints
         refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
-        lo, hi = np.full(len(self.x_names), -np.inf), np.full(len(self.x_names), np.inf)
+        n = len(self.x_names)
+        lo, hi = [-math.inf] * n, [math.inf] * n  # filled as floats, one array each at the end
         conflicts = []
         slack_specs = iter(self._slack_specs)
+        fingers, s_ref, f_ref = problem.fingers, sc.s_ref, sc.f_ref
         for i, (kind, k, comp) in enumerate(self._x_kind):
             if k is None:
                 if kind == "L" and comp in (0, 4, 8):
                     lo[i] = 0.0
                 continue
-            finger = problem.fingers[k]
             if kind == "location":
-                lo[i], hi[i] = _location_bounds(problem, k)
+                a, b = _location_bounds(problem, k)
             elif kind == "stiffness":
-                a, b = cons.variable_bounds(finger, c, ("stiffness_x", "stiffness_y")[comp], sc.s_ref)
-                lo[i], hi[i] = a / sc.s_ref, b / sc.s_ref
+                a, b = cons.variable_bounds(fingers[k], c, ("stiffness_x", "stiffness_y")[comp], s_ref)
+                a, b = a / s_ref, b / s_ref
             elif kind == "force":
-                a, b = forces[k, comp] = cons.variable_bounds(finger, c, ("force_x", "force_y")[comp], sc.f_ref)
-                lo[i], hi[i] = a / sc.f_ref, b / sc.f_ref
+                a, b = forces[k, comp] = cons.variable_bounds(fingers[k], c, ("force_x", "force_y")[comp], f_ref)
+                a, b = a / f_ref, b / f_ref
             elif kind == "angle":
-                lo[i], hi[i] = cons.variable_bounds(finger, c, "stiffness_angle")
+                a, b = cons.variable_bounds(fingers[k], c, "stiffness_angle")
             elif kind == "slack":
                 spec = next(slack_specs)
                 ref = refs[spec.reference]
                 a, b = spec.bounds(c, ref)
-                lo[i], hi[i] = a / ref, b / ref
-            if lo[i] > hi[i]:
-                conflicts.append(f"{self.x_names[i]}: lower {lo[i]:.6g} > upper {hi[i]:.6g} (scaled)")
+                a, b = a / ref, b / ref
+            else:
+                continue
+            lo[i], hi[i] = a, b = float(a), float(b)  # as the array stores them
+            if a > b:
+                conflicts.append(f"{self.x_names[i]}: lower {a:.6g} > upper {b:.6g} (scaled)")
+        lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
         return lo, hi, conflicts, forces
 
     def _row_bounds(self, problem: Problem, sc: _Scales):
@@ -600,17 +605,22 @@ class GraspOptimizer:
         problem's values or the warm start, then uniform over the bounds), so longer searches extend shorter ones."""
         sc = _scales(problem) if sc is None else sc
         design = self._design_slots
-        base = np.zeros(len(self.x_names))
+        base = [0.0] * len(self.x_names)
+        lo_list, hi_list = lo.tolist(), hi.tolist()
+        values_of = {}  # per finger (location, stiffness, force, angle) of start 0
         for i in design:
             kind, k, comp = self._x_kind[i]
-            finger = problem.fingers[k]
-            if warm_start is not None:
-                contact = warm_start.contacts[k]
-                location, stiffness, force = warm_start.locations[k], contact.stiffness, contact.force
-                angle = contact.stiffness_angle
-            else:
-                location = None if finger.location is None else finger.location.value[0]
-                stiffness, force, angle = finger.stiffness.value, finger.force.value, finger.stiffness_angle.value[0]
+            values = values_of.get(k)
+            if values is None:
+                finger = problem.fingers[k]
+                if warm_start is not None:
+                    contact = warm_start.contacts[k]
+                    values = (warm_start.locations[k], contact.stiffness, contact.force, contact.stiffness_angle)
+                else:
+                    values = (None if finger.location is None else finger.location.value[0], finger.stiffness.value,
+                              finger.force.value, finger.stiffness_angle.value[0])
+                values_of[k] = values
+            location, stiffness, force, angle = values
             if kind == "location":
                 value = location
             elif kind == "stiffness":
@@ -619,7 +629,8 @@ class GraspOptimizer:
                 value = force[comp] / sc.f_ref
             else:
                 value = angle
-            base[i] = min(max(value, lo[i]), hi[i])
+            base[i] = min(max(value, lo_list[i]), hi_list[i])
+        base = np.array(base, dtype=float)
         starts = [base]
         rng = []  # the seeded generator, made on the first draw (start 0 needs none)
 
