@@ -217,6 +217,7 @@ class GraspOptimizer:
         self.key = structure_key(problem)
         self._n = len(problem.fingers)
         self._tags = tuple(format_path("fingers", k) for k in range(self._n))  # "fingers[k]"
+        self._matched: tuple | None = None  # (fingers, shape, constraints, solver) of the last problem that matched
         self._structure = tuple(_finger_structure(f) for f in problem.fingers)
         self._build(problem)
         self.build_time = time.perf_counter() - start
@@ -509,7 +510,14 @@ class GraspOptimizer:
     def _check_structure(self, problem: Problem) -> None:
         if not isinstance(problem, Problem):
             raise TypeError(f"expected a graspopt.problem.Problem, got {type(problem).__name__}")
+        # structure_key reads only these (frozen) fields: the same objects as at the last match, the same key
+        parts = (problem.fingers, problem.shape, problem.constraints, problem.solver)
+        last = self._matched
+        if last is not None and all(a is b for a, b in zip(parts, last, strict=True)):
+            return
         key = structure_key(problem)
+        if key == self.key:
+            self._matched = parts
         if key != self.key:
             raise StructureError(
                 "problem structure differs from the optimizer's (" + _describe_key_difference(key, self.key)

@@ -162,3 +162,23 @@ def test_the_results_row_verdicts_are_the_constraint_rows_properties():
             assert result.active_constraints == tuple(r.name for r in rows if r.active)
             if any(r.relative_violation > 1e-6 for r in rows):  # a violated point is never reported a success
                 assert not result.success
+
+
+def test_the_structure_check_after_a_match_still_rejects_another_structure():
+    """The check is skipped only for the very (frozen) objects structure_key read at the last match."""
+    from dataclasses import replace
+
+    import pytest
+
+    from graspopt.optimize import StructureError
+    from graspopt.problem import Variable
+
+    problem = flagship_problem()
+    opt = optimize.GraspOptimizer(problem)
+    opt._check_structure(problem)
+    opt._check_structure(problem.replace(name="renamed", load=Load(force=(0.0, -0.2))))  # the same structure
+    f0 = problem.fingers[0]
+    other = problem.replace(fingers=(replace(f0, stiffness=Variable.fixed(f0.stiffness.value)),) + problem.fingers[1:])
+    with pytest.raises(StructureError):
+        opt._check_structure(other)
+    opt._check_structure(problem)
