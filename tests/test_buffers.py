@@ -118,8 +118,9 @@ def test_whole_solves_equal_the_solves_through_dm_calls(monkeypatch):
 
 
 def test_a_failed_buffered_evaluation_repeats_the_ordinary_call():
-    """An nlpsol that reports its failure (error_on_fail): the buffer's return code says so, the run repeats the
-    DM call, whose RuntimeError becomes an "error" run as before."""
+    """An nlpsol that reports its failure (error_on_fail): the buffered evaluation raises CasADi's RuntimeError
+    (or reports a return code != 0, and the run repeats the DM call, which raises it), and that becomes an "error"
+    run as before. (The buffer's return code after a raising evaluation is left unset by CasADi: not asserted.)"""
     problem, opt, dms = _prepared()
     p, lo, starts = _starts(opt, dms, 1)
     xv, pv, t, g, _, _ = opt._nlp_parts
@@ -131,7 +132,7 @@ def test_a_failed_buffered_evaluation_repeats_the_ordinary_call():
     hi, lbg, ubg = (np.array(dms[k].nonzeros()) for k in ("ubx", "lbg", "ubg"))
     context = optimize._Context(opt, problem, optimize._scales(problem), p, lo, hi, lbg, ubg, 0, 0.0)
     run = context.run(starts[0], strict)
-    assert buffered is not None and buffered.buffer.ret() != 0
+    assert buffered is not None and opt._buffered(strict) is buffered  # the buffered path was the one taken
     assert run.status == Status.ERROR and "RuntimeError" in run.message and run.traceback
 
 
