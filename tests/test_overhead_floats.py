@@ -10,8 +10,10 @@ polish's NaN-aware maximum as ``np.abs(...).max()``, and the JSON of arrays and 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -21,6 +23,8 @@ from graspopt.checks import constraint_rows
 from graspopt.examples import flagship_problem
 from graspopt.keypaths import format_path
 from graspopt.model import Contact, Load
+from graspopt.optimize import StructureError
+from graspopt.problem import SolverOptions, Variable
 from graspopt.result import _array_to_json
 from graspopt.results_io import json_number
 
@@ -142,10 +146,6 @@ def test_constraint_row_names_are_the_key_paths():
 def test_the_results_row_verdicts_are_the_constraint_rows_properties():
     """residuals, residual_groups and active_constraints of a result: ConstraintRow's own properties of the rows
     recomputed at the returned contacts (the optimizer reads the rows as tuples and inlines max/min)."""
-    from dataclasses import replace
-
-    from graspopt.problem import SolverOptions
-
     base = flagship_problem()
     cases = [base, base.replace(load=Load(force=(0.0, -40.0))),
              base.replace(solver=SolverOptions(max_iter=3, multistart=1))]
@@ -166,13 +166,6 @@ def test_the_results_row_verdicts_are_the_constraint_rows_properties():
 
 def test_the_structure_check_after_a_match_still_rejects_another_structure():
     """The check is skipped only for the very (frozen) objects structure_key read at the last match."""
-    from dataclasses import replace
-
-    import pytest
-
-    from graspopt.optimize import StructureError
-    from graspopt.problem import Variable
-
     problem = flagship_problem()
     opt = optimize.GraspOptimizer(problem)
     opt._check_structure(problem)
