@@ -138,8 +138,13 @@ def _row_tuples(problem: Problem, contacts, locations=None, *, scales: _Scales |
         if not spec.present(c):
             continue
         lo, hi = spec.bounds(c)
-        size = max((abs(b) for b in (lo, hi) if math.isfinite(b)), default=0.0)
-        most_binding = max if math.isfinite(hi) else min  # graspopt.constraints.check_value
+        finite_lo, finite_hi = math.isfinite(lo), math.isfinite(hi)
+        # the larger finite bound's size, 0 without one: max((abs(b) for b in (lo, hi) if isfinite(b)), default=0)
+        if finite_lo and finite_hi:
+            size = max(abs(lo), abs(hi))
+        else:
+            size = abs(lo) if finite_lo else abs(hi) if finite_hi else 0.0
+        most_binding = max if finite_hi else min  # graspopt.constraints.check_value
         scope = spec.scope
         if scope == cons.GRASP:
             for label, value in zip(spec.labels, spec.pieces(G, sc.L_c, 1.0), strict=True):

@@ -676,9 +676,9 @@ class GraspOptimizer:
         M0 = 0.5 * (M0 + M0.T)
         if not np.isfinite(M0).all():
             M0 = np.eye(3)
-        eig = _eigvalsh(M0)
+        eig = _eigvalsh(M0).tolist()  # finite (M0 is): np.abs(eig).max() is the largest abs
         lam = eig[0]
-        t0 = lam - 0.05 * max(abs(lam), 0.05 * np.abs(eig).max(), 1e-6)
+        t0 = lam - 0.05 * max(abs(lam), 0.05 * max(abs(e) for e in eig), 1e-6)
         index = self._order_index.get(order)
         if index is None:
             index = self._order_index[order] = np.ix_(order, order)
