@@ -132,7 +132,7 @@ def test_a_failed_buffered_evaluation_repeats_the_ordinary_call():
     hi, lbg, ubg = (np.array(dms[k].nonzeros()) for k in ("ubx", "lbg", "ubg"))
     context = optimize._Context(opt, problem, optimize._scales(problem), p, lo, hi, lbg, ubg, 0, 0.0)
     run = context.run(starts[0], strict)
-    assert buffered is not None and opt._buffered(strict) is buffered  # the buffered path was the one taken
+    assert buffered is not None and opt._buffered(strict) is buffered  # the buffer the run evaluated first
     assert run.status == Status.ERROR and "RuntimeError" in run.message and run.traceback
 
 
