@@ -27,7 +27,6 @@ optimizers by structure key.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import datetime as _dt
 import math
@@ -44,7 +43,15 @@ import numpy as np
 
 from . import constraints as cons
 from . import degeneracy
-from .checks import ACTIVE_RTOL, FEASIBILITY_RTOL, ConstraintRow, _diagnosis, constraint_rows  # noqa: F401
+from .checks import (  # noqa: F401 - ConstraintRow re-exported
+    ACTIVE_RTOL,
+    FEASIBILITY_RTOL,
+    ConstraintRow,
+    _diagnosis,
+    _row,
+    _row_tuples,
+    constraint_rows,
+)
 from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
 from .fastcalls import Buffered as _Buffered
 from .fastcalls import cholesky as _cholesky
@@ -123,6 +130,8 @@ STATUS_TABLE: dict[str, Status] = {
 }
 
 _TRI = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
 _IDENTITY_ORDER = IDENTITY_ORDER
 #: IPOPT options of a warm start from a converged point of another method (see GraspOptimizer.warm_solver)
 _WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ipopt.warm_start_bound_push": 1e-9,
@@ -207,6 +216,8 @@ class GraspOptimizer:
         start = time.perf_counter()
         self.key = structure_key(problem)
         self._n = len(problem.fingers)
+        self._tags = tuple(format_path("fingers", k) for k in range(self._n))  # "fingers[k]"
+        self._matched: tuple | None = None  # (fingers, shape, constraints, solver) of the last problem that matched
         self._structure = tuple(_finger_structure(f) for f in problem.fingers)
         self._build(problem)
         self.build_time = time.perf_counter() - start
@@ -499,21 +510,25 @@ class GraspOptimizer:
     def _check_structure(self, problem: Problem) -> None:
         if not isinstance(problem, Problem):
             raise TypeError(f"expected a graspopt.problem.Problem, got {type(problem).__name__}")
+        # structure_key reads only these (frozen) fields: the same objects as at the last match, the same key
+        parts = (problem.fingers, problem.shape, problem.constraints, problem.solver)
+        last = self._matched
+        if last is not None and all(a is b for a, b in zip(parts, last, strict=True)):
+            return
         key = structure_key(problem)
+        if key == self.key:
+            self._matched = parts
         if key != self.key:
             raise StructureError(
                 "problem structure differs from the optimizer's (" + _describe_key_difference(key, self.key)
                 + "); build a new GraspOptimizer(problem) or use graspopt.solve")
 
     def _parameters(self, problem: Problem, sc: _Scales) -> np.ndarray:
-        p = np.zeros(len(self.p_names))
-        idx = self._p_index
         load = problem.load
         values = {"s_ref": sc.s_ref, "f_ref": sc.f_ref, "L_c": sc.L_c,
                   "load.force_x": load.force[0], "load.force_y": load.force[1],
                   "load.point_x": load.point[0], "load.point_y": load.point[1], "load.moment": load.moment}
-        for k, finger in enumerate(problem.fingers):
-            tag = format_path("fingers", k)
+        for k, (tag, finger) in enumerate(zip(self._tags, problem.fingers, strict=True)):
             if finger.frame is not None:
                 (px, py), theta, kappa_o = finger.frame
                 values.update({f"{tag}.px": px, f"{tag}.py": py, f"{tag}.theta": theta, f"{tag}.kappa_o": kappa_o})
@@ -528,9 +543,7 @@ class GraspOptimizer:
             values[f"{tag}.stiffness_angle"] = finger.stiffness_angle.value[0]
         if problem.shape is not None and _parametric_shape(problem.shape):
             values.update(_shape_sizes(problem.shape))
-        for name, i in idx.items():
-            p[i] = values[name]
-        return p
+        return np.array([values[name] for name in self.p_names], dtype=float)  # p_names: in index order
 
     def _design_bounds(self, problem: Problem, sc: _Scales):
         """Scaled bounds (lo, hi) per x entry: the variables' own bounds intersected with the declared constraints
@@ -544,32 +557,37 @@ class GraspOptimizer:
         forces = {}
         c = problem.constraints
         refs = {"force": sc.f_ref, "stiffness": sc.s_ref, "length": sc.L_c}
-        lo, hi = np.full(len(self.x_names), -np.inf), np.full(len(self.x_names), np.inf)
+        n = len(self.x_names)
+        lo, hi = [-math.inf] * n, [math.inf] * n  # filled as floats, one array each at the end
         conflicts = []
         slack_specs = iter(self._slack_specs)
+        fingers, s_ref, f_ref = problem.fingers, sc.s_ref, sc.f_ref
         for i, (kind, k, comp) in enumerate(self._x_kind):
             if k is None:
                 if kind == "L" and comp in (0, 4, 8):
                     lo[i] = 0.0
                 continue
-            finger = problem.fingers[k]
             if kind == "location":
-                lo[i], hi[i] = _location_bounds(problem, k)
+                a, b = _location_bounds(problem, k)
             elif kind == "stiffness":
-                a, b = cons.variable_bounds(finger, c, ("stiffness_x", "stiffness_y")[comp], sc.s_ref)
-                lo[i], hi[i] = a / sc.s_ref, b / sc.s_ref
+                a, b = cons.variable_bounds(fingers[k], c, ("stiffness_x", "stiffness_y")[comp], s_ref)
+                a, b = a / s_ref, b / s_ref
             elif kind == "force":
-                a, b = forces[k, comp] = cons.variable_bounds(finger, c, ("force_x", "force_y")[comp], sc.f_ref)
-                lo[i], hi[i] = a / sc.f_ref, b / sc.f_ref
+                a, b = forces[k, comp] = cons.variable_bounds(fingers[k], c, ("force_x", "force_y")[comp], f_ref)
+                a, b = a / f_ref, b / f_ref
             elif kind == "angle":
-                lo[i], hi[i] = cons.variable_bounds(finger, c, "stiffness_angle")
+                a, b = cons.variable_bounds(fingers[k], c, "stiffness_angle")
             elif kind == "slack":
                 spec = next(slack_specs)
                 ref = refs[spec.reference]
                 a, b = spec.bounds(c, ref)
-                lo[i], hi[i] = a / ref, b / ref
-            if lo[i] > hi[i]:
-                conflicts.append(f"{self.x_names[i]}: lower {lo[i]:.6g} > upper {hi[i]:.6g} (scaled)")
+                a, b = a / ref, b / ref
+            else:
+                continue
+            lo[i], hi[i] = a, b = float(a), float(b)  # as the array stores them
+            if a > b:
+                conflicts.append(f"{self.x_names[i]}: lower {a:.6g} > upper {b:.6g} (scaled)")
+        lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
         return lo, hi, conflicts, forces
 
     def _row_bounds(self, problem: Problem, sc: _Scales):
@@ -595,17 +613,22 @@ class GraspOptimizer:
         problem's values or the warm start, then uniform over the bounds), so longer searches extend shorter ones."""
         sc = _scales(problem) if sc is None else sc
         design = self._design_slots
-        base = np.zeros(len(self.x_names))
+        base = [0.0] * len(self.x_names)
+        lo_list, hi_list = lo.tolist(), hi.tolist()
+        values_of = {}  # per finger (location, stiffness, force, angle) of start 0
         for i in design:
             kind, k, comp = self._x_kind[i]
-            finger = problem.fingers[k]
-            if warm_start is not None:
-                contact = warm_start.contacts[k]
-                location, stiffness, force = warm_start.locations[k], contact.stiffness, contact.force
-                angle = contact.stiffness_angle
-            else:
-                location = None if finger.location is None else finger.location.value[0]
-                stiffness, force, angle = finger.stiffness.value, finger.force.value, finger.stiffness_angle.value[0]
+            values = values_of.get(k)
+            if values is None:
+                finger = problem.fingers[k]
+                if warm_start is not None:
+                    contact = warm_start.contacts[k]
+                    values = (warm_start.locations[k], contact.stiffness, contact.force, contact.stiffness_angle)
+                else:
+                    values = (None if finger.location is None else finger.location.value[0], finger.stiffness.value,
+                              finger.force.value, finger.stiffness_angle.value[0])
+                values_of[k] = values
+            location, stiffness, force, angle = values
             if kind == "location":
                 value = location
             elif kind == "stiffness":
@@ -614,7 +637,8 @@ class GraspOptimizer:
                 value = force[comp] / sc.f_ref
             else:
                 value = angle
-            base[i] = min(max(value, lo[i]), hi[i])
+            base[i] = min(max(value, lo_list[i]), hi_list[i])
+        base = np.array(base, dtype=float)
         starts = [base]
         rng = []  # the seeded generator, made on the first draw (start 0 needs none)
 
@@ -652,13 +676,13 @@ class GraspOptimizer:
         M0 = 0.5 * (M0 + M0.T)
         if not np.isfinite(M0).all():
             M0 = np.eye(3)
-        eig = _eigvalsh(M0)
+        eig = _eigvalsh(M0).tolist()  # finite (M0 is): np.abs(eig).max() is the largest abs
         lam = eig[0]
-        t0 = lam - 0.05 * max(abs(lam), 0.05 * np.abs(eig).max(), 1e-6)
+        t0 = lam - 0.05 * max(abs(lam), 0.05 * max(abs(e) for e in eig), 1e-6)
         index = self._order_index.get(order)
         if index is None:
             index = self._order_index[order] = np.ix_(order, order)
-        Lc = _cholesky((M0 - t0 * np.eye(3))[index])
+        Lc = _cholesky((M0 - t0 * _EYE3)[index])
         x0[self._t_slot] = t0
         x0[self._L_slots] = Lc[self._L_rows, self._L_cols]
         return x0
@@ -825,15 +849,42 @@ def _rules_out_prechecks(result: SolveResult) -> bool:
     return eig > _NOT_DEGENERATE_RTOL * float(np.diag(result.scaled_H).max())
 
 
-def _grasp_gradient(contacts, load) -> np.ndarray:
+def _grasp_gradient(contacts, load) -> list[float]:
     """G of :func:`graspopt.mechanics.grasp_gradient_hessian` (the same operations: ``G_e + sum_k W_k f_k``,
-    eq. (12)) without H."""
+    eq. (12)) without H, as a list of 3 floats."""
     G = _load_sums(load)[0]
     for contact in contacts:
+        (px, py), (fx, fy), theta = contact.position, contact.force, contact.angle
+        if type(px) is float and type(py) is float and type(theta) is float and type(fx) is float and (
+                type(fy) is float):  # plain floats: _w_columns' operations written out
+            c, s = math.cos(theta), math.sin(theta)
+            G = [G[0] + (c * fx + -s * fy), G[1] + (s * fx + c * fy),
+                 G[2] + ((px * s - py * c) * fx + (px * c + py * s) * fy)]
+            continue
         v = contact_parameters(contact)
         w1, w2 = _w_columns(v.px, v.py, v.angle)
         G = [G[i] + float(w1[i] * v.force_x + w2[i] * v.force_y) for i in range(3)]
-    return np.array(G, dtype=float)
+    return G
+
+
+def _max_abs(values) -> float:
+    """``np.abs(values).max()`` of a few floats: NaN when any is NaN."""
+    out = 0.0 if values else math.nan
+    for v in values:
+        if v != v:
+            return math.nan
+        v = abs(v)
+        if v > out:
+            out = v
+    return out
+
+
+def _with_force(contact: Contact, force) -> Contact:
+    """``contact.replace_checked(force=...)`` (the force as floats) without the field dict."""
+    return Contact.checked(position=contact.position, angle=contact.angle, object_curvature=contact.object_curvature,
+                           finger_curvature=contact.finger_curvature, stiffness=contact.stiffness,
+                           force=(float(force[0]), float(force[1])), stiffness_angle=contact.stiffness_angle,
+                           mode=contact.mode, friction=contact.friction)
 
 
 def _traceback_text(exc: BaseException) -> str:
@@ -916,7 +967,10 @@ class _Context:
                 x, g, lam_g, lam_x, x_dm = out["x"].copy(), out["g"], out["lam_g"].copy(), out["lam_x"].copy(), None
             else:  # the ordinary call (a solver that is no plain Function, or a failed buffered evaluation)
                 start = time.perf_counter()
-                sol = solver(x0=ca.DM(x0), **self._dm)
+                dms = self._dm
+                if not isinstance(self._lam0[0], float):  # initial multipliers given: as DMs too
+                    dms = {**dms, "lam_x0": ca.DM(self._lam0[0]), "lam_g0": ca.DM(self._lam0[1])}
+                sol = solver(x0=ca.DM(x0), **dms)
                 elapsed = time.perf_counter() - start  # the nlpsol call only (stats and conversions excluded)
                 stats = solver.stats()
                 x, g, lam_g, lam_x, x_dm = _dm_values(sol["x"]), _dm_values(sol["g"]), sol["lam_g"], sol["lam_x"], \
@@ -954,9 +1008,9 @@ class _Context:
 
     def with_multipliers(self, lam_x: np.ndarray, lam_g: np.ndarray) -> _Context:
         """This call's numbers with initial multipliers (warm-started IPOPT polish of an SQP end point)."""
-        ctx = copy.copy(self)
-        ctx._dm = {**self._dm, "lam_x0": ca.DM(lam_x), "lam_g0": ca.DM(lam_g)}
-        ctx._lam0 = (lam_x, lam_g)
+        ctx = object.__new__(_Context)  # a shallow copy (copy.copy's protocol costs more than the copy)
+        ctx.__dict__.update(self.__dict__)
+        ctx._lam0 = (lam_x, lam_g)  # as DMs only where the ordinary call needs them (see run)
         return ctx
 
     def no_start(self, message: str, exc: BaseException | None = None) -> _Run:
@@ -1044,12 +1098,14 @@ class _Context:
         """
         problem, sc = self.problem, self.sc
         G = _grasp_gradient(contacts, problem.load)
-        D = np.array(scaling_diagonal(sc.L_c))
-        r = D * G
-        if np.abs(r).max() == 0.0:
+        d2 = 1.0 / sc.L_c  # D = diag(1, 1, 1/L_c): r = D G entry by entry
+        r0, r1, r2 = G[0], G[1], d2 * G[2]
+        r_max = _max_abs((r0, r1, r2))
+        if r_max == 0.0:
             return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         columns, slots = [], []
         bounds = self.force_bounds
+        f_ref, L_c = sc.f_ref, sc.L_c
         for k, (c, finger) in enumerate(zip(contacts, problem.fingers, strict=True)):
             if not finger.force.is_free:
                 continue
@@ -1058,30 +1114,32 @@ class _Context:
                 if bounds is not None and (k, comp) in bounds:
                     lo, hi = bounds[k, comp]
                 else:
-                    lo, hi = cons.variable_bounds(finger, problem.constraints, ("force_x", "force_y")[comp],
-                                                  sc.f_ref)
+                    lo, hi = cons.variable_bounds(finger, problem.constraints, ("force_x", "force_y")[comp], f_ref)
                 v = c.force[comp]
-                if min(v - lo, hi - v) <= 1e-6 * max(abs(lo), abs(hi), sc.f_ref):
+                if min(v - lo, hi - v) <= 1e-6 * max(abs(lo), abs(hi), f_ref):
                     continue  # at a bound: keep it there
-                if c.mode == "rolling" and finger.friction * abs(c.force[0]) - abs(c.force[1]) <= 1e-6 * sc.f_ref:
+                if c.mode == "rolling" and finger.friction * abs(c.force[0]) - abs(c.force[1]) <= 1e-6 * f_ref:
                     continue  # on the friction cone
                 th = c.angle
                 # column comp of R = Rot(theta): (cos, sin) or (-sin, cos)
                 u0, u1 = (math.cos(th), math.sin(th)) if comp == 0 else (-math.sin(th), math.cos(th))
-                columns.append((u0, u1, (c.position[0] * u1 - c.position[1] * u0) / sc.L_c))
+                columns.append((u0, u1, (c.position[0] * u1 - c.position[1] * u0) / L_c))
                 slots.append((k, comp))
         if not columns:
             return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         A = np.array(columns).T
-        delta = _lstsq(A, -r)
-        if np.abs(delta).max() > 1e-7 * sc.f_ref:
+        delta = _lstsq(A, np.array((-r0, -r1, -r2)))
+        delta = delta.tolist()
+        if _max_abs(delta) > 1e-7 * f_ref:
             return (contacts, *grasp_gradient_hessian(contacts, problem.load))
         new = [list(c.force) for c in contacts]
         for (k, comp), d in zip(slots, delta, strict=True):
             new[k][comp] += d
-        polished = [c.replace_checked(force=(float(f[0]), float(f[1]))) for c, f in zip(contacts, new, strict=True)]
+        moved = {k for k, _ in slots}  # the other contacts keep their forces (the same floats)
+        polished = [_with_force(c, f) if k in moved else c for k, (c, f) in enumerate(zip(contacts, new, strict=True))]
         G2, H2 = grasp_gradient_hessian(polished, problem.load)
-        if np.abs(D * G2).max() < np.abs(r).max():
+        g0, g1, g2 = G2.tolist()
+        if _max_abs((g0, g1, d2 * g2)) < r_max:
             return polished, G2, H2
         return (contacts, *grasp_gradient_hessian(contacts, problem.load))
 
@@ -1147,8 +1205,6 @@ class _Context:
     def _result(self, status, message, diagnosis, contacts, locations, runs, run, x, *, best, gh=None,
                 annotation=None):
         problem, sc, opt = self.problem, self.sc, self.opt
-        nan3, nan33 = np.full(3, np.nan), np.full((3, 3), np.nan)
-        G, H, SH, eigval, eigvec = nan3, nan33, nan33, nan3, nan33
         residuals, groups, active, margins = {}, {}, (), ()
         eq_res, min_eig = math.nan, math.nan
         if contacts:
@@ -1158,28 +1214,42 @@ class _Context:
             SH = 0.5 * (SH + SH.T)
             eigval, eigvec = _eigh(SH) if np.isfinite(SH).all() else np.linalg.eigh(SH)
             min_eig = float(eigval[0])
-            eq_res = float(np.abs(np.diag(D) * G).max())
-            rows = constraint_rows(problem, contacts, locations, scales=sc, G=G)
+            g0, g1, g2 = G.tolist()
+            eq_res = _max_abs((g0, g1, float(D[2, 2]) * g2))  # max |D G|
+            row_tuples = _row_tuples(problem, contacts, locations, scales=sc, G=G)  # constraint_rows' rows
             violated, active_names = set(), []
-            for r in rows:  # the rows' properties, each evaluated once
-                violation = max(r.lower - r.value, r.value - r.upper, 0.0)
-                relative = violation / r.scale
-                residuals[r.name] = violation
-                groups[r.group] = max(groups.get(r.group, 0.0), relative)
+            # each row's properties (ConstraintRow.violation, relative_violation, active), evaluated once; the
+            # builtin max/min written as the comparisons they make (the same values, NaN included)
+            for name, group, value, lower, upper, scale, _ in row_tuples:
+                violation, above = lower - value, value - upper  # max(lower - value, value - upper, 0.0)
+                if above > violation:
+                    violation = above
+                if 0.0 > violation:
+                    violation = 0.0
+                relative = violation / scale
+                residuals[name] = violation
+                worst = groups.get(group, 0.0)  # max(worst, relative)
+                groups[group] = relative if relative > worst else worst
                 if relative > FEASIBILITY_RTOL:
-                    violated.add(r.group)
-                if r.lower != r.upper and min(abs(r.value - r.lower), abs(r.value - r.upper)) <= (
-                        ACTIVE_RTOL * r.scale):
-                    active_names.append(r.name)
+                    violated.add(group)
+                if lower != upper:
+                    gap, gap_upper = abs(value - lower), abs(value - upper)  # min(gap, gap_upper)
+                    if gap_upper < gap:
+                        gap = gap_upper
+                    if gap <= ACTIVE_RTOL * scale:
+                        active_names.append(name)
             active = tuple(active_names)
             margins = tuple(sliding_margin(c) for c in contacts)
             if violated and status in SUCCESS_STATUSES:
                 status = Status.INFEASIBLE
                 message = message + " (but the returned point violates constraints)"
             if status not in SUCCESS_STATUSES and diagnosis is None:
-                diagnosis = _diagnosis(rows, status)
-        elif diagnosis is None:
-            diagnosis = "no point to diagnose"
+                diagnosis = _diagnosis([_row(*t) for t in row_tuples], status)
+        else:
+            nan3, nan33 = np.full(3, np.nan), np.full((3, 3), np.nan)
+            G, H, SH, eigval, eigvec = nan3, nan33, nan33, nan3, nan33
+            if diagnosis is None:
+                diagnosis = "no point to diagnose"
         multipliers = {}
         if run is not None and run.lam_g is not None:
             multipliers = dict(zip(opt.g_names, run.lam_g.tolist(), strict=True))
