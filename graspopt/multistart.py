@@ -274,6 +274,7 @@ class Search:
         self._order, self._best = IDENTITY_ORDER, -math.inf
         self.scale = 1e-9 * context.sc.s_ref
         self._epigraph_slots = None
+        self._orders_of: dict[int, tuple] = {}  # id(run) -> (run, its pivot order), the runs that set a new best
         # "auto": the extra starts beyond the requested ones with the cheaper options
         self._extra_sqp = self.sqp.for_extras() if plan.method == "auto" else self.sqp
         self._location_index = [i for _, i in opt.location_slots if i is not None]
@@ -321,6 +322,7 @@ class Search:
                 run.time += again.time  # the start's time includes the rerun tried
         if is_success(run.status) and run.value > self._best and run.M is not None:
             self._best, self._order = run.value, pivot_order(run.M)
+            self._orders_of[id(run)] = (run, self._order)  # the polish of this run reuses it
         return run
 
     def _should_rerun(self, run) -> bool:
@@ -461,7 +463,8 @@ class Search:
         stays at it.)"""
         ctx, opt = self.context, self.opt
         x = np.minimum(np.maximum(run.x, ctx.lo), ctx.hi)
-        order = pivot_order(run.M)
+        known = self._orders_of.get(id(run))
+        order = known[1] if known is not None and known[0] is run else pivot_order(run.M)
         tol = BEST_RTOL * max(abs(run.value), self.scale)
 
         def warm():
