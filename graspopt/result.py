@@ -12,6 +12,7 @@ through ``shape.to_dict()`` and :func:`graspopt.shapes.shape_from_dict`).
 
 from __future__ import annotations
 
+import functools
 import html
 import math
 from dataclasses import dataclass, field, fields, replace
@@ -291,6 +292,31 @@ class MultistartSummary:
 _ARRAY_FIELDS = ("G", "H", "scaled_H", "eigenvalues", "eigenvectors")
 
 
+#: id(finger spec) -> (the spec, finger index, its free key paths): a study's cases share the finger specs their key
+#: paths do not touch, so the paths are built once per spec (the spec is kept, so its id is not reused)
+_FREE_PATHS: dict[int, tuple[Any, int, tuple[str, ...]]] = {}
+
+
+def _free_paths(i: int, finger: Any) -> tuple[str, ...]:
+    """The key paths of finger ``i``'s free design components (bounds that differ), in the order of
+    :meth:`SolveResult.finger_values`."""
+    known = _FREE_PATHS.get(id(finger))
+    if known is not None and known[0] is finger and known[1] == i:
+        return known[2]
+    free = []
+    for name in ("location", "stiffness_angle", "stiffness", "force"):
+        var = getattr(finger, name)
+        if var is None or not var.is_free:
+            continue
+        for k, (lo, hi) in enumerate(zip(var.lower, var.upper, strict=True)):
+            if hi > lo:
+                free.append(f"fingers[{i}].{name}" + (f"[{k}]" if var.size > 1 else ""))
+    if len(_FREE_PATHS) >= 256:
+        _FREE_PATHS.clear()
+    _FREE_PATHS[id(finger)] = (finger, i, tuple(free))
+    return tuple(free)
+
+
 @dataclass(frozen=True, eq=False)
 class SolveResult:
     """Result of :func:`graspopt.solve` / :meth:`graspopt.optimize.GraspOptimizer.solve`.
@@ -381,12 +407,15 @@ class SolveResult:
         "infeasible", so success also means every constraint holds at the returned point)."""
         return is_success(self.status)
 
-    @property
+    @functools.cached_property
     def stable(self) -> bool:
         """True when the returned grasp is a stable equilibrium: G = 0 (relative to the grasp's force scale,
         :data:`graspopt.conventions.EQUILIBRIUM_RTOL`), s'22 > 0 for every sliding finger (eq. (20)) and H
         positive definite by the dimensionless rule :func:`graspopt.conventions.is_positive_definite`, above the
-        rounding noise of H's terms (:func:`graspopt.conventions.definiteness_noise`)."""
+        rounding noise of H's terms (:func:`graspopt.conventions.definiteness_noise`).
+
+        Computed once per result (every field it reads is immutable: frozen dataclasses, read-only arrays); a study
+        row and the result's ``to_dict`` both read it."""
         if not self.contacts or not np.all(np.isfinite(self.H)):
             return False
         scale = force_scale([c.force for c in self.contacts], self.problem.load.force)
@@ -435,14 +464,7 @@ class SolveResult:
         for i, (finger, c) in enumerate(zip(self.problem.fingers, self.contacts, strict=False)):
             t = self.locations[i] if i < len(self.locations) else None
             margin = self.sliding_margins[i] if i < len(self.sliding_margins) else math.nan
-            free = []
-            for name in ("location", "stiffness_angle", "stiffness", "force"):
-                var = getattr(finger, name)
-                if var is None or not var.is_free:
-                    continue
-                for k, (lo, hi) in enumerate(zip(var.lower, var.upper, strict=True)):
-                    if hi > lo:
-                        free.append(f"fingers[{i}].{name}" + (f"[{k}]" if var.size > 1 else ""))
+            free = list(_free_paths(i, finger))
             out.append({"finger": i, "mode": c.mode, "location": None if t is None else float(t),
                         "location_unit": None if t is None else unit,
                         "position": [float(c.position[0]), float(c.position[1])], "angle": wrap_angle(c.angle),

@@ -175,3 +175,57 @@ def test_the_structure_check_after_a_match_still_rejects_another_structure():
     with pytest.raises(StructureError):
         opt._check_structure(other)
     opt._check_structure(problem)
+
+
+def test_stable_is_computed_once_per_result_and_equals_the_rule():
+    """SolveResult.stable is cached per result: the definiteness rule runs once however often it is read (a study
+    row and to_dict both read it), its value is the rule's, a pickled copy and a replaced result agree."""
+    import dataclasses
+    import pickle
+    from pathlib import Path
+    from unittest import mock
+
+    import graspopt
+    from graspopt import result as result_module
+    from graspopt.conventions import is_positive_definite
+    from graspopt.mechanics import grasp_hessian_magnitude
+
+    problem = graspopt.load_problem(Path(__file__).resolve().parents[1] / "problems" / "flagship.toml")
+    res = graspopt.solve(problem, multistart=1)
+    with mock.patch.object(result_module, "is_positive_definite", wraps=result_module.is_positive_definite) as spy:
+        first = res.stable
+        res.to_dict()
+        assert res.stable is first
+        assert spy.call_count == 1
+    assert first is is_positive_definite(res.H, magnitude=grasp_hessian_magnitude(res.contacts, problem.load))
+    assert pickle.loads(pickle.dumps(res)).stable is first
+    # a result with H replaced by an indefinite matrix is a new object: its verdict is computed afresh
+    indefinite = dataclasses.replace(res, H=-res.H)
+    assert first is True and indefinite.stable is False
+
+
+def test_free_key_paths_are_cached_per_finger_spec_and_index():
+    """finger_values' free key paths come from a cache keyed by the finger spec: the same spec at another index
+    gets that index's paths, and a spec with other bounds gets its own (written out by hand)."""
+    import dataclasses
+
+    from graspopt import result as result_module
+    from graspopt.problem import Variable
+
+    # problems/flagship.toml: a free location, stiffness in [50, 2000]^2, force in [-10, -0.1] x [-5, 5] (both
+    # components have bounds that differ; the sliding mode holding f_y at 0 is not a property of the spec)
+    spec = graspopt_flagship_finger()
+    first = result_module._free_paths(0, spec)
+    assert first == ("fingers[0].location", "fingers[0].stiffness[0]", "fingers[0].stiffness[1]",
+                     "fingers[0].force[0]", "fingers[0].force[1]")
+    assert result_module._free_paths(2, spec) == tuple(p.replace("[0].", "[2].", 1) for p in first)
+    fixed = dataclasses.replace(spec, force=Variable.fixed(tuple(spec.force.value)))
+    assert result_module._free_paths(0, fixed) == first[:3]
+
+
+def graspopt_flagship_finger():
+    from pathlib import Path
+
+    import graspopt
+
+    return graspopt.load_problem(Path(__file__).resolve().parents[1] / "problems" / "flagship.toml").fingers[0]
