@@ -254,16 +254,26 @@ def grasp_gradient_hessian(
     return np.array(G, dtype=float), np.array(H, dtype=float)
 
 
-def _float_terms(contact: Contact):
-    """G_k and the upper triangle of H_k of a plain-float contact, (g0, g1, g2, h00, h01, h02, h11, h12, h22): the
-    operations of :func:`contact_terms` in the same order (the same bits), without its tuples and dicts; None when
-    a field is no plain float or the arithmetic fails (then :func:`contact_terms` decides, with its fallback)."""
+def _plain_float_fields(contact: Contact) -> tuple[float, ...] | None:
+    """(p_x, p_y, s_x, s_y, f_x, f_y, theta, kappa_o, kappa_f, phi) of a contact whose fields are all plain Python
+    floats (the float fast paths' precondition), else None."""
     (px, py), (sx, sy), (fx, fy) = contact.position, contact.stiffness, contact.force
     theta, ko, kf, phi = contact.angle, contact.object_curvature, contact.finger_curvature, contact.stiffness_angle
     flt = float
     if not (type(px) is flt and type(py) is flt and type(theta) is flt and type(ko) is flt and type(kf) is flt
             and type(sx) is flt and type(sy) is flt and type(phi) is flt and type(fx) is flt and type(fy) is flt):
         return None
+    return px, py, sx, sy, fx, fy, theta, ko, kf, phi
+
+
+def _float_terms(contact: Contact):
+    """G_k and the upper triangle of H_k of a plain-float contact, (g0, g1, g2, h00, h01, h02, h11, h12, h22): the
+    operations of :func:`contact_terms` in the same order (the same bits), without its tuples and dicts; None when
+    a field is no plain float or the arithmetic fails (then :func:`contact_terms` decides, with its fallback)."""
+    fields = _plain_float_fields(contact)
+    if fields is None:
+        return None
+    px, py, sx, sy, fx, fy, theta, ko, kf, phi = fields
     try:
         c, s = math.cos(theta), math.sin(theta)
         w12, w22 = px * s - py * c, px * c + py * s  # w1 = (c, s, w12), w2 = (-s, c, w22)
@@ -345,12 +355,10 @@ def _float_magnitude(contact: Contact) -> list[list[float]] | None:
     """:func:`contact_hessian_magnitude` of a plain-float contact as nested lists: its operations in the same
     order on floats (the same bits, without the small numpy arrays); None when a field is no plain float or the
     arithmetic fails (then :func:`contact_hessian_magnitude` decides)."""
-    (px, py), (sx, sy), (fx, fy) = contact.position, contact.stiffness, contact.force
-    theta, ko, kf, phi = contact.angle, contact.object_curvature, contact.finger_curvature, contact.stiffness_angle
-    flt = float
-    if not (type(px) is flt and type(py) is flt and type(theta) is flt and type(ko) is flt and type(kf) is flt
-            and type(sx) is flt and type(sy) is flt and type(phi) is flt and type(fx) is flt and type(fy) is flt):
+    fields = _plain_float_fields(contact)
+    if fields is None:
         return None
+    px, py, sx, sy, fx, fy, theta, ko, kf, phi = fields
     try:
         c, s = abs(math.cos(theta)), abs(math.sin(theta))
         px, py = abs(px), abs(py)
