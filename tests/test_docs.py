@@ -176,7 +176,8 @@ def test_version_is_defined_once():
 
 def test_license_and_citation():
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
-    assert pyproject["project"]["license"] == {"text": "MIT"}
+    # an SPDX expression and the license file (PEP 639; setuptools deprecates the {text = ...} table)
+    assert pyproject["project"]["license"] == "MIT" and pyproject["project"]["license-files"] == ["LICENSE"]
     license_text = (ROOT / "LICENSE").read_text(encoding="utf-8")
     assert license_text.startswith("MIT License") and "WITHOUT WARRANTY OF ANY KIND" in license_text
     citation = yaml.safe_load((ROOT / "CITATION.cff").read_text(encoding="utf-8"))
