@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from conftest import contacts
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 import graspopt
@@ -56,10 +56,27 @@ def energy_fd(contact, name, h):
 
 
 def richardson_fd(contact, name, h):
-    """Richardson extrapolation of two central differences (h, h/2): truncation O(h^4)."""
-    G1, H1 = energy_fd(contact, name, h)
-    G2, H2 = energy_fd(contact, name, h / 2)
-    return (4 * G2 - G1) / 3, (4 * H2 - H1) / 3
+    """Two Richardson steps over three central differences (h, h/2, h/4): truncation O(h^6). (One step, O(h^4),
+    left 1.04e-8 of truncation error in dH/dkappa_o of a sliding contact whose eq. (20) denominator is small,
+    s_22 + kappa_o kappa_f / (kappa_o + kappa_f) f_x = 9.25 of s_22 = 50 N/m; two steps leave 7e-14 there.)"""
+    D1, D2, D4 = (energy_fd(contact, name, h / k) for k in (1, 2, 4))
+    R1 = [(4 * b - a) / 3 for a, b in zip(D1, D2, strict=True)]  # O(h^4), steps h and h/2
+    R2 = [(4 * b - a) / 3 for a, b in zip(D2, D4, strict=True)]  # O(h^4), steps h/2 and h/4
+    return tuple((16 * b - a) / 15 for a, b in zip(R1, R2, strict=True))
+
+
+def test_richardson_reference_by_hand():
+    """The extrapolation on a function with known derivatives: for f(k) = exp(k) the O(h^6) combination of central
+    differences at k = 0.3, h = 0.1 is within 1e-10 of exp(0.3) (one Richardson step: ~2e-7)."""
+    import math
+
+    def central(h):
+        return (math.exp(0.3 + h) - math.exp(0.3 - h)) / (2 * h)
+
+    r1 = (4 * central(0.05) - central(0.1)) / 3
+    r2 = (4 * central(0.025) - central(0.05)) / 3
+    assert abs((16 * r2 - r1) / 15 - math.exp(0.3)) <= 1e-10 * math.exp(0.3)
+    assert abs(r1 - math.exp(0.3)) > 1e-8  # the one-step combination alone is not that accurate
 
 
 def scaled_error(approx, exact, value, scale):
@@ -69,6 +86,8 @@ def scaled_error(approx, exact, value, scale):
 
 @settings(max_examples=150)
 @given(contact=contacts())
+@example(contact=Contact(position=(0.0, 0.0), angle=0.0, object_curvature=3.0, finger_curvature=98.0,
+                         stiffness=(50.0, 50.0), force=(-14.0, 0.0), stiffness_angle=math.pi, mode="sliding"))
 def test_ad_equals_finite_differences_of_energy_reference(contact):
     """Every parameter, both modes: AD of the closed forms equals Richardson central differences of the
     independent energy reference (the perturbed contacts are built exactly, so this also checks that the AD
