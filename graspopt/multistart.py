@@ -25,6 +25,7 @@ import bisect
 import copy
 import dataclasses
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +58,14 @@ CONTINUE_VIOLATION = 1e-3
 CONTINUE_RTOL = 1e-3
 #: "auto": a location within this fraction of its range from a bound is on that bound (the SQP's active set)
 BOUND_FRACTION = 1e-6
+#: polish: at most this many Newton steps on the SQP end point's active-set KKT system (see Search._refine)
+REFINE_STEPS = 3
+#: ... stopping once the KKT residual (max norm, scaled NLP units) is at most this
+REFINE_RESIDUAL = 1e-12
+#: ... a variable within this of a bound (relative to 1 + |bound|), with a zero multiplier, is held on that bound
+REFINE_BOUND_RTOL = 1e-8
+#: ... each step's regularization of the normal equations, relative to their largest diagonal entry
+REFINE_REGULARIZATION = 1e-12
 
 QP_SOLVERS = ("daqp", "qrqp", "osqp", "qpoases", "proxqp", "hpipm", "highs")
 HESSIANS = ("limited-memory", "exact")
@@ -275,6 +284,7 @@ class Search:
         self.scale = 1e-9 * context.sc.s_ref
         self._epigraph_slots = None
         self._orders_of: dict[int, tuple] = {}  # id(run) -> (run, its pivot order), the runs that set a new best
+        self._run_orders: dict[int, tuple] = {}  # id(run) -> (run, the pivot order it ran in), every start's run
         # "auto": the extra starts beyond the requested ones with the cheaper options
         self._extra_sqp = self.sqp.for_extras() if plan.method == "auto" else self.sqp
         self._location_index = [i for _, i in opt.location_slots if i is not None]
@@ -320,6 +330,7 @@ class Search:
                 run = again
             else:
                 run.time += again.time  # the start's time includes the rerun tried
+        self._run_orders[id(run)] = (run, self.orders[index])
         if is_success(run.status) and run.value > self._best and run.M is not None:
             self._best, self._order = run.value, pivot_order(run.M)
             self._orders_of[id(run)] = (run, self._order)  # the polish of this run reuses it
@@ -436,6 +447,61 @@ class Search:
             out[k] = L[i, j]
         return np.minimum(np.maximum(out, self.context.lo), self.context.hi)
 
+    def _refine(self, run, order):
+        """The SQP end point ``run`` (computed in pivot ``order``) refined by Newton steps on its active-set KKT
+        system: (x, lam_x, lam_g), or None where a step is not finite.
+
+        The active set is the SQP's: the rows with a nonzero multiplier (and the equalities) held at the bound their
+        multiplier's sign names, the variables with a nonzero bound multiplier, or within REFINE_BOUND_RTOL of a
+        bound, held on it. Each step solves [H_FF J_AF'; J_AF 0] [dx_F; dlam_A] = -[grad_x L_F; g_A - bound_A]
+        (least squares through regularized normal equations: at the flagship's optimum the KKT matrix is
+        singular, the optimum a curve of designs), at
+        most REFINE_STEPS steps, stopping at a residual of REFINE_RESIDUAL. The multipliers of the held variables
+        are then -grad_x L there. From the SQP's ~1e-6 two steps reach ~1e-13 on the flagship sweep. The point is
+        only a candidate: IPOPT's own convergence test judges it (:meth:`_polish`)."""
+        ctx, opt = self.context, self.opt
+        lo, hi, lbg, ubg, p = ctx.lo, ctx.hi, ctx.lbg, ctx.ubg, ctx.p
+        x = np.minimum(np.maximum(run.x, lo), hi)
+        lam_x, lam_g = run.lam_x, np.array(run.lam_g, dtype=float)
+        active = (lbg == ubg) | (lam_g != 0.0)
+        target = np.where(lam_g > 0.0, ubg, lbg)
+        with np.errstate(invalid="ignore"):  # an infinite bound: never near
+            near_lo = x <= lo + REFINE_BOUND_RTOL * (1.0 + np.abs(lo))
+            near_hi = x >= hi - REFINE_BOUND_RTOL * (1.0 + np.abs(hi))
+        held = (lam_x != 0.0) | near_lo | near_hi
+        upper = (lam_x > 0.0) | ((lam_x == 0.0) & near_hi & ~near_lo)
+        x[held] = np.where(upper, hi, lo)[held]
+        free = ~held
+        lam_g[~active] = 0.0
+        rows, free_index = np.flatnonzero(active), np.flatnonzero(free)
+        n_free = len(free_index)
+        size = n_free + len(rows)
+        ff, rf = np.ix_(free_index, free_index), np.ix_(rows, free_index)
+        K, r = np.zeros((size, size)), np.empty(size)
+        for step in range(REFINE_STEPS + 1):
+            g, J, grad, H = opt.kkt_values(x, p, lam_g, order)
+            stationarity = grad + lam_g @ J
+            r[:n_free], r[n_free:] = stationarity[free_index], g[rows] - target[rows]
+            residual = float(np.abs(r).max(initial=0.0))
+            if not math.isfinite(residual):
+                return None
+            if residual <= REFINE_RESIDUAL or step == REFINE_STEPS:
+                break
+            J_active = J[rf]
+            K[:n_free, :n_free], K[:n_free, n_free:], K[n_free:, :n_free] = H[ff], J_active.T, J_active
+            # the least-squares step through K's regularized normal equations (K is symmetric): K K + mu I is
+            # positive definite, and its solution is the minimum-norm one up to mu / sigma^2 in each direction
+            normal = K @ K
+            normal.flat[::size + 1] += REFINE_REGULARIZATION * max(float(normal.diagonal().max()), 1e-300)
+            d = np.linalg.solve(normal, -(K @ r))
+            if not np.isfinite(d).all():
+                return None
+            x[free_index] += d[:n_free]
+            lam_g[rows] += d[n_free:]
+        lam_x_held = np.zeros_like(x)
+        lam_x_held[held] = -stationarity[held]
+        return np.minimum(np.maximum(x, lo), hi), lam_x_held, lam_g
+
     @staticmethod
     def _crawling(run, top: float) -> bool:
         """Stopped by the iteration limit at a point feasible to CONTINUE_VIOLATION, its value within CONTINUE_RTOL
@@ -477,13 +543,29 @@ class Search:
             x0 = opt.complete_start(np.where(opt.design_mask, x, z), ctx.p, ctx.lo, order)
             return ctx.run(x0, opt.ipopt_solver(order))
 
+        spent = 0.0  # s, a refined point IPOPT did not accept
+        if not cold_first and run.lam_x is not None and run.lam_g is not None:
+            ran = self._run_orders.get(id(run))
+            if ran is not None and ran[0] is run:
+                # the SQP end point refined by Newton steps (in the order it ran in), judged by IPOPT's convergence
+                # test without an iteration: on the flagship sweep 0.3 ms instead of ~12 warm iterations (2.9 ms)
+                started = time.perf_counter()
+                point = self._refine(run, ran[1])
+                spent = time.perf_counter() - started  # the refinement counts as solver time, with the IPOPT call
+                if point is not None:
+                    checked = ctx.with_multipliers(point[1], point[2]).run(point[0], opt.confirm_solver(ran[1]))
+                    checked.time += spent
+                    if is_success(checked.status) and checked.value >= run.value - tol:
+                        return checked
+                    spent = checked.time
         ways = (cold, warm) if cold_first else (warm, cold)
         first = ways[0]()
         if first is not None and is_success(first.status) and first.value >= run.value - tol:
+            first.time += spent
             return first
         second = ways[1]()
         done = [r for r in (first, second) if r is not None]
-        total = sum(r.time for r in done)
+        total = spent + sum(r.time for r in done)
         ok = [r for r in done if is_success(r.status)]
         best = max(ok, key=lambda r: r.value) if ok else done[-1]
         best.time = total  # both IPOPT calls count as the polish's time

@@ -136,6 +136,11 @@ _IDENTITY_ORDER = IDENTITY_ORDER
 #: IPOPT options of a warm start from a converged point of another method (see GraspOptimizer.warm_solver)
 _WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ipopt.warm_start_bound_push": 1e-9,
          "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9}
+#: IPOPT options of the verification of a point refined by Newton steps on its KKT system (see
+#: GraspOptimizer.confirm_solver): no iteration, only IPOPT's convergence test at the given point and multipliers;
+#: bound pushes of 1e-12 (1e-9 moves an accurate point's complementarity above ``tol``: measured on the flagship sweep)
+_CONFIRM = {**_WARM, "ipopt.max_iter": 0, "ipopt.warm_start_bound_push": 1e-12,
+            "ipopt.warm_start_mult_bound_push": 1e-12, "ipopt.warm_start_slack_bound_push": 1e-12}
 _pivot_order = pivot_order
 
 
@@ -505,6 +510,53 @@ class GraspOptimizer:
                                                                                    "g": gv}, {**self._opts, **_WARM})
             self.order_build_time += time.perf_counter() - start
         return solver
+
+    def confirm_solver(self, order: tuple[int, ...] = _IDENTITY_ORDER) -> ca.Function:
+        """IPOPT in pivot ``order`` with no iteration allowed (``max_iter`` 0, warm start, bound pushes 1e-12):
+        "optimal" exactly when the given point and multipliers pass IPOPT's own convergence test (``tol`` on the
+        scaled KKT error, as at the end of any IPOPT run), otherwise "iteration_limit" (built on first use)."""
+        key = ("confirm", tuple(order))
+        solver = self._sqp_solvers.get(key)
+        if solver is None:
+            start = time.perf_counter()
+            xv, pv, t, g, _, _ = self._nlp_parts
+            gv = ca.cse(ca.vertcat(*g, *self._epigraph_rows(tuple(order))))
+            solver = self._sqp_solvers[key] = ca.nlpsol("graspopt_confirm", "ipopt", {"x": xv, "p": pv, "f": -t,
+                                                                                     "g": gv}, {**self._opts, **_CONFIRM})
+            self.order_build_time += time.perf_counter() - start
+        return solver
+
+    def kkt_values(self, x: np.ndarray, p: np.ndarray, lam_g: np.ndarray,
+                   order: tuple[int, ...] = _IDENTITY_ORDER) -> tuple[np.ndarray, ...]:
+        """The NLP's KKT terms at ``x`` with constraint multipliers ``lam_g`` (CasADi's signs: the Lagrangian is
+        f + lam_g' g + lam_x' x) in pivot ``order``: (g, J = dg/dx, grad f, Hessian of f + lam_g' g), dense arrays
+        in scaled NLP units (the functions are built on first use per order, buffered)."""
+        key = ("kkt", tuple(order))
+        function = self._sqp_solvers.get(key)
+        if function is None:
+            start = time.perf_counter()
+            xv, pv, t, g, _, _ = self._nlp_parts
+            gv = ca.vertcat(*g, *self._epigraph_rows(tuple(order)))
+            lam = ca.SX.sym("lam_g", gv.shape[0])
+            f = -t
+            hess = ca.hessian(f + ca.dot(lam, gv), xv)[0]
+            function = self._sqp_solvers[key] = ca.Function(
+                "graspopt_kkt", [xv, pv, lam], [ca.densify(gv), ca.densify(ca.jacobian(gv, xv)),
+                                                 ca.densify(ca.gradient(f, xv)), ca.densify(hess)],
+                ["x", "p", "lam_g"], ["g", "J", "grad_f", "H"])
+            self.order_build_time += time.perf_counter() - start
+        n, m = len(x), len(lam_g)
+        buffered = self._buffered(function)
+        if buffered is not None:
+            inputs, out = buffered.inputs, buffered.outputs
+            inputs["x"][:], inputs["p"][:], inputs["lam_g"][:] = x, p, lam_g
+            if buffered():  # the outputs are column-major
+                return (out["g"].copy(), out["J"].reshape(n, m).T.copy(), out["grad_f"].copy(),
+                        out["H"].reshape(n, n).T.copy())
+        res = function.call({"x": ca.DM(x), "p": ca.DM(p), "lam_g": ca.DM(lam_g)})
+        # C-ordered like the buffered outputs: the products with them then round the same
+        return (_dm_values(res["g"]), _dm_matrix(res["J"]).copy(), _dm_values(res["grad_f"]),
+                _dm_matrix(res["H"]).copy())
 
     # ---- numbers of one problem
     def _check_structure(self, problem: Problem) -> None:

@@ -2,8 +2,10 @@
 "adaptive", "global"; the stopping rule, the local optima and the summary line.
 
 For "auto" the reference is the IPOPT path itself (method "ipopt" on the same problem, multistart and seed): it
-must return the same optimum (1e-8 relative), an IPOPT status and a point that passes the independent constraint
-check, with at least as many starts reaching the best value.
+must return an IPOPT status and a point that passes the independent constraint check, with at least as many starts
+reaching the best value; its optimum must be the one IPOPT converges to at tol 1e-12 (1e-8 relative). (At the
+default tol 1e-8, IPOPT's own value lies up to 2.2e-8 below that, the barrier's offset from the active bounds; the
+polish's Newton-refined point sits on them: docs/performance.md.)
 """
 
 from __future__ import annotations
@@ -45,6 +47,17 @@ def catalog():
     return out
 
 
+@pytest.fixture(scope="module")
+def tight_optima(catalog):
+    """name -> the best value IPOPT reaches at tol 1e-12 from the seed-0 starts (N/m): the optimum to ~1e-12."""
+    out = {}
+    for name, (problem, _, _) in catalog.items():
+        tight = problem.replace(solver=dataclasses.replace(problem.solver, tol=1e-12))
+        out[name] = graspopt.solve(tight, multistart=MULTISTART, seed=0, method="ipopt",
+                                   strategy="multistart").min_eigenvalue
+    return out
+
+
 def lambda_min_from_contacts(result) -> float:
     """lambda_min of D H D (N/m) recomputed from the result's contacts, D = diag(1, 1, 1/L_c)."""
     _, H = grasp_gradient_hessian(result.contacts, result.problem.load)
@@ -53,8 +66,8 @@ def lambda_min_from_contacts(result) -> float:
 
 
 @pytest.mark.parametrize("name", [p.stem for p in CATALOG])
-def test_auto_reaches_ipopt_optimum_from_at_least_as_many_starts(catalog, name):
-    """Per seed the same optimum as the IPOPT path (1e-8 relative), IPOPT's status, a feasible point; over the
+def test_auto_reaches_ipopt_optimum_from_at_least_as_many_starts(catalog, tight_optima, name):
+    """Per seed IPOPT's optimum (the tol-1e-12 one, 1e-8 relative), IPOPT's status, a feasible point; over the
     seeds together (60 starts: one seed's 20 are too few to compare two methods) the default search ("auto",
     adaptive) reaches the best from at least as many starts. (Start for start, SQP reaches the best less often
     than IPOPT on l_bracket; with the IPOPT reruns of its bound-stopped end points "auto" counts 60 vs 59 of 60
@@ -66,7 +79,9 @@ def test_auto_reaches_ipopt_optimum_from_at_least_as_many_starts(catalog, name):
         auto = opt.solve(problem, multistart=MULTISTART, seed=seed, method="auto", strategy="multistart")
         assert auto.success and auto.status == ref.status
         assert auto.message in STATUS_TABLE  # an IPOPT return status: the polish's
-        assert abs(auto.min_eigenvalue - ref.min_eigenvalue) <= 1e-8 * abs(ref.min_eigenvalue)
+        best = tight_optima[name]
+        assert abs(ref.min_eigenvalue - best) <= 1e-7 * abs(best)  # the reference's optimum is the IPOPT path's
+        assert abs(auto.min_eigenvalue - best) <= 1e-8 * abs(best)
         # the reported value is the contacts' own, every constraint holds there (independent of the NLP)
         assert auto.min_eigenvalue == pytest.approx(lambda_min_from_contacts(auto), rel=1e-12)
         rows = constraint_rows(problem, auto.contacts, auto.locations)
@@ -81,7 +96,7 @@ def test_auto_reaches_ipopt_optimum_from_at_least_as_many_starts(catalog, name):
         assert set(auto.multipliers) == set(ref.multipliers)
         default = opt.solve(problem, multistart=MULTISTART, seed=seed)
         assert default.multistart.strategy == "adaptive" and default.multistart.n_starts >= MULTISTART
-        assert abs(default.min_eigenvalue - ref.min_eigenvalue) <= 1e-8 * abs(ref.min_eigenvalue)
+        assert abs(default.min_eigenvalue - best) <= 1e-8 * abs(best)
         n_auto += default.multistart.n_reached_best
         n_ipopt += ref.multistart.n_reached_best
     assert n_auto >= n_ipopt
