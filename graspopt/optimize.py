@@ -521,8 +521,8 @@ class GraspOptimizer:
             start = time.perf_counter()
             xv, pv, t, g, _, _ = self._nlp_parts
             gv = ca.cse(ca.vertcat(*g, *self._epigraph_rows(tuple(order))))
-            solver = self._sqp_solvers[key] = ca.nlpsol("graspopt_confirm", "ipopt", {"x": xv, "p": pv, "f": -t,
-                                                                                     "g": gv}, {**self._opts, **_CONFIRM})
+            nlp = {"x": xv, "p": pv, "f": -t, "g": gv}
+            solver = self._sqp_solvers[key] = ca.nlpsol("graspopt_confirm", "ipopt", nlp, {**self._opts, **_CONFIRM})
             self.order_build_time += time.perf_counter() - start
         return solver
 
