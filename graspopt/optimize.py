@@ -500,29 +500,25 @@ class GraspOptimizer:
         """IPOPT in pivot ``order`` for warm starts (primal point and multipliers given): the optimizer's options
         with ``warm_start_init_point`` and barrier parameter and bound pushes small, so IPOPT stays in the basin
         of the given point (built on first use)."""
-        key = ("warm", tuple(order))
-        solver = self._sqp_solvers.get(key)
-        if solver is None:
-            start = time.perf_counter()
-            xv, pv, t, g, _, _ = self._nlp_parts
-            gv = ca.cse(ca.vertcat(*g, *self._epigraph_rows(tuple(order))))
-            solver = self._sqp_solvers[key] = ca.nlpsol("graspopt_warm", "ipopt", {"x": xv, "p": pv, "f": -t,
-                                                                                   "g": gv}, {**self._opts, **_WARM})
-            self.order_build_time += time.perf_counter() - start
-        return solver
+        return self._ipopt_variant("warm", order, _WARM)
 
     def confirm_solver(self, order: tuple[int, ...] = _IDENTITY_ORDER) -> ca.Function:
         """IPOPT in pivot ``order`` with no iteration allowed (``max_iter`` 0, warm start, bound pushes 1e-12):
         "optimal" exactly when the given point and multipliers pass IPOPT's own convergence test (``tol`` on the
         scaled KKT error, as at the end of any IPOPT run), otherwise "iteration_limit" (built on first use)."""
-        key = ("confirm", tuple(order))
+        return self._ipopt_variant("confirm", order, _CONFIRM)
+
+    def _ipopt_variant(self, name: str, order: tuple[int, ...], options: dict) -> ca.Function:
+        """IPOPT on the NLP in pivot ``order`` with the optimizer's options updated by ``options`` (built on first
+        use, cached per ``name`` and order; its build time counted in ``order_build_time``)."""
+        key = (name, tuple(order))
         solver = self._sqp_solvers.get(key)
         if solver is None:
             start = time.perf_counter()
             xv, pv, t, g, _, _ = self._nlp_parts
             gv = ca.cse(ca.vertcat(*g, *self._epigraph_rows(tuple(order))))
             nlp = {"x": xv, "p": pv, "f": -t, "g": gv}
-            solver = self._sqp_solvers[key] = ca.nlpsol("graspopt_confirm", "ipopt", nlp, {**self._opts, **_CONFIRM})
+            solver = self._sqp_solvers[key] = ca.nlpsol(f"graspopt_{name}", "ipopt", nlp, {**self._opts, **options})
             self.order_build_time += time.perf_counter() - start
         return solver
 
