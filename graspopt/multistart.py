@@ -493,7 +493,10 @@ class Search:
             # positive definite, and its solution is the minimum-norm one up to mu / sigma^2 in each direction
             normal = K @ K
             normal.flat[::size + 1] += REFINE_REGULARIZATION * max(float(normal.diagonal().max()), 1e-300)
-            d = np.linalg.solve(normal, -(K @ r))
+            try:
+                d = np.linalg.solve(normal, -(K @ r))
+            except np.linalg.LinAlgError:  # a non-finite Hessian entry
+                return None
             if not np.isfinite(d).all():
                 return None
             x[free_index] += d[:n_free]
