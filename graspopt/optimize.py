@@ -138,7 +138,7 @@ _WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ipopt.war
          "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9}
 #: IPOPT options of the verification of a point refined by Newton steps on its KKT system (see
 #: GraspOptimizer.confirm_solver): no iteration, only IPOPT's convergence test at the given point and multipliers;
-#: bound pushes of 1e-12 (1e-9 moves an accurate point's complementarity above ``tol``: measured on the flagship sweep)
+#: bound pushes of 1e-12 (with the warm polish's 1e-9 IPOPT refused all 132 refined flagship-sweep points, 1e-12: 2)
 _CONFIRM = {**_WARM, "ipopt.max_iter": 0, "ipopt.warm_start_bound_push": 1e-12,
             "ipopt.warm_start_mult_bound_push": 1e-12, "ipopt.warm_start_slack_bound_push": 1e-12}
 _pivot_order = pivot_order
