@@ -793,6 +793,33 @@ class GraspOptimizer:
             :class:`SolveResult`; failures are reported through its status, never raised (except a structure
             mismatch or invalid arguments, which raise).
         """
+        return self.begin(problem, multistart=multistart, seed=seed, warm_start=warm_start, method=method,
+                          strategy=strategy, progress=progress, sqp_options=sqp_options).result()
+
+    def solve_many(self, problems, *, multistart: int | None = None, seed: int | None = None,
+                   method: str | None = None, strategy: str | None = None,
+                   sqp_options: SQPOptions | None = None) -> list[SolveResult]:
+        """:meth:`solve` of each of ``problems`` (all of this optimizer's structure), the same results (timings
+        aside), each phase of :meth:`begin` for every problem in turn: every set-up, every search, then every
+        result's assembly and independent checks. The same Python code so runs problem after problem with warm
+        CPU caches (after an IPOPT call it costs up to 3x more; see docs/performance.md). Arguments as
+        :meth:`solve`'s, for every problem; raises before any solve when a problem's structure differs."""
+        problems = list(problems)
+        for problem in problems:
+            self._check_structure(problem)
+        pending = [self.begin(problem, multistart=multistart, seed=seed, method=method, strategy=strategy,
+                              sqp_options=sqp_options) for problem in problems]
+        for p in pending:
+            p.search()
+        return [p.result() for p in pending]
+
+    def begin(self, problem: Problem, *, multistart: int | None = None, seed: int | None = None,
+              warm_start: SolveResult | None = None, method: str | None = None, strategy: str | None = None,
+              progress=None, sqp_options: SQPOptions | None = None) -> PendingSolve:
+        """:meth:`solve` in phases (the same arguments, errors and result): this call checks the arguments and sets
+        up the search's numbers (bounds, parameters, starts); :meth:`PendingSolve.search` runs the search over the
+        starts, :meth:`PendingSolve.result` the result's assembly from the best start and the independent checks
+        (and the search, if not yet run). The time between the phases is not counted in the result's timings."""
         t_start = time.perf_counter()
         self._check_structure(problem)
         n_starts = problem.solver.multistart if multistart is None else multistart
@@ -824,20 +851,25 @@ class GraspOptimizer:
 
         # infeasible before any solve: contradictory bounds
         if conflicts:
-            return context.failed(Status.INFEASIBLE, "contradictory bounds", "bounds: " + "; ".join(conflicts))
+            return PendingSolve.ready(context.failed(Status.INFEASIBLE, "contradictory bounds",
+                                                     "bounds: " + "; ".join(conflicts)))
         starts = self._start_stream(problem, lo, hi, seed, warm_start, sc)
         if sqp_options is not None and not isinstance(sqp_options, SQPOptions):
             pre = self._prechecks(context, starts)
             if pre is not None:
-                return pre
+                return PendingSolve.ready(pre)
             raise GraspInputError("sqp_options", type(sqp_options).__name__, "expected a multistart.SQPOptions")
         # the checks of violated constant constraints and of degeneracy run after the search, and only when its
         # result does not already rule them out (see _prechecks): their results are those of checking first
         # Cholesky pivot order: M's own order until a start succeeds (so start 0, warm or not, is solved as
         # before), then the diagonal-pivoting order of M* - t* I at the best point so far (its near-null
         # directions last; see docs/optimizer.md)
+        return PendingSolve(self, context, starts, Search(self, context, starts, plan, progress, sqp_options))
+
+    def _search(self, context: _Context, starts, search: Search):
+        """The search phase of :meth:`solve` (see :meth:`begin`): its outcome, or the pre-checks' result when the
+        search raised and they explain why (else the exception propagates)."""
         built_before = self.order_build_time
-        search = Search(self, context, starts, plan, progress, sqp_options)
         try:
             outcome = search.execute()
         except Exception:
@@ -846,6 +878,10 @@ class GraspOptimizer:
                 return pre
             raise
         context.order_build_time = self.order_build_time - built_before
+        return outcome
+
+    def _complete(self, context: _Context, starts, search: Search, outcome) -> SolveResult:
+        """The last phase of :meth:`solve`: the result of a finished search (see :meth:`begin`)."""
         try:
             result = context.finish(outcome.reported, annotation=(search, outcome))
         except (GraspInputError, np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
@@ -876,6 +912,51 @@ class GraspOptimizer:
                                     "; ".join(d.describe() for d in null), x=z0)
             return dataclasses.replace(failed, null_directions=tuple(d.direction for d in null))
         return None
+
+
+class PendingSolve:
+    """A solve in phases (:meth:`GraspOptimizer.begin`): set up; :meth:`search` runs the search, :meth:`result`
+    the result (each once; a later call returns the same). A solve that ended while being set up (contradictory
+    bounds, a failed pre-check) is :meth:`ready` at once."""
+
+    __slots__ = ("_opt", "_parts", "_outcome", "_result", "_paused_at")
+
+    def __init__(self, opt: GraspOptimizer | None, context: _Context | None = None, starts=None,
+                 search: Search | None = None):
+        self._opt, self._parts, self._outcome, self._result = opt, (context, starts, search), None, None
+        self._paused_at = time.perf_counter()
+
+    @classmethod
+    def ready(cls, result: SolveResult) -> PendingSolve:
+        """A solve whose result is known already."""
+        pending = cls(None)
+        pending._result = result
+        return pending
+
+    def _resume(self) -> None:
+        """The time since the last phase ended left out of the result's timings."""
+        self._parts[0].t_start += time.perf_counter() - self._paused_at
+
+    def search(self) -> None:
+        """Run the search over the starts (:meth:`GraspOptimizer.solve`'s errors propagate)."""
+        if self._result is not None or self._outcome is not None:
+            return
+        self._resume()
+        outcome = self._opt._search(*self._parts)
+        if isinstance(outcome, SolveResult):
+            self._result, self._opt, self._parts = outcome, None, None
+            return
+        self._outcome, self._paused_at = outcome, time.perf_counter()
+
+    def result(self) -> SolveResult:
+        """The :class:`SolveResult` (what :meth:`GraspOptimizer.solve` returns)."""
+        if self._result is None:
+            self.search()
+        if self._result is None:
+            self._resume()
+            self._result = self._opt._complete(*self._parts, self._outcome)
+            self._opt = self._parts = self._outcome = None
+        return self._result
 
 
 #: A successful result with lambda_min(D H D) above this times the largest diagonal entry of D H D rules out

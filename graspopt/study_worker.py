@@ -30,7 +30,8 @@ from .keypaths import format_path
 from .problem_file import ProblemFileError
 from .study import Case, base_scan_clean, case_problem, case_reader
 
-__all__ = ["run_chunk", "run_case", "design_values", "design_key_path", "quality_values", "solve_case_problem"]
+__all__ = ["run_chunk", "run_case", "design_values", "design_key_path", "quality_values", "solve_case_problem",
+           "begin_case_problem"]
 
 #: Worker-global cache: problem structure key -> GraspOptimizer (built once per worker process and structure).
 _OPTIMIZERS: dict[Any, Any] = {}
@@ -109,6 +110,35 @@ def _optimizer_for(problem) -> tuple[Any, float]:
         _OPTIMIZERS.pop(next(iter(_OPTIMIZERS)))
     _OPTIMIZERS[key] = opt
     return opt, float(opt.build_time)
+
+
+class _SolvedInOneStep:
+    """A solve in the phases of :class:`graspopt.optimize.PendingSolve` that runs whole in :meth:`search`
+    (``solve``: a function of no arguments that returns the :class:`SolveResult`)."""
+
+    __slots__ = ("_solve", "_result")
+
+    def __init__(self, solve):
+        self._solve, self._result = solve, None
+
+    def search(self) -> None:
+        if self._result is None:
+            self._result = self._solve()
+
+    def result(self):
+        self.search()
+        return self._result
+
+
+def begin_case_problem(problem, multistart: int | None):
+    """:func:`solve_case_problem` in phases: ``(pending, build time in s)``, ``pending.search()`` running the
+    search and ``pending.result()`` returning the :class:`SolveResult` (:class:`graspopt.optimize.PendingSolve`;
+    a chunk runs each phase for all its cases in turn, the same code case after case with warm CPU caches). A
+    robust problem is solved whole in its search phase."""
+    if getattr(problem, "robust", None) is not None:
+        return _SolvedInOneStep(lambda: solve_case_problem(problem, multistart)[0]), 0.0
+    opt, build_time = _optimizer_for(problem)
+    return opt.begin(problem, multistart=multistart), build_time
 
 
 def solve_case_problem(problem, multistart: int | None):
@@ -195,54 +225,128 @@ def _json(data: Any) -> str:
         return json.dumps(json_ready(data), separators=(",", ":"), allow_nan=False)
 
 
+#: The row keys of a case's result, dropped when a later step fails (the row of a failed case has none of them).
+_RESULT_KEYS = ("stable", "min_eigenvalue", "worst_case_min_eigenvalue", "force_closure", "epsilon_l1", "epsilon_linf",
+                "eigenvalues", "design", "result")
+
+
+class _CaseRun:
+    """One case on its way through the worker's steps (problem and search, result, row): its row, the wall and CPU
+    time of its steps so far, and what a step hands to the next. ``done``: the row is final (an invalid or failed
+    case), later steps are skipped."""
+
+    __slots__ = ("row", "wall", "cpu", "pending", "result", "done")
+
+    def __init__(self, case: Mapping[str, Any]):
+        self.row: dict[str, Any] = {"id": case["id"], "worker": worker_name(), "started_at": time.time(),
+                                    "build_time": 0.0}
+        self.wall = self.cpu = 0.0
+        self.pending = self.result = None
+        self.done = False
+
+    def step(self, fn, *args) -> None:
+        """Run ``fn(self, *args)`` unless the row is final, timed; an exception makes the case "failed" with its
+        traceback (never raised: the chunk goes on)."""
+        if self.done:
+            return
+        t0, c0 = time.perf_counter(), time.thread_time()
+        try:
+            fn(self, *args)
+        except Exception as exc:  # noqa: BLE001 - a failing case is recorded with its traceback, the study goes on
+            for key in _RESULT_KEYS:
+                self.row.pop(key, None)
+            self.row.update(status=Status.FAILED.value, success=0,
+                            error="".join(traceback.format_exception(exc)).strip())
+            self.done = True
+        finally:
+            self.wall += time.perf_counter() - t0
+            self.cpu += time.thread_time() - c0
+
+    def close(self) -> dict[str, Any]:
+        """The finished row, with the case's time (s; its steps' wall time), CPU time and end time."""
+        row = self.row
+        row["case_time"] = self.wall
+        # CPU time of this thread (s; not a column): what the runner sizes its chunks by, the same on a loaded machine
+        row["cpu_time"] = self.cpu
+        row["finished_at"] = time.time()
+        return row
+
+
+def _begin_step(run: _CaseRun, context, case, base_scanned, reader, begin) -> None:
+    """The case's problem (an invalid one ends the case) and its solve set up (``begin``)."""
+    try:
+        problem = case_problem(context["problem"], Case(case["id"], case["index"], case["params"], case["mode"]),
+                               source=context.get("source"), default_name=context.get("default_name", "problem"),
+                               base_scanned=base_scanned, reader=reader)
+    except ProblemFileError as exc:  # this combination of values is not a valid problem: a finished case
+        run.row.update(status=Status.INVALID.value, success=0, stable=0, error=str(exc))
+        run.done = True
+        return
+    run.pending, run.row["build_time"] = begin(problem, context.get("multistart"))
+
+
+def _search_step(run: _CaseRun) -> None:
+    run.pending.search()
+
+
+def _result_step(run: _CaseRun) -> None:
+    run.result, run.pending = run.pending.result(), None
+
+
+def _row_step(run: _CaseRun) -> None:
+    """The row's columns from the case's result."""
+    result, run.result = run.result, None
+    ms = result.multistart
+    good = [v for v, s in zip(ms.values, ms.statuses, strict=True) if is_success(s) and math.isfinite(v)]
+    data = result.to_dict()  # its "success" and "stable" are the result's (computed once, not twice)
+    run.row.update(
+        status=str(Status(result.status).value),
+        success=int(bool(data["success"] if "success" in data else result.success)),
+        stable=int(bool(data["stable"] if "stable" in data else result.stable)),
+        min_eigenvalue=_finite_or_none(result.min_eigenvalue),
+        worst_case_min_eigenvalue=_robust_value(result),
+        **quality_values(result),
+        eigenvalues=_json([_finite_or_none(v) for v in result.eigenvalues]),
+        design=_json(design_values(result)),
+        n_starts=int(ms.n_starts),
+        n_reached_best=int(ms.n_reached_best),
+        starts_min=min(good) if good else None,
+        starts_max=max(good) if good else None,
+        solve_time=_finite_or_none(result.timings.get("total", result.timings.get("solve"))),
+        result=_json(data),
+        error=None if result.success else (result.diagnosis or result.message or None),
+    )
+
+
+def _solved_at_once(problem, multistart):
+    """:func:`solve_case_problem` in the shape of :func:`begin_case_problem` (the case solved in its first step)."""
+    result, build_time = solve_case_problem(problem, multistart)
+    return _SolvedInOneStep(lambda: result), build_time
+
+
+def _run_cases(context: Mapping[str, Any], cases: Sequence[Mapping[str, Any]], *, base_scanned: bool, reader: Any,
+               begin) -> list[dict[str, Any]]:
+    """Each step for every case in turn: every problem and set-up, every search, every result, then every row (the
+    same Python code case after case, with warm CPU caches: after an IPOPT call it costs up to 3x more)."""
+    runs = []
+    for case in cases:
+        runs.append(run := _CaseRun(case))
+        run.step(_begin_step, context, case, base_scanned, reader, begin)
+    for run in runs:
+        run.step(_search_step)
+    for run in runs:
+        run.step(_result_step)
+    for run in runs:
+        run.step(_row_step)
+    return [run.close() for run in runs]
+
+
 def run_case(context: Mapping[str, Any], case: Mapping[str, Any], *, base_scanned: bool = False,
              reader: Any = None) -> dict[str, Any]:
     """Solve one case (a dict with id, index, params, mode) of the study ``context`` (raw problem, source,
-    default_name, multistart); its result row. Never raises for the case (``failed`` with the traceback).
-    ``base_scanned``, ``reader``: see :func:`graspopt.study.case_problem`."""
-    started, t0, c0 = time.time(), time.perf_counter(), time.thread_time()
-    row: dict[str, Any] = {"id": case["id"], "worker": worker_name(), "started_at": started, "build_time": 0.0}
-    try:
-        try:
-            problem = case_problem(context["problem"], Case(case["id"], case["index"], case["params"], case["mode"]),
-                                   source=context.get("source"), default_name=context.get("default_name", "problem"),
-                                   base_scanned=base_scanned, reader=reader)
-        except ProblemFileError as exc:  # this combination of values is not a valid problem: a finished case
-            row.update(status=Status.INVALID.value, success=0, stable=0, error=str(exc))
-            return row
-        result, build_time = solve_case_problem(problem, context.get("multistart"))
-        ms = result.multistart
-        good = [v for v, s in zip(ms.values, ms.statuses, strict=True) if is_success(s) and math.isfinite(v)]
-        data = result.to_dict()  # its "success" and "stable" are the result's (computed once, not twice)
-        row.update(
-            status=str(Status(result.status).value),
-            success=int(bool(data["success"] if "success" in data else result.success)),
-            stable=int(bool(data["stable"] if "stable" in data else result.stable)),
-            min_eigenvalue=_finite_or_none(result.min_eigenvalue),
-            worst_case_min_eigenvalue=_robust_value(result),
-            **quality_values(result),
-            eigenvalues=_json([_finite_or_none(v) for v in result.eigenvalues]),
-            design=_json(design_values(result)),
-            n_starts=int(ms.n_starts),
-            n_reached_best=int(ms.n_reached_best),
-            starts_min=min(good) if good else None,
-            starts_max=max(good) if good else None,
-            solve_time=_finite_or_none(result.timings.get("total", result.timings.get("solve"))),
-            build_time=build_time,
-            result=_json(data),
-            error=None if result.success else (result.diagnosis or result.message or None),
-        )
-    except Exception as exc:  # noqa: BLE001 - a failing case is recorded with its traceback, the study goes on
-        for key in ("stable", "min_eigenvalue", "worst_case_min_eigenvalue", "force_closure", "epsilon_l1",
-                    "epsilon_linf", "eigenvalues", "design", "result"):
-            row.pop(key, None)
-        row.update(status=Status.FAILED.value, success=0, error="".join(traceback.format_exception(exc)).strip())
-    finally:
-        row["case_time"] = time.perf_counter() - t0
-        # CPU time of this thread (s; not a column): what the runner sizes its chunks by, the same on a loaded machine
-        row["cpu_time"] = time.thread_time() - c0
-        row["finished_at"] = time.time()
-    return row
+    default_name, multistart) by :func:`solve_case_problem`; its result row. Never raises for the case (``failed``
+    with the traceback). ``base_scanned``, ``reader``: see :func:`graspopt.study.case_problem`."""
+    return _run_cases(context, [case], base_scanned=base_scanned, reader=reader, begin=_solved_at_once)[0]
 
 
 #: Worker-global cache: digest of (raw problem, source, default_name) -> its CaseReader (or None), the few last.
@@ -271,10 +375,12 @@ def chunk_reader(context: Mapping[str, Any]):
 
 
 def run_chunk(context: Mapping[str, Any], cases: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Worker entry point: :func:`run_case` for each of ``cases`` in turn; one result row per case. The study's
-    raw problem is read once per worker (:func:`chunk_reader`: a valid problem is scanned and read once, each case
-    re-reads only what its values change), else scanned once for the chunk (:func:`graspopt.study.base_scan_clean`)
-    and each case read in full."""
+    """Worker entry point: one result row per case, the rows of :func:`run_case` (its times aside), each step run
+    for every case in turn: every case's problem and set-up (:func:`begin_case_problem`), every search, every
+    result, then every row (see :func:`_run_cases`). The study's raw problem is read once per worker
+    (:func:`chunk_reader`: a valid problem is scanned and read once, each case re-reads only what its values
+    change), else scanned once for the chunk (:func:`graspopt.study.base_scan_clean`) and each case read in
+    full."""
     reader = chunk_reader(context)
     scanned = reader is not None or base_scan_clean(context.get("problem"))
-    return [run_case(context, case, base_scanned=scanned, reader=reader) for case in cases]
+    return _run_cases(context, cases, base_scanned=scanned, reader=reader, begin=begin_case_problem)

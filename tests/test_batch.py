@@ -544,7 +544,7 @@ def test_an_error_inside_the_solver_is_failed_not_invalid(reference, monkeypatch
     def broken_solver(problem, multistart):
         raise GraspInputError("stiffness", -1.0, "must be positive (raised inside the solver)")
 
-    monkeypatch.setattr(study_worker, "solve_case_problem", broken_solver)
+    monkeypatch.setattr(study_worker, "begin_case_problem", broken_solver)  # the chunk's solve entry
     [row] = run_chunk({"problem": plan.problem, "multistart": 1}, [plan.cases[0].to_dict()])
     assert row["status"] == FAILED == "failed" and row["success"] == 0
     assert "Traceback" in row["error"] and "GraspInputError" in row["error"]
