@@ -17,6 +17,8 @@ variants alternate run by run, ``--repeat`` times, and the medians are printed):
 * bare ``multiprocessing.Pool(2)``: ``graspopt.solve`` of each case's problem in a plain pool (``Pool.map``, its
   default chunks; pool start-up included), returning only the status: the target of the study runner (issue 16:
   ``run_study`` on 2 workers >= 95 % of it);
+* the same pool over ``GraspOptimizer.solve_many`` of chunks of 32 cases (each phase of a solve for every case of
+  the chunk in turn, as a study's chunk runs them): the yardstick of the study layer's own cost;
 * ``run_study`` on the local process pool with 1 and 2 workers (SQLite store, lock, chunks, IPC; pool start-up
   included; no figures);
 * for the pools, the CPU time of all the run's processes per case (this process, and its workers: the bare pool's
@@ -115,6 +117,31 @@ def bare_pool(plan, processes: int = 2) -> tuple[float, dict, float]:
         statuses_list = pool.map(_pool_solve, range(len(plan.cases)))
         pool.close()
         pool.join()  # the workers reaped: their CPU time is in RUSAGE_CHILDREN
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0 + _cpu(resource.RUSAGE_CHILDREN) - k0
+    statuses: dict = {}
+    for status in statuses_list:
+        statuses[status] = statuses.get(status, 0) + 1
+    return wall, statuses, cpu
+
+
+def _pool_solve_many(indices: list[int]) -> list[str]:
+    from graspopt.optimize import _CACHE
+
+    plan = _POOL_PLAN
+    problems = [plan.problem_for(plan.cases[i]) for i in indices]
+    opt = _CACHE.get(problems[0])
+    return [str(r.status) for r in opt.solve_many(problems, multistart=plan.study.multistart)]
+
+
+def bare_pool_many(plan, processes: int = 2, chunk: int = 32) -> tuple[float, dict, float]:
+    """:func:`bare_pool` over ``GraspOptimizer.solve_many`` of chunks of ``chunk`` cases (each phase for every case
+    of a chunk in turn, as a study's chunk runs them): the yardstick of the study layer's own cost."""
+    c0, k0, t0 = _cpu(), _cpu(resource.RUSAGE_CHILDREN), time.perf_counter()
+    chunks = [list(range(i, min(i + chunk, len(plan.cases)))) for i in range(0, len(plan.cases), chunk)]
+    with multiprocessing.Pool(processes, initializer=_pool_init, initargs=(plan,)) as pool:
+        statuses_list = [s for part in pool.map(_pool_solve_many, chunks, chunksize=1) for s in part]
+        pool.close()
+        pool.join()
     wall, cpu = time.perf_counter() - t0, _cpu() - c0 + _cpu(resource.RUSAGE_CHILDREN) - k0
     statuses: dict = {}
     for status in statuses_list:
@@ -274,15 +301,20 @@ def main() -> None:
 
     batch_run(plan, workers=2)  # starts the fork server (it imports graspopt once per process)
     runs: dict[int, list] = {1: [], 2: []}
-    pools = []
+    pools, pools_many = [], []
     for _ in range(args.repeat):  # interleaved: the machine's load changes during the run
         pools.append(bare_pool(plan))
+        pools_many.append(bare_pool_many(plan))
         runs[2].append(batch_run(plan, workers=2))
         runs[1].append(batch_run(plan, workers=1))
     t_pool = statistics.median(r[0] for r in pools)
     print(f"  bare multiprocessing.Pool(2)    {t_pool:6.2f} s  {n / t_pool:7.1f} cases/s   (median; every run: "
           f"{', '.join(f'{n / r[0]:.0f}' for r in pools)} cases/s; CPU of all its processes "
           f"{1e3 * statistics.median(r[2] for r in pools) / n:.3f} ms a case; statuses {pools[0][1]})")
+    t_many = statistics.median(r[0] for r in pools_many)
+    print(f"  bare Pool(2) over solve_many    {t_many:6.2f} s  {n / t_many:7.1f} cases/s   (chunks of 32; every run: "
+          f"{', '.join(f'{n / r[0]:.0f}' for r in pools_many)} cases/s; CPU of all its processes "
+          f"{1e3 * statistics.median(r[2] for r in pools_many) / n:.3f} ms a case)")
     walls = {}
     for workers_ in (1, 2):
         wall = walls[workers_] = statistics.median(r[0] for r in runs[workers_])
@@ -298,6 +330,9 @@ def main() -> None:
     ratios = [p[0] / r[0] for p, r in zip(pools, runs[2], strict=True)]
     print(f"  run_study (2 workers) vs bare Pool(2): {100 * statistics.median(ratios):.1f} % of its throughput "
           f"(median of pairwise ratios: {', '.join(f'{100 * x:.0f}' for x in ratios)} %; target >= 95 %)")
+    many = [p[0] / r[0] for p, r in zip(pools_many, runs[2], strict=True)]
+    print(f"  run_study (2 workers) vs bare Pool(2) over solve_many: {100 * statistics.median(many):.1f} % (pairwise: "
+          f"{', '.join(f'{100 * x:.0f}' for x in many)} %; the study layer's own cost, the phases alike)")
     cpu_ratios = [p[2] / r[3] for p, r in zip(pools, runs[2], strict=True)]
     print(f"  CPU time a case, bare Pool(2) / run_study (2 workers): {100 * statistics.median(cpu_ratios):.1f} % "
           f"(pairwise: {', '.join(f'{100 * x:.0f}' for x in cpu_ratios)} %; less sensitive to the other load "

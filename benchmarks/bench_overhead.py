@@ -7,8 +7,9 @@ overhead (start completion, conversions, result assembly, the independent checks
 Then one "adaptive" solve of ``--adaptive-starts`` (default 200) starts on ``--adaptive-problem`` (default
 problems/hard/superellipse_heavy.toml) per method, ``--adaptive-repeat`` times: the overhead per start of a long
 search. Medians printed in ms; ``--fresh`` solves a new (equal) problem object each call, as a study does, so that
-nothing keyed on the object can help; ``--profile`` prints the functions that cost most (method
-``--profile-method``, default "ipopt"; sorted by ``--profile-sort``).
+nothing keyed on the object can help; ``--many`` (default 20) adds per method the figures per problem of one
+``solve_many`` call on that many equal problems (each phase for every problem in turn); ``--profile`` prints the
+functions that cost most (method ``--profile-method``, default "ipopt"; sorted by ``--profile-sort``).
 
 A/B against another tree (interleaved, same machine state): run this script alternately with that tree's
 interpreter, e.g. ``cd /work/main && /work/venv/bin/python <this worktree>/benchmarks/bench_overhead.py --json``.
@@ -55,6 +56,23 @@ def measure(opt: GraspOptimizer, problem, method: str, multistart: int, repeat: 
             "per_start": statistics.median(per_start), "starts": statistics.median(starts)}
 
 
+def measure_many(opt: GraspOptimizer, problem, method: str, n: int, repeat: int) -> dict[str, float]:
+    """Medians over ``repeat`` calls of ``solve_many`` on ``n`` equal problems (new names) at multistart 1, per
+    problem: the whole call, the nlpsol calls, the overhead (s)."""
+    problems = [dataclasses.replace(problem, name=f"{problem.name}_{i}") for i in range(n)]
+    opt.solve_many(problems, multistart=1, method=method, strategy="multistart")
+    total, solver, overhead = [], [], []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        results = opt.solve_many(problems, multistart=1, method=method, strategy="multistart")
+        total.append((time.perf_counter() - start) / n)
+        solver.append(sum(r.timings["solve"] for r in results) / n)
+        overhead.append(total[-1] - solver[-1])
+    return {"total": statistics.median(total), "solver": statistics.median(solver),
+            "overhead": statistics.median(overhead), "overhead_min": min(overhead),
+            "per_start": statistics.median(overhead), "starts": 1}
+
+
 def _row(label: str, m: dict[str, float]) -> str:
     return (f"| {label} | {m['starts']:.0f} | {m['total'] * 1e3:.3f} | {m['solver'] * 1e3:.3f} | "
             f"{m['overhead'] * 1e3:.3f} | {m['overhead_min'] * 1e3:.3f} | {m['per_start'] * 1e3:.3f} |")
@@ -70,6 +88,7 @@ def main(argv=None) -> int:
     ap.add_argument("--adaptive-problem", default="hard/superellipse_heavy")
     ap.add_argument("--adaptive-starts", type=int, default=200, help="0: skip the adaptive case")
     ap.add_argument("--adaptive-repeat", type=int, default=3)
+    ap.add_argument("--many", type=int, default=20, help="solve_many of this many problems, per problem (0: skip)")
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--fresh", action="store_true", help="a new problem object per call")
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON object (s)")
@@ -84,6 +103,10 @@ def main(argv=None) -> int:
     for method in methods:
         figures[f"{method} x{args.multistart}"] = measure(opt, problem, method, args.multistart, args.repeat,
                                                           fresh=args.fresh)
+    if args.many:
+        for method in methods:
+            figures[f"{method} solve_many x{args.many}, per problem"] = measure_many(
+                opt, problem, method, args.many, max(args.repeat // args.many, 5))
     if args.starts:
         for method in methods:
             figures[f"{method} x{args.starts}"] = measure(opt, problem, method, args.starts, args.starts_repeat,
