@@ -47,7 +47,7 @@ from .shapes import (
     curve_through_points,
     shape_from_dict,
 )
-from .solving import solve
+from .solving import solve, solve_many
 from .study import Case, Study, StudyError, StudyPlan, case_id, load_study, plan_study
 from .tolerances import RobustSpec
 from .version import __version__
@@ -59,7 +59,7 @@ __all__ = [
     "Shape", "ShapeError", "Circle", "Ellipse", "Superellipse", "RoundedRectangle", "Polygon", "FourierCurve",
     "curve_through_points", "shape_from_dict",
     "Problem", "FingerSpec", "Variable", "Constraints", "SolverOptions", "flagship_problem",
-    "solve", "check_sdp", "GraspOptimizer", "structure_key", "StructureError", "clear_cache",
+    "solve", "solve_many", "check_sdp", "GraspOptimizer", "structure_key", "StructureError", "clear_cache",
     "SolveResult", "MultistartSummary", "STATUSES", "problem_to_dict", "problem_from_dict",
     "certify", "Certificate", "FixedLocationSDP", "global_search", "GlobalSearchResult",
     "compare", "Comparison", "DesignComparison",

@@ -96,7 +96,9 @@ from .version import __version__
 
 __all__ = [
     "GraspOptimizer",
+    "PendingSolve",
     "solve",
+    "optimizer_for",
     "structure_key",
     "STATUS_TABLE",
     "constraint_rows",
@@ -1492,6 +1494,11 @@ _CACHE = _OptimizerCache()
 def clear_cache() -> None:
     """Forget the optimizers :func:`solve` has built."""
     _CACHE.clear()
+
+
+def optimizer_for(problem: Problem) -> GraspOptimizer:
+    """The cached optimizer of ``problem``'s structure (the one :func:`solve` uses; built on first use)."""
+    return _CACHE.get(problem)
 
 
 def solve(problem: Problem, *, multistart: int | None = None, seed: int | None = None, method: str | None = None,

@@ -14,7 +14,7 @@ from . import optimize, robust
 from .problem import Problem
 from .result import SolveResult
 
-__all__ = ["solve"]
+__all__ = ["solve", "solve_many"]
 
 
 def solve(problem: Problem, *, multistart: int | None = None, seed: int | None = None, **options: Any) -> SolveResult:
@@ -35,3 +35,35 @@ def solve(problem: Problem, *, multistart: int | None = None, seed: int | None =
             raise TypeError(f"solve: {sorted(options)} do not apply to a robust problem")
         return robust.solve_robust(problem, multistart=multistart, seed=seed)
     return optimize.solve(problem, multistart=multistart, seed=seed, **options)
+
+
+def solve_many(problems, *, multistart: int | None = None, seed: int | None = None, method: str | None = None,
+               strategy: str | None = None) -> list[SolveResult]:
+    """:func:`solve` of each of ``problems``, the results in their order and the same as one by one (timings
+    aside). The nominal problems of each structure go through one cached optimizer's
+    :meth:`graspopt.optimize.GraspOptimizer.solve_many` (each phase of a solve for every problem in turn, with warm
+    CPU caches: ~0.1-0.25 ms less a problem on the flagship); robust problems are solved one by one (``method``
+    and ``strategy`` do not apply to them and raise TypeError there, as in :func:`solve`).
+
+    Args:
+        problems: :class:`graspopt.problem.Problem` objects, of any structures.
+        multistart, seed, method, strategy: as in :func:`solve`, for every problem (None: each problem's own).
+    """
+    problems = list(problems)
+    for i, problem in enumerate(problems):
+        if not isinstance(problem, Problem):
+            raise TypeError(f"solve_many: problems[{i}] is a {type(problem).__name__}, not a graspopt Problem")
+    options = {k: v for k, v in (("method", method), ("strategy", strategy)) if v is not None}
+    results: list[SolveResult | None] = [None] * len(problems)
+    groups: dict[Any, list[int]] = {}
+    for i, problem in enumerate(problems):
+        if problem.robust is not None:
+            results[i] = solve(problem, multistart=multistart, seed=seed, **options)
+        else:
+            groups.setdefault(optimize.structure_key(problem), []).append(i)
+    for indices in groups.values():
+        opt = optimize.optimizer_for(problems[indices[0]])
+        solved = opt.solve_many([problems[i] for i in indices], multistart=multistart, seed=seed, **options)
+        for i, result in zip(indices, solved, strict=True):
+            results[i] = result
+    return results

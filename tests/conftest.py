@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import matplotlib
 from hypothesis import HealthCheck, settings
@@ -13,7 +14,10 @@ matplotlib.use("Agg")
 settings.register_profile(
     "default", deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True
 )
-settings.load_profile("default")
+# CI (.ci/run sets GRASPOPT_HYPOTHESIS_PROFILE=ci): the same pseudo-random examples every run, so that a run's verdict
+# does not depend on the draw; a developer's run explores new examples each time (and keeps failures in its database)
+settings.register_profile("ci", parent=settings.get_profile("default"), derandomize=True)
+settings.load_profile(os.environ.get("GRASPOPT_HYPOTHESIS_PROFILE", "default"))
 
 
 def curvature_pairs():

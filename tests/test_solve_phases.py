@@ -33,6 +33,8 @@ def _comparable(result) -> dict:
     for key in _UNTIMED:
         data.pop(key)
     data["multistart"].pop("solve_times")
+    if data.get("robust"):  # a robust result's own times
+        data["robust"] = {k: v for k, v in data["robust"].items() if k not in ("solve_time_s", "timings_s")}
     return data
 
 
@@ -173,3 +175,26 @@ def test_a_chunk_in_phases_gives_the_rows_of_its_cases_one_by_one(monkeypatch):
     for row, ref in zip(rows, reference, strict=True):
         if row["status"] != "failed":
             assert _row_values(row) == _row_values(ref)
+
+
+def test_graspopt_solve_many_groups_by_structure_and_keeps_the_order():
+    """Problems of three structures and a robust one, interleaved: each result is graspopt.solve's."""
+    import graspopt
+
+    flagship = _sweep("flagship", 3)
+    four = _sweep("four_fingers", 2)
+    robust = load_problem(ROOT / "problems" / "robust_top_heavy.toml")
+    problems = [flagship[0], four[0], robust, flagship[1], four[1], flagship[2]]
+    reference = [graspopt.solve(p, multistart=2, seed=3) for p in problems]
+    together = graspopt.solve_many(problems, multistart=2, seed=3)
+    assert [r.problem.name for r in together] == [p.name for p in problems]
+    for a, b in zip(reference, together, strict=True):
+        assert _comparable(a) == _comparable(b)
+    assert together[2].robust is not None
+
+
+def test_graspopt_solve_many_refuses_what_is_no_problem():
+    import graspopt
+
+    with pytest.raises(TypeError, match=r"problems\[1\] is a dict"):
+        graspopt.solve_many([load_problem(ROOT / "problems" / "flagship.toml"), {"fingers": []}])
