@@ -799,21 +799,33 @@ class GraspOptimizer:
                           strategy=strategy, progress=progress, sqp_options=sqp_options).result()
 
     def solve_many(self, problems, *, multistart: int | None = None, seed: int | None = None,
-                   method: str | None = None, strategy: str | None = None,
-                   sqp_options: SQPOptions | None = None) -> list[SolveResult]:
+                   method: str | None = None, strategy: str | None = None, sqp_options: SQPOptions | None = None,
+                   progress=None, chunk: int = 32) -> list[SolveResult]:
         """:meth:`solve` of each of ``problems`` (all of this optimizer's structure), the same results (timings
-        aside), each phase of :meth:`begin` for every problem in turn: every set-up, every search, then every
-        result's assembly and independent checks. The same Python code so runs problem after problem with warm
-        CPU caches (after an IPOPT call it costs up to 3x more; see docs/performance.md). Arguments as
-        :meth:`solve`'s, for every problem; raises before any solve when a problem's structure differs."""
+        aside), in chunks of ``chunk`` problems: each phase of :meth:`begin` for every problem of a chunk in turn
+        (every set-up, every search, then every result's assembly and independent checks). The same Python code so
+        runs problem after problem with warm CPU caches (after an IPOPT call it costs up to 3x more; see
+        docs/performance.md); the chunks bound what is held at once. ``progress(done, total)`` is called after
+        each result. The other arguments as :meth:`solve`'s, for every problem; raises before any solve when a
+        problem's structure differs."""
         problems = list(problems)
         for problem in problems:
             self._check_structure(problem)
-        pending = [self.begin(problem, multistart=multistart, seed=seed, method=method, strategy=strategy,
-                              sqp_options=sqp_options) for problem in problems]
-        for p in pending:
-            p.search()
-        return [p.result() for p in pending]
+        if progress is not None and not callable(progress):
+            raise GraspInputError("progress", type(progress).__name__, "must be callable as progress(done, total)")
+        if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+            raise GraspInputError("chunk", chunk, "must be an integer >= 1")
+        results: list[SolveResult] = []
+        for first in range(0, len(problems), int(chunk)):
+            pending = [self.begin(problem, multistart=multistart, seed=seed, method=method, strategy=strategy,
+                                  sqp_options=sqp_options) for problem in problems[first:first + int(chunk)]]
+            for p in pending:
+                p.search()
+            for p in pending:
+                results.append(p.result())
+                if progress is not None:
+                    progress(len(results), len(problems))
+        return results
 
     def begin(self, problem: Problem, *, multistart: int | None = None, seed: int | None = None,
               warm_start: SolveResult | None = None, method: str | None = None, strategy: str | None = None,

@@ -38,7 +38,7 @@ def solve(problem: Problem, *, multistart: int | None = None, seed: int | None =
 
 
 def solve_many(problems, *, multistart: int | None = None, seed: int | None = None, method: str | None = None,
-               strategy: str | None = None) -> list[SolveResult]:
+               strategy: str | None = None, progress=None) -> list[SolveResult]:
     """:func:`solve` of each of ``problems``, the results in their order and the same as one by one (timings
     aside). The nominal problems of each structure go through one cached optimizer's
     :meth:`graspopt.optimize.GraspOptimizer.solve_many` (each phase of a solve for every problem in turn, with warm
@@ -48,22 +48,35 @@ def solve_many(problems, *, multistart: int | None = None, seed: int | None = No
     Args:
         problems: :class:`graspopt.problem.Problem` objects, of any structures.
         multistart, seed, method, strategy: as in :func:`solve`, for every problem (None: each problem's own).
+        progress: optional ``progress(done, total)``, called after each problem's result.
     """
     problems = list(problems)
     for i, problem in enumerate(problems):
         if not isinstance(problem, Problem):
             raise TypeError(f"solve_many: problems[{i}] is a {type(problem).__name__}, not a graspopt Problem")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"solve_many: progress must be callable as progress(done, total), not {progress!r}")
     options = {k: v for k, v in (("method", method), ("strategy", strategy)) if v is not None}
     results: list[SolveResult | None] = [None] * len(problems)
+    done = 0
+
+    def one_done(*_) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, len(problems))
+
     groups: dict[Any, list[int]] = {}
     for i, problem in enumerate(problems):
         if problem.robust is not None:
             results[i] = solve(problem, multistart=multistart, seed=seed, **options)
+            one_done()
         else:
             groups.setdefault(optimize.structure_key(problem), []).append(i)
     for indices in groups.values():
         opt = optimize.optimizer_for(problems[indices[0]])
-        solved = opt.solve_many([problems[i] for i in indices], multistart=multistart, seed=seed, **options)
+        solved = opt.solve_many([problems[i] for i in indices], multistart=multistart, seed=seed, progress=one_done,
+                                **options)
         for i, result in zip(indices, solved, strict=True):
             results[i] = result
     return results

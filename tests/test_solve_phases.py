@@ -19,6 +19,7 @@ from test_overhead import _constant_infeasible, _degenerate
 
 from graspopt import load_problem, study_worker
 from graspopt import multistart as ms
+from graspopt.model import GraspInputError
 from graspopt.optimize import GraspOptimizer, PendingSolve, StructureError
 from graspopt.study import plan_study
 
@@ -186,11 +187,30 @@ def test_graspopt_solve_many_groups_by_structure_and_keeps_the_order():
     robust = load_problem(ROOT / "problems" / "robust_top_heavy.toml")
     problems = [flagship[0], four[0], robust, flagship[1], four[1], flagship[2]]
     reference = [graspopt.solve(p, multistart=2, seed=3) for p in problems]
-    together = graspopt.solve_many(problems, multistart=2, seed=3)
+    calls = []
+    together = graspopt.solve_many(problems, multistart=2, seed=3, progress=lambda d, t: calls.append((d, t)))
+    assert calls == [(k, 6) for k in range(1, 7)]
     assert [r.problem.name for r in together] == [p.name for p in problems]
     for a, b in zip(reference, together, strict=True):
         assert _comparable(a) == _comparable(b)
     assert together[2].robust is not None
+
+
+def test_solve_many_in_chunks_reports_progress():
+    """Chunks of 2 over 5 problems: the results of one chunk of 5, progress after each result."""
+    problems = _sweep("flagship", 5)
+    opt = GraspOptimizer(problems[0])
+    reference = opt.solve_many(problems, multistart=1)
+    calls = []
+    chunked = opt.solve_many(problems, multistart=1, chunk=2, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(k, 5) for k in range(1, 6)]
+    for a, b in zip(reference, chunked, strict=True):
+        assert _comparable(a) == _comparable(b)
+    for bad in (0, 1.5, True):
+        with pytest.raises(GraspInputError, match="chunk"):
+            opt.solve_many(problems, chunk=bad)
+    with pytest.raises(GraspInputError, match="progress"):
+        opt.solve_many(problems, progress="yes")
 
 
 def test_graspopt_solve_many_refuses_what_is_no_problem():
