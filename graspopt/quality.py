@@ -211,7 +211,10 @@ def grasp_quality(contacts: Sequence[Any], friction: Any, *, characteristic_leng
 
 
 def _matrix_rank(wrenches: np.ndarray) -> int:
-    """Rank of the primitive wrenches (singular values above 1e-12 times the largest component)."""
+    """Rank of the primitive wrenches (singular values above 1e-12 times the largest component); 0 when a moment
+    overflowed (L_c far too small for the positions: no rank to speak of, and LAPACK would print DLASCL errors)."""
+    if not np.isfinite(wrenches).all():
+        return 0
     return int(np.linalg.matrix_rank(wrenches, tol=1e-12 * float(np.abs(wrenches).max())))
 
 
@@ -279,11 +282,15 @@ def _surely_full_rank(wrenches: np.ndarray, scale: float) -> bool:
     """True when the smallest singular value of the wrenches is surely above twice the rank tolerance
     1e-12 * scale (so numpy's SVD rank is 3): lambda_min(W^T W) >= 4 det / trace^2, with the rounding of the
     Gram matrix and of its determinant bounded by 100 m eps trace^3."""
-    (a, b, c), (_, d, e), (_, _, f) = (wrenches.T @ wrenches).tolist()
+    with np.errstate(over="ignore", invalid="ignore"):  # huge moments (L_c far too small): inf, and then False
+        (a, b, c), (_, d, e), (_, _, f) = (wrenches.T @ wrenches).tolist()
     det = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)
     trace = a + d + f
     tol = 2e-12 * scale
-    return det > tol * tol * trace * trace + 100.0 * len(wrenches) * _EPS * trace**3
+    try:
+        return det > tol * tol * trace * trace + 100.0 * len(wrenches) * _EPS * trace**3
+    except OverflowError:  # a finite trace above ~5.6e102: not sure (qhull decides)
+        return False
 
 
 def _fast_quality(rows: np.ndarray, owner: tuple[int, ...], n: int) -> tuple[int, float, float] | None:

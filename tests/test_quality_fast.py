@@ -195,6 +195,22 @@ def test_non_finite_wrenches_are_left_to_qhull(monkeypatch):
     q = grasp_quality(fingers, 0.5, characteristic_length=1e-320)
     assert calls == []
     np.testing.assert_array_equal(q.wrenches, wrenches)
+    # no rank to speak of (and no LAPACK call, which printed DLASCL errors on stderr): not in force closure
+    assert (q.grasp_matrix_rank, q.force_closure, q.epsilon_l1, q.epsilon_linf) == (0, False, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("lc", [1e-320, 1e-300, 1e-200, 1e-150, 1e-120, 1e-100, 1e-50])
+def test_huge_scaled_moments_give_a_verdict_silently(capfd, lc):
+    """L_c far too small for the positions (0.01 m here): the scaled moments reach 1e298 or overflow. The Gram
+    matrix's overflow warned (an error under this suite's warning filter), ``trace**3`` of a finite trace above
+    ~5.6e102 raised OverflowError (L_c 1e-150 to 1e-100), and LAPACK printed DLASCL errors on the process's
+    stderr for infinite moments. Now: a verdict (the moment column dominates every other by far more than the rank
+    tolerance 1e-12: rank below 3, not in force closure), nothing printed."""
+    fingers = on_disk([0.0, 2.0, 4.0])
+    q = grasp_quality(fingers, 0.5, characteristic_length=lc)
+    assert q.grasp_matrix_rank < 3 and not q.force_closure and q.epsilon_l1 == q.epsilon_linf == 0.0
+    captured = capfd.readouterr()
+    assert "DLASCL" not in captured.err and "DLASCL" not in captured.out
 
 
 def supporting_plane_radius(points):
