@@ -201,7 +201,7 @@ def test_non_finite_wrenches_are_left_to_qhull(monkeypatch):
 
 @pytest.mark.parametrize("lc", [1e-320, 1e-300, 1e-200, 1e-150, 1e-120, 1e-100, 1e-50])
 def test_huge_scaled_moments_give_a_verdict_silently(capfd, lc):
-    """L_c far too small for the positions (0.01 m here): the scaled moments reach 1e298 or overflow. The Gram
+    """L_c far too small for the positions (0.05 m here): the scaled moments reach 1e298 or overflow. The Gram
     matrix's overflow warned (an error under this suite's warning filter), ``trace**3`` of a finite trace above
     ~5.6e102 raised OverflowError (L_c 1e-150 to 1e-100), and LAPACK printed DLASCL errors on the process's
     stderr for infinite moments. Now: a verdict (the moment column dominates every other by far more than the rank
