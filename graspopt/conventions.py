@@ -84,6 +84,15 @@ def is_success(status: Any) -> bool:
         return False
 
 
+#: Largest magnitude of any number of a problem file (integers included): products and squares of such values stay
+#: finite; also the largest L_c (m) of a :class:`graspopt.problem.Problem`.
+MAX_MAGNITUDE = 1e50
+#: Smallest non-zero magnitude of a number in a problem file's [object] table (lengths whose reciprocals are
+#: curvatures); also the smallest L_c (m) of a :class:`graspopt.problem.Problem`: with positions up to
+#: MAX_MAGNITUDE the scaled moments p x f / L_c stay below 1e100, their squares finite.
+MIN_OBJECT_MAGNITUDE = 1e-50
+
+
 def default_characteristic_length(explicit: float | None, shape: Any = None,
                                   positions: Iterable[Iterable[float]] | None = None) -> float:
     """L_c (m) used in ``D = diag(1, 1, 1/L_c)``.

@@ -19,7 +19,7 @@ import re
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from .conventions import default_characteristic_length
+from .conventions import MAX_MAGNITUDE, MIN_OBJECT_MAGNITUDE, default_characteristic_length
 from .model import MODES, GraspInputError, Load, _finite_scalar
 
 __all__ = ["Variable", "FingerSpec", "Constraints", "SolverOptions", "Problem", "finger_contact", "initial_contacts",
@@ -406,6 +406,10 @@ class Problem:
             value = _finite_scalar("characteristic_length", self.characteristic_length)
             if value <= 0:
                 raise GraspInputError("characteristic_length", value, "must be > 0 (m)")
+            if not MIN_OBJECT_MAGNITUDE <= value <= MAX_MAGNITUDE:
+                raise GraspInputError("characteristic_length", value,
+                                      f"out of range: must be within [{MIN_OBJECT_MAGNITUDE:g}, {MAX_MAGNITUDE:g}] m "
+                                      "(the scaling D = diag(1, 1, 1/L_c) of the moments would overflow)")
             object.__setattr__(self, "characteristic_length", value)
         if self.robust is not None:
             from .tolerances import RobustSpec

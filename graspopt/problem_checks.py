@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .conventions import MAX_MAGNITUDE  # defined with the conventions (also bounds L_c), used and re-exported here
 from .keypaths import format_path
 from .model import GraspInputError
 from .problem import (
@@ -20,9 +21,6 @@ from .problem import (
     Problem,
     finger_contact,
 )
-
-#: Largest magnitude of any number (integers included): products and squares of such values stay finite.
-MAX_MAGNITUDE = 1e50
 
 
 def _fmt(value: float, unit: str = "") -> str:

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from .conventions import MAX_MAGNITUDE, MIN_OBJECT_MAGNITUDE  # defined with the conventions (they bound L_c too)
 from .keypaths import format_path
-from .problem_checks import MAX_MAGNITUDE
 
 
 def _describe(value: Any) -> str:
@@ -88,8 +88,6 @@ class ProblemFileError(ValueError):
 
 #: Deepest nesting of tables and arrays accepted (a real problem file nests at most about 6 levels).
 MAX_DEPTH = 24
-#: Smallest non-zero magnitude of a number in [object] (lengths whose reciprocals are curvatures).
-MIN_OBJECT_MAGNITUDE = 1e-50
 _MAX_SCAN_ISSUES = 20
 
 

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from graspopt.model import Load
+from graspopt.model import GraspInputError, Load
 from graspopt.problem import Constraints, FingerSpec, Problem, SolverOptions, Variable, initial_contacts
 from graspopt.problem_file import (
     FileIssue,
@@ -616,6 +616,25 @@ def test_the_range_limits_are_inclusive():
     circle = edit(FRAME_FILE, 'name = "frames"', f'name = "frames"\n[object]\nshape = "circle"\nradius = '
                                                 f'{MIN_OBJECT_MAGNITUDE * 0.5!r}')
     assert keys_of(circle) == ["object.radius"]
+
+
+def test_a_problem_in_code_has_the_files_range_of_characteristic_length():
+    """The file reader accepts L_c in [1e-50, 1e50] m (numbers at most 1e50, non-zero [object] numbers at least
+    1e-50); a Problem built in code now has the same range, with an error naming the field, instead of solves
+    whose scaled moments overflow (status "error" after CasADi's Inf warnings at 1e-300)."""
+    from graspopt.problem_file import MAX_MAGNITUDE, MIN_OBJECT_MAGNITUDE
+
+    problem = parse(FRAME_FILE).problem
+    for inside in (MIN_OBJECT_MAGNITUDE, 0.04, MAX_MAGNITUDE):
+        assert problem.replace(characteristic_length=inside).characteristic_length == inside
+        text = edit(FRAME_FILE, 'name = "frames"', f'name = "frames"\n[object]\ncharacteristic_length = {inside!r}')
+        assert parse(text).problem.characteristic_length == inside
+    for outside in (MIN_OBJECT_MAGNITUDE / 2, MAX_MAGNITUDE * 2, 1e-300):
+        with pytest.raises(GraspInputError, match=r"characteristic_length = .*out of range: must be within "
+                                                  r"\[1e-50, 1e\+50\] m"):
+            problem.replace(characteristic_length=outside)
+        text = edit(FRAME_FILE, 'name = "frames"', f'name = "frames"\n[object]\ncharacteristic_length = {outside!r}')
+        assert keys_of(text) == ["object.characteristic_length"]
 
 
 def test_override_key_paths_are_checked(tmp_path):
