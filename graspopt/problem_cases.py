@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .problem import Constraints, FingerSpec, Problem
+from .problem_checks import same_check_inputs
 from .problem_errors import FileIssue, ProblemFileError, _describe, _scan
 from .problem_file import (
     _BAD,
@@ -45,7 +46,8 @@ class CaseReader:
     the reader's own functions (the same values, coercions, defaults inherited from [finger_defaults]: a finger
     whose table or defaults changed is read again), reuses the base's parts for the rest, and builds the
     :class:`Problem` with its validation; the consistency checks (:mod:`graspopt.problem_checks`) run again unless
-    their inputs (fingers, shape, ``sliding_margin``, ``min_contact_distance``) are the base's. :meth:`read` returns
+    their inputs (the fingers but their friction and bounds, the shape, ``sliding_margin``,
+    ``min_contact_distance``) are the base's. :meth:`read` returns
     None, and the caller reads the case in full, whenever the fast path finds an issue (the full reader then reports
     it: the same errors, in its order) or cannot tell that it builds the full reader's problem (a key path outside
     :data:`_CASE_SECTIONS` and ``fingers[k]``, a changed number of fingers, a shape that appears or goes away).
@@ -117,9 +119,12 @@ class CaseReader:
         if reader.issues:
             return None
         cons, cons0 = parts["constraints"], base["constraints"]
-        same = (not changed and parts["shape"] is base["shape"] and isinstance(cons, Constraints)
+        # the consistency checks read the fingers (not their friction or bounds: same_check_inputs), the shape,
+        # sliding_margin and min_contact_distance: when those are the base's, which passed, they pass again
+        same = (parts["shape"] is base["shape"] and isinstance(cons, Constraints)
                 and cons.sliding_margin == cons0.sliding_margin
-                and cons.min_contact_distance == cons0.min_contact_distance)
+                and cons.min_contact_distance == cons0.min_contact_distance
+                and all(same_check_inputs(parts["fingers"][i], base["fingers"][i]) for i in changed))
         try:
             problem = _assemble(reader, parts, self.source, consistency=True, n_fingers=len(fingers_raw),
                                 check_consistency=not same)

@@ -121,6 +121,23 @@ def _check_budgets(reader: Any, cons: Constraints, n_fingers: int) -> None:
                          f"that the fingers' fixed forces, bounds and min_normal_force already need")
 
 
+def same_check_inputs(a: FingerSpec, b: FingerSpec) -> bool:
+    """Whether :func:`_check_consistency` reads the same values of fingers ``a`` and ``b`` (so that a finger that
+    passed passes again). It reads everything but two things:
+
+    - the friction coefficient, which only reaches the checks through the finger's contact, whose validation
+      (finite, >= 0) is the FingerSpec's own;
+    - the bounds of stiffness, force and stiffness_angle, of which it reads only whether each is free (the
+      budget checks, which always run, read the bounds)."""
+    if a is b:
+        return True
+    return (a.frame == b.frame and a.location == b.location and a.mode == b.mode
+            and a.tip_curvature == b.tip_curvature
+            and all(va.value == vb.value and va.is_free == vb.is_free
+                    for va, vb in ((a.stiffness, b.stiffness), (a.force, b.force),
+                                   (a.stiffness_angle, b.stiffness_angle))))
+
+
 def _all_fixed(finger: FingerSpec) -> bool:
     return not (finger.stiffness.is_free or finger.force.is_free or finger.stiffness_angle.is_free
                 or (finger.location is not None and finger.location.is_free))

@@ -198,6 +198,29 @@ def test_the_fast_path_is_taken_for_the_flagship_sweep_and_skips_nothing_it_need
         assert message in str(got.value)
 
 
+def test_friction_and_bound_sweeps_skip_the_consistency_checks_they_cannot_change(monkeypatch):
+    """The consistency checks read neither a finger's friction coefficient nor its stiffness and force bounds (only
+    whether each is free): a case that changes only those reads without them, the full reader's problem all the
+    same; a case that changes what they read (the tip, an initial location, a fixed value) runs them."""
+    from graspopt import problem_file
+
+    raw = base_of(ROOT / "problems" / "flagship.toml")
+    reader = CaseReader(raw, source="f.toml", default_name="flagship")
+    calls = []
+    checks = problem_file._check_consistency
+    monkeypatch.setattr(problem_file, "_check_consistency", lambda *a: calls.append(1) or checks(*a))
+    skipped = [{"finger_defaults.friction": 0.9}, {"fingers[1].friction": 0.2},
+               {"finger_defaults.stiffness.max[0]": 1800.0}, {"finger_defaults.force.min[0]": -9.0},
+               {"finger_defaults.friction": 0.3, "constraints.stiffness_budget": 2500.0}]
+    run = [{"finger_defaults.tip_radius": 0.02}, {"fingers[0].location.init": 1.9},
+           {"finger_defaults.stiffness.init[0]": 700.0}]
+    for params, expected in [(p, 0) for p in skipped] + [(p, 1) for p in run]:
+        assert check(reader, raw, params, "f.toml", "flagship"), params  # the fast path, the full reader's problem
+        calls.clear()
+        assert reader.read(case_problem_dict(raw, params), {parse_key_path(k): v for k, v in params.items()})
+        assert len(calls) == expected, params
+
+
 def test_equal_problems_solve_alike():
     """The fast path's problem of a case solves to the full reader's result (the same optimum, bit for bit)."""
     from graspopt.optimize import GraspOptimizer
