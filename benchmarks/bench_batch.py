@@ -125,11 +125,11 @@ def bare_pool(plan, processes: int = 2) -> tuple[float, dict, float]:
 
 
 def _pool_solve_many(indices: list[int]) -> list[str]:
-    from graspopt.optimize import _CACHE
+    from graspopt.optimize import optimizer_for
 
     plan = _POOL_PLAN
     problems = [plan.problem_for(plan.cases[i]) for i in indices]
-    opt = _CACHE.get(problems[0])
+    opt = optimizer_for(problems[0])
     return [str(r.status) for r in opt.solve_many(problems, multistart=plan.study.multistart)]
 
 

@@ -134,24 +134,22 @@ def begin_case_problem(problem, multistart: int | None):
     """:func:`solve_case_problem` in phases: ``(pending, build time in s)``, ``pending.search()`` running the
     search and ``pending.result()`` returning the :class:`SolveResult` (:class:`graspopt.optimize.PendingSolve`;
     a chunk runs each phase for all its cases in turn, the same code case after case with warm CPU caches). A
-    robust problem is solved whole in its search phase."""
+    problem with a ``[robust]`` table goes through the dispatcher :func:`graspopt.solving.solve` (the worst-case
+    design of :mod:`graspopt.robust`, its NLP built per case: its build time is in the result's timings, 0 here),
+    whole in its search phase; any other through the worker's cached optimizer."""
     if getattr(problem, "robust", None) is not None:
-        return _SolvedInOneStep(lambda: solve_case_problem(problem, multistart)[0]), 0.0
+        from .solving import solve
+
+        return _SolvedInOneStep(lambda: solve(problem, multistart=multistart)), 0.0
     opt, build_time = _optimizer_for(problem)
     return opt.begin(problem, multistart=multistart), build_time
 
 
 def solve_case_problem(problem, multistart: int | None):
-    """Solve one case's problem: ``(SolveResult, build time in s)``. A problem with a ``[robust]`` table goes
-    through the dispatcher :func:`graspopt.solving.solve` (the worst-case design of :mod:`graspopt.robust`, its
-    NLP built per case: its build time is in the result's timings, 0 here); any other with the worker's cached
-    optimizer."""
-    if getattr(problem, "robust", None) is not None:
-        from .solving import solve
-
-        return solve(problem, multistart=multistart), 0.0
-    opt, build_time = _optimizer_for(problem)
-    return opt.solve(problem, multistart=multistart), build_time
+    """Solve one case's problem (:func:`begin_case_problem`, every phase at once): ``(SolveResult, build time in
+    s)``."""
+    pending, build_time = begin_case_problem(problem, multistart)
+    return pending.result(), build_time
 
 
 def quality_values(result) -> dict[str, Any]:
