@@ -16,10 +16,17 @@ import concurrent.futures as cf
 import contextlib
 import multiprocessing
 import os
+import sys
+import threading
 import traceback
 from collections.abc import Mapping
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None
 
 from . import study_worker
 from .study_store import BatchError
@@ -33,7 +40,10 @@ class LocalBackend:
     name = "local"
     breaks_all = True  # a dead worker breaks the whole pool
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, *, wait: bool = True):
+        """Start ``workers`` processes; with ``wait`` (default) return once they all run (:meth:`wait_ready`),
+        else at once (call :meth:`wait_ready` before the first :meth:`submit`: the caller does its own set-up
+        meanwhile)."""
         self.workers = workers
         methods = multiprocessing.get_all_start_methods()
         self._context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
@@ -43,22 +53,39 @@ class LocalBackend:
             # server yet.
             self._context.set_forkserver_preload(["__main__", "graspopt.study_preload"])
         self._pool: cf.ProcessPoolExecutor | None = None
+        self._starting: list[cf.Future] = []
         self._start()
+        if wait:
+            self.wait_ready()
 
     def _start(self) -> None:
+        """Start the worker processes (one readiness task per worker: the pool starts every process now); see
+        :meth:`wait_ready`."""
         self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=self._context,
                                             initializer=study_worker.worker_init, initargs=(os.getpid(),))
-        # A worker that cannot even start (an unimportable __main__, e.g. ``python - < script``; a broken install)
-        # would otherwise fail every case one after the other: stop with a message instead.
-        try:  # one task per worker: the pool starts every worker process now, in parallel
-            for future in [self._pool.submit(study_worker.worker_ready) for _ in range(self.workers)]:
+        _widen_result_pipe(self._pool)
+        try:
+            self._starting = [self._pool.submit(study_worker.worker_ready) for _ in range(self.workers)]
+        except BrokenProcessPool as exc:
+            self._not_started(exc)
+
+    def wait_ready(self) -> None:
+        """Wait until every worker process has started. A worker that cannot even start (an unimportable __main__,
+        e.g. ``python - < script``; a broken install) would otherwise fail every case one after the other: a
+        :class:`BatchError` with a message instead (the pool is gone)."""
+        starting, self._starting = self._starting, []
+        try:
+            for future in starting:
                 future.result(timeout=300)
         except (BrokenProcessPool, cf.TimeoutError) as exc:
-            self._shutdown(kill=True)
-            raise BatchError(
-                f"the worker processes could not start ({type(exc).__name__}: {exc}); see the messages above. A script "
-                "that calls run_study must do so under if __name__ == '__main__': (the workers are started with "
-                f"{self._context.get_start_method()!r})", exit_status=1) from None
+            self._not_started(exc)
+
+    def _not_started(self, exc: BaseException) -> None:
+        self._shutdown(kill=True)
+        raise BatchError(
+            f"the worker processes could not start ({type(exc).__name__}: {exc}); see the messages above. A script "
+            "that calls run_study must do so under if __name__ == '__main__': (the workers are started with "
+            f"{self._context.get_start_method()!r})", exit_status=1) from None
 
     def describe(self) -> str:
         return f"local process pool, {self.workers} worker{'s' if self.workers != 1 else ''}"
@@ -85,6 +112,7 @@ class LocalBackend:
     def restart(self) -> None:
         self._shutdown(kill=True)
         self._start()
+        self.wait_ready()
 
     def _shutdown(self, *, kill: bool) -> None:
         pool, self._pool = self._pool, None
@@ -103,6 +131,31 @@ class LocalBackend:
 
     def close(self, *, kill: bool = False) -> None:
         self._shutdown(kill=kill)
+
+    def close_later(self):
+        """Start closing the pool (the workers finish and exit) in a background thread, and return the function that
+        waits for it: the caller closes its own files meanwhile (a worker process takes ~5 ms to exit)."""
+        closing = threading.Thread(target=self._shutdown, kwargs={"kill": False}, name="graspopt-pool-close",
+                                   daemon=True)
+        closing.start()
+        return closing.join
+
+
+def _widen_result_pipe(pool: cf.ProcessPoolExecutor) -> None:
+    """Give the pool's result pipe 1 MiB (Linux ``F_SETPIPE_SZ``; the default 64 KiB holds a fifth of a chunk's
+    rows). A worker then hands its chunk's rows over in one write and goes on with its next chunk, instead of
+    waiting for this process to read them 64 KiB at a time (measured: ~0.6 ms a chunk). Where the platform, or
+    the private attribute of the pool's queue, is not there: nothing changes."""
+    set_size = getattr(fcntl, "F_SETPIPE_SZ", 1031) if fcntl is not None and sys.platform == "linux" else None
+    if set_size is None:
+        return
+    with contextlib.suppress(Exception):
+        queue = pool._result_queue  # noqa: SLF001 - a multiprocessing.SimpleQueue: one pipe
+        fcntl.fcntl(queue._writer.fileno(), set_size, _RESULT_PIPE_BYTES)  # noqa: SLF001
+
+
+#: The size asked for the local pool's result pipe (bytes): Linux's default limit for an unprivileged process.
+_RESULT_PIPE_BYTES = 1 << 20
 
 
 def _restore_environ(saved: Mapping[str, str]) -> None:
@@ -195,6 +248,9 @@ class DaskBackend:
             return "died", "cancelled"
         except Exception as exc:  # noqa: BLE001
             return "error", "".join(traceback.format_exception(exc)).strip()
+
+    def wait_ready(self) -> None:
+        """The workers are connected when the backend is made (nothing to wait for)."""
 
     def restart(self) -> None:  # pragma: no cover - Dask reschedules by itself
         pass

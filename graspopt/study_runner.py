@@ -193,19 +193,31 @@ def run_study(plan: StudyPlan, *, out: str | os.PathLike | None = None, workers:
     summary = BatchSummary(study=plan.study.name, directory=directory, database=directory / DATABASE_NAME,
                            planned=len(plan.cases))
     t_start = time.perf_counter()
+    closing: list = []  # what waits for the pool's workers to exit, once the store is closed
     with StudyLock(directory):
         if fresh:
             summary.moved_aside = move_aside(summary.database)
-        with ResultStore(summary.database) as store:
-            store.prepare(plan)
-            stored = store.statuses()
-            todo = [c for c in plan.cases
-                    if c.id not in stored or (retry_failed and stored[c.id] == Status.FAILED)]
-            summary.skipped = len(plan.cases) - len(todo)
-            if todo:
-                _run_cases(plan, todo, store, summary, workers=workers, scheduler=scheduler, dask_local=dask_local,
-                           chunk_size=chunk_size, quiet=quiet, progress_stream=progress_stream)
-            stored = store.statuses()
+        # A new database means every case runs: the local pool's workers start while the store is made
+        early = (LocalBackend(workers or os.cpu_count() or 1, wait=False) if plan.cases and scheduler is None
+                 and dask_local is None and not summary.database.exists() else None)
+        try:
+            with ResultStore(summary.database) as store:
+                store.prepare(plan)
+                stored = store.statuses()
+                todo = [c for c in plan.cases
+                        if c.id not in stored or (retry_failed and stored[c.id] == Status.FAILED)]
+                summary.skipped = len(plan.cases) - len(todo)
+                if todo:
+                    backend, early = early, None  # _run_cases closes it
+                    _run_cases(plan, todo, store, summary, workers=workers, scheduler=scheduler,
+                               dask_local=dask_local, chunk_size=chunk_size, quiet=quiet,
+                               progress_stream=progress_stream, backend=backend, closing=closing)
+                stored = store.statuses()
+        finally:
+            if early is not None:
+                early.close(kill=True)
+            for wait in closing:
+                wait()
     summary.failed_total = sum(stored.get(c.id) == Status.FAILED for c in plan.cases)
     summary.missing = sum(c.id not in stored for c in plan.cases)
     summary.elapsed = time.perf_counter() - t_start
@@ -225,8 +237,13 @@ def _backend(summary: BatchSummary, *, workers, scheduler, dask_local):
 
 
 def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: BatchSummary, *, workers, scheduler,
-               dask_local, chunk_size, quiet, progress_stream) -> None:
-    backend = _backend(summary, workers=workers, scheduler=scheduler, dask_local=dask_local)
+               dask_local, chunk_size, quiet, progress_stream, backend=None, closing: list | None = None) -> None:
+    """Run ``todo`` on ``backend`` (default: the one the arguments name, started here) and close it; a backend that
+    can close in the background (the local pool) puts the function that waits for it into ``closing`` after a
+    completed run."""
+    if backend is None:
+        backend = _backend(summary, workers=workers, scheduler=scheduler, dask_local=dask_local)
+    backend.wait_ready()
     size = chunk_size or default_chunk_size(len(todo), backend.workers)
     summary.backend, summary.chunk_size, summary.run = backend.describe(), size, len(todo)
     context = {"problem": plan.problem, "source": plan.source, "default_name": plan.base.name,
@@ -324,6 +341,9 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
         summary.rate = progress.rate()
         summary.succeeded, summary.unsuccessful, summary.failed = (progress.succeeded, progress.unsuccessful,
                                                                    progress.failed)
-        backend.close(kill=outcome != "completed")
+        if outcome == "completed" and closing is not None and hasattr(backend, "close_later"):
+            closing.append(backend.close_later())  # the workers exit while the store records the run and closes
+        else:
+            backend.close(kill=outcome != "completed")
         with contextlib.suppress(sqlite3.Error):
             store.end_run(run_id, stored=summary.stored, failed=summary.failed, outcome=outcome)

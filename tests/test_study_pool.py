@@ -1,0 +1,108 @@
+"""The local pool's start and end around the store: on a new database the workers start while the store is made, a
+refusal of the store stops them, the result pipe holds a chunk's rows, and ``run_study`` returns only once the
+workers have exited (their exit overlapped with the store's close)."""
+
+from __future__ import annotations
+
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from graspopt import study_backends, study_store
+from graspopt.study import plan_study
+from graspopt.study_runner import run_study
+from graspopt.study_store import BatchError
+
+ROOT = Path(__file__).resolve().parents[1]
+F_GETPIPE_SZ = 1032  # Linux fcntl.h
+
+
+def _alive(pid: int) -> bool:
+    """The process runs (a zombie, exited but not yet reaped by the fork server, counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+
+
+def _plan(n: int = 4):
+    raw = tomllib.loads((ROOT / "problems" / "flagship.toml").read_text(encoding="utf-8"))
+    return plan_study(raw, study={"multistart": 1, "parameters": [
+        {"path": "constraints.stiffness_budget", "linspace": [1500.0, 4000.0, n]}]})
+
+
+@pytest.fixture
+def started(monkeypatch):
+    """The worker pids of every LocalBackend started in the test (recorded once its workers run)."""
+    pids: list[int] = []
+    wait_ready = study_backends.LocalBackend.wait_ready
+
+    def recording(self):
+        wait_ready(self)
+        pids.extend(self._pool._processes)
+
+    monkeypatch.setattr(study_backends.LocalBackend, "wait_ready", recording)
+    return pids
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="F_SETPIPE_SZ is Linux's")
+def test_the_result_pipe_holds_a_chunks_rows():
+    """A chunk of 32 flagship rows pickles to ~285 kB: the pipe is widened from Linux's 64 KiB to 1 MiB, so a worker
+    writes them at once and goes on with its next chunk."""
+    import fcntl
+
+    backend = study_backends.LocalBackend(1)
+    try:
+        queue = backend._pool._result_queue
+        assert fcntl.fcntl(queue._reader.fileno(), F_GETPIPE_SZ) == study_backends._RESULT_PIPE_BYTES == 1 << 20
+    finally:
+        backend.close()
+
+
+def test_a_run_returns_after_its_workers_exited(tmp_path, started):
+    summary = run_study(_plan(), out=tmp_path, workers=2, quiet=True)
+    assert summary.stored == 4 and summary.failed == 0
+    assert len(started) == 2
+    assert not any(_alive(pid) for pid in started)
+
+
+def test_a_new_database_starts_the_workers_before_the_store_is_made(tmp_path, monkeypatch, started):
+    """The pool is started (not yet waited for) before the store opens; a store that refuses then stops it: the
+    error reaches the caller and no worker is left running."""
+    order: list[str] = []
+    init = study_backends.LocalBackend.__init__
+    store_init = study_store.ResultStore.__init__
+    pids: list[int] = []
+
+    def backend_init(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        order.append(f"pool, wait={kwargs.get('wait', True)}")
+        pids.extend(self._pool._processes)
+
+    def store_init_recording(self, *args, **kwargs):
+        order.append("store")
+        store_init(self, *args, **kwargs)
+
+    def refusing(self, plan):
+        raise BatchError("refused by the test")
+
+    monkeypatch.setattr(study_backends.LocalBackend, "__init__", backend_init)
+    monkeypatch.setattr(study_store.ResultStore, "__init__", store_init_recording)
+    monkeypatch.setattr(study_store.ResultStore, "prepare", refusing)
+    with pytest.raises(BatchError, match="refused by the test"):
+        run_study(_plan(), out=tmp_path, workers=2, quiet=True)
+    assert order == ["pool, wait=False", "store"]
+    assert len(pids) == 2 and not any(_alive(pid) for pid in pids)
+
+
+def test_a_resumed_study_starts_its_workers_only_for_pending_cases(tmp_path, started):
+    """On an existing database the store comes first: a study with every case stored starts no worker."""
+    plan = _plan()
+    run_study(plan, out=tmp_path, workers=2, quiet=True)
+    started.clear()
+    summary = run_study(plan, out=tmp_path, workers=2, quiet=True)
+    assert summary.skipped == 4 and summary.run == 0
+    assert started == []
