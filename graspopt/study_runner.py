@@ -211,8 +211,8 @@ def run_study(plan: StudyPlan, *, out: str | os.PathLike | None = None, workers:
                     backend, early = early, None  # _run_cases closes it
                     _run_cases(plan, todo, store, summary, workers=workers, scheduler=scheduler,
                                dask_local=dask_local, chunk_size=chunk_size, quiet=quiet,
-                               progress_stream=progress_stream, backend=backend, closing=closing)
-                stored = store.statuses()
+                               progress_stream=progress_stream, backend=backend, closing=closing,
+                               stored=stored)  # kept up to date with every row written (the only writer)
         finally:
             if early is not None:
                 early.close(kill=True)
@@ -237,10 +237,11 @@ def _backend(summary: BatchSummary, *, workers, scheduler, dask_local):
 
 
 def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: BatchSummary, *, workers, scheduler,
-               dask_local, chunk_size, quiet, progress_stream, backend=None, closing: list | None = None) -> None:
+               dask_local, chunk_size, quiet, progress_stream, backend=None, closing: list | None = None,
+               stored: dict[str, str] | None = None) -> None:
     """Run ``todo`` on ``backend`` (default: the one the arguments name, started here) and close it; a backend that
     can close in the background (the local pool) puts the function that waits for it into ``closing`` after a
-    completed run."""
+    completed run. ``stored`` (case id -> stored status) gets the status of every row written."""
     if backend is None:
         backend = _backend(summary, workers=workers, scheduler=scheduler, dask_local=dask_local)
     backend.wait_ready()
@@ -270,6 +271,7 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
     max_inflight = 2 * backend.workers
     progress = Progress(plan.study.name, len(todo), quiet=quiet, stream=progress_stream)
     outcome = "completed"
+    checkpointed = False
 
     def submit(cases: list[Case], isolated: bool) -> None:
         payload = [{"id": c.id, "index": c.index, "params": c.params, "mode": c.mode} for c in cases]
@@ -287,6 +289,8 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
             row.update(case_index=case.index, params=json.dumps(case.params, allow_nan=False), mode=case.mode,
                        run_id=run_id)
         store.write(rows)
+        if stored is not None:
+            stored.update((row["id"], row["status"]) for row in rows)
         summary.stored += len(rows)
         progress.update(rows)
 
@@ -324,6 +328,10 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
                         else:
                             suspects.extend(cases)
                 store_rows(rows)
+                if not queue and not checkpointed:
+                    # every case sent: the journal is copied into the database while the last chunks run, not when
+                    # the store closes after them (~4 ms of a flagship sweep's end)
+                    checkpointed = store.checkpoint()
                 if broken:
                     backend.restart()
             if stop.stopped:

@@ -324,6 +324,16 @@ class ResultStore:
                  info.get("workers"), info.get("chunk_size"), info.get("planned"), info.get("pending")))
         return int(cursor.lastrowid)
 
+    def checkpoint(self) -> bool:
+        """Copy the write-ahead journal into the database file now (``PRAGMA wal_checkpoint(PASSIVE)``: a reader
+        in the way is not waited for), so that closing the store has little left to copy. True when it ran; an
+        error is left to the next write or the close."""
+        try:
+            self.conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchall()
+        except sqlite3.Error:
+            return False
+        return True
+
     def end_run(self, run_id: int, *, stored: int, failed: int, outcome: str) -> None:
         """Record the end of a run (completed, interrupted or crashed)."""
         with self._transaction():
