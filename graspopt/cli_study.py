@@ -193,7 +193,9 @@ def _run_batch(args) -> int:
     figures: list[Path] = []
     if not args.no_plots and not s.interrupted:
         try:
-            with ResultStore(s.database, readonly=True) as store:
+            # read-write (this run just wrote the folder): the last connection to close removes the journal files
+            # (study.sqlite-wal, -shm), which a read-only one leaves behind
+            with ResultStore(s.database) as store:
                 rows = store.rows()
             figures = write_sweep_figures(plan, rows, directory)
         except (BatchError, OSError, ValueError) as exc:  # the stored results matter more than a figure

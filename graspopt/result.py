@@ -15,6 +15,7 @@ from __future__ import annotations
 import functools
 import html
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -167,6 +168,15 @@ def _number(value: Any) -> float | str | None:
     if type(value) is float and math.isfinite(value):
         return value
     return json_number(value)
+
+
+def _numbers(mapping: Mapping[str, Any]) -> dict[str, Any]:
+    """``{k: _number(v)}`` of a mapping (a copy of it when every value is a finite float, the common case: one pass
+    over the values instead of a call a value)."""
+    values = mapping.values()
+    if all(type(v) is float for v in values) and all(map(math.isfinite, values)):
+        return dict(mapping)
+    return {k: _number(v) for k, v in mapping.items()}
 
 
 def _array_from_json(data: Any) -> np.ndarray:
@@ -525,7 +535,7 @@ class SolveResult:
             elif f.name == "problem":
                 value = problem_to_dict(value)
             elif f.name in ("residuals", "residual_groups", "multipliers", "timings"):
-                value = {k: _number(v) for k, v in value.items()}
+                value = _numbers(value)
             elif f.name in ("min_eigenvalue", "characteristic_length", "epigraph", "equilibrium_residual"):
                 value = json_number(value)
             elif f.name in ("sliding_margins",):

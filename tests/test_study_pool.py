@@ -106,3 +106,28 @@ def test_a_resumed_study_starts_its_workers_only_for_pending_cases(tmp_path, sta
     summary = run_study(plan, out=tmp_path, workers=2, quiet=True)
     assert summary.skipped == 4 and summary.run == 0
     assert started == []
+
+
+def test_the_batch_command_leaves_no_journal_files(tmp_path):
+    """After ``graspopt batch`` (its figures read the rows back) only the database is left of SQLite's files: the
+    last connection is a read-write one, which removes study.sqlite-wal and -shm when it closes (a read-only one
+    leaves them). The database keeps its WAL journal mode."""
+    import sqlite3
+
+    from graspopt import cli
+
+    study = tmp_path / "study.toml"
+    text = (ROOT / "problems" / "flagship.toml").read_text(encoding="utf-8")
+    study.write_text(text + '\n[study]\nname = "journal"\nmultistart = 1\n[[study.parameters]]\n'
+                     'path = "constraints.stiffness_budget"\nvalues = [2000.0, 3000.0]\n', encoding="utf-8")
+    out = tmp_path / "out"
+    assert cli.main(["batch", str(study), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert "study.sqlite" in names and any(n.endswith(".png") for n in names)
+    assert not names & {"study.sqlite-wal", "study.sqlite-shm"}
+    conn = sqlite3.connect(out / "study.sqlite")
+    try:
+        assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+        assert conn.execute("SELECT count(*) FROM cases").fetchone()[0] == 2
+    finally:
+        conn.close()
