@@ -58,3 +58,12 @@ def install(monkeypatch=None, **faults) -> None:
         study_worker.run_chunk = wrapper
     else:
         monkeypatch.setattr(study_worker, "run_chunk", wrapper)
+
+
+def process_alive(pid: int) -> bool:
+    """The process ``pid`` runs (Linux ``/proc``; a zombie, exited but not yet reaped, counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False

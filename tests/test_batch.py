@@ -141,12 +141,7 @@ def reference(study_file, tmp_path_factory):
     return plan, summary, db_rows(out), out
 
 
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
-            return handle.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
-    except FileNotFoundError:
-        return False
+_alive = batch_faults.process_alive
 
 
 def start_driver(args):

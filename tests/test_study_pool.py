@@ -8,6 +8,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import batch_faults
 import pytest
 
 from graspopt import study_backends, study_store
@@ -19,13 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 F_GETPIPE_SZ = 1032  # Linux fcntl.h
 
 
-def _alive(pid: int) -> bool:
-    """The process runs (a zombie, exited but not yet reaped by the fork server, counts as gone)."""
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
-            return handle.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
-    except FileNotFoundError:
-        return False
+_alive = batch_faults.process_alive  # a zombie (exited, not yet reaped by the fork server) is gone
 
 
 def _plan(n: int = 4):
