@@ -21,6 +21,7 @@ import threading
 import traceback
 from collections.abc import Mapping
 from concurrent.futures.process import BrokenProcessPool
+from multiprocessing import spawn
 from typing import Any
 
 try:
@@ -54,7 +55,8 @@ class LocalBackend:
             self._context.set_forkserver_preload(["__main__", "graspopt.study_preload"])
         self._pool: cf.ProcessPoolExecutor | None = None
         self._starting: list[cf.Future] = []
-        self._start()
+        with _main_path_for_fork_server():
+            self._start()
         if wait:
             self.wait_ready()
 
@@ -139,6 +141,28 @@ class LocalBackend:
                                    daemon=True)
         closing.start()
         return closing.join
+
+
+@contextlib.contextmanager
+def _main_path_for_fork_server():
+    """While the pool starts (and with it the fork server, if this process has not started it yet): the main
+    script's path in ``$GRASPOPT_FORKSERVER_MAIN``, for :func:`graspopt.study_preload.import_main`
+    (multiprocessing's own preparation data, ``init_main_from_path``). The environment is restored afterwards."""
+    variable = study_worker.FORKSERVER_MAIN_VARIABLE
+    try:
+        path = spawn.get_preparation_data("graspopt").get("init_main_from_path")
+    except Exception:  # noqa: BLE001 - no preparation data: the workers import the script themselves
+        path = None
+    saved = os.environ.get(variable)
+    if path:
+        os.environ[variable] = path
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop(variable, None)
+        else:
+            os.environ[variable] = saved
 
 
 def _widen_result_pipe(pool: cf.ProcessPoolExecutor) -> None:

@@ -8,11 +8,18 @@ takes a worker ~14 ms of its first case (measured on the flagship), the server ~
 The ``ipopt`` plugin loads CasADi's own OpenBLAS, which starts its thread pool; like numpy's OpenBLAS (already loaded
 by the imports) it shuts the pool down before every fork (its ``pthread_atfork`` handler: the server is down to one
 thread after forking a worker, checked by hand), so a worker starts single-threaded and builds its pools anew.
+
+The coordinator's main script is imported here too, as ``__mp_main__`` (:func:`import_main`): Python 3.11's fork
+server never does it although ``__main__`` is in its preload list, so every worker ran the script again as it
+started (~15 ms a worker for the ``graspopt`` command, which imports ``graspopt.cli``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
+import sys
+from multiprocessing import process, spawn
 
 import casadi as ca
 
@@ -30,4 +37,27 @@ def load_plugins() -> None:
         ca.load_conic(SQPOptions().qpsol)
 
 
+def import_main() -> None:
+    """Import the coordinator's main script (``$GRASPOPT_FORKSERVER_MAIN``, set by the coordinator while the server
+    starts) as ``__mp_main__``, as multiprocessing does in a worker that finds ``__main__`` without it: the workers
+    forked from here then find it and skip the import. CPython's fork server reads the script's path from a
+    ``main_path`` key that its preparation data calls ``init_main_from_path`` (3.11), so it never preloads
+    ``__main__`` itself. An import that fails (a script that starts processes at import time, a path that is no
+    file) is left to the workers, which then fail as before. As in a worker, the script's code under
+    ``if __name__ == "__main__":`` does not run; a script that starts threads as it is imported should start them
+    there (a thread in the server when it forks a worker is what the fork server is there to avoid)."""
+    path = os.environ.get(study_worker.FORKSERVER_MAIN_VARIABLE)
+    if not path or getattr(sys.modules.get("__main__"), "__file__", None) == path:
+        return
+    current = process.current_process()
+    current._inheriting = True  # noqa: SLF001 - starting a process while importing it is an error, as in a worker
+    try:
+        spawn.import_main_path(path)
+    except BaseException:  # noqa: BLE001, S110 - SystemExit included: the workers import it themselves then
+        pass
+    finally:
+        del current._inheriting  # noqa: SLF001
+
+
 load_plugins()
+import_main()

@@ -34,6 +34,10 @@ __all__ = ["run_chunk", "run_case", "design_values", "design_key_path", "quality
            "begin_case_problem"]
 
 #: Worker-global cache: problem structure key -> GraspOptimizer (built once per worker process and structure).
+#: The environment variable that gives the local pool's fork server the coordinator's main script (see
+#: :func:`graspopt.study_preload.import_main`).
+FORKSERVER_MAIN_VARIABLE = "GRASPOPT_FORKSERVER_MAIN"
+
 _OPTIMIZERS: dict[Any, Any] = {}
 _MAX_OPTIMIZERS = 32
 #: The design quantities of a finger, in column order, and whether each is a vector.

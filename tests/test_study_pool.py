@@ -126,3 +126,54 @@ def test_the_batch_command_leaves_no_journal_files(tmp_path):
         assert conn.execute("SELECT count(*) FROM cases").fetchone()[0] == 2
     finally:
         conn.close()
+
+
+def test_the_workers_find_the_main_script_imported_by_the_fork_server(tmp_path):
+    """A script that runs a study: its module-level code runs in the coordinator and once in the fork server (as
+    ``__mp_main__``), not again in each worker as it starts (CPython 3.11's fork server does not preload
+    ``__main__`` by itself). A function defined in the script still reaches the workers."""
+    import subprocess
+
+    log = tmp_path / "imports.log"
+    script = tmp_path / "run.py"
+    script.write_text(f'''
+import os, sys, tomllib
+sys.path.insert(0, {str(ROOT / "tests")!r})
+with open({str(log)!r}, "a") as handle:
+    handle.write(f"{{__name__}} {{os.getpid()}}\\n")
+
+from graspopt import study_worker
+from graspopt.study import plan_study
+from graspopt.study_runner import run_study
+
+
+def chunk_in_main(context, cases):
+    rows = study_worker.run_chunk(context, cases)
+    for row in rows:
+        row["error"] = f"main chunk in {{os.getpid()}}"
+    return rows
+
+
+if __name__ == "__main__":
+    raw = tomllib.loads(open({str(ROOT / "problems" / "flagship.toml")!r}, encoding="utf-8").read())
+    plan = plan_study(raw, study={{"multistart": 1, "parameters": [
+        {{"path": "constraints.stiffness_budget", "values": [2000.0, 3000.0, 4000.0]}}]}})
+    study_worker.run_chunk = chunk_in_main  # looked up at each submit: the workers unpickle __main__.chunk_in_main
+    summary = run_study(plan, out={str(tmp_path / "out")!r}, workers=2, quiet=True, chunk_size=1)
+    print(summary.stored, summary.failed)
+''', encoding="utf-8")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["3", "0"]
+    entries = [line.split() for line in log.read_text(encoding="utf-8").splitlines()]
+    assert [name for name, _ in entries] == ["__main__", "__mp_main__"]  # the coordinator, then the fork server
+    import sqlite3
+
+    conn = sqlite3.connect(tmp_path / "out" / "study.sqlite")
+    try:
+        rows = conn.execute("SELECT worker, error FROM cases").fetchall()
+    finally:
+        conn.close()
+    workers = {int(w.rsplit(":", 1)[1]) for w, _ in rows}
+    assert {e.rsplit(" ", 1)[1] for _, e in rows} <= {str(pid) for pid in workers}  # the script's function ran there
+    assert not workers & {int(pid) for _, pid in entries}
