@@ -9,6 +9,9 @@ The ``ipopt`` plugin loads CasADi's own OpenBLAS, which starts its thread pool; 
 by the imports) it shuts the pool down before every fork (its ``pthread_atfork`` handler: the server is down to one
 thread after forking a worker, checked by hand), so a worker starts single-threaded and builds its pools anew.
 
+So are the modules a worker needs to unpickle its pool's pipes and locks (``multiprocessing.popen_forkserver``,
+``multiprocessing.synchronize``: ~1-2 ms of each worker's start otherwise).
+
 The coordinator's main script is imported here too, as ``__mp_main__`` (:func:`import_main`): Python 3.11's fork
 server never does it although ``__main__`` is in its preload list, so every worker ran the script again as it
 started (~15 ms a worker for the ``graspopt`` command, which imports ``graspopt.cli``).
@@ -16,7 +19,10 @@ started (~15 ms a worker for the ``graspopt`` command, which imports ``graspopt.
 
 from __future__ import annotations
 
+import concurrent.futures.process  # noqa: F401 - a worker's loop
 import contextlib
+import multiprocessing.popen_forkserver  # noqa: F401 - unpickling the pool's pipes and locks in a worker
+import multiprocessing.synchronize  # noqa: F401
 import os
 import sys
 from multiprocessing import process, spawn
