@@ -136,6 +136,11 @@ _EYE3 = np.eye(3)
 _EYE3.setflags(write=False)
 _IDENTITY_ORDER = IDENTITY_ORDER
 #: IPOPT options of a warm start from a converged point of another method (see GraspOptimizer.warm_solver)
+#: IPOPT reads an options file ``ipopt.opt`` from the working directory as a solver is made, unless told not to: a
+#: stray file there would change graspopt's solves silently (an option graspopt does not set, such as
+#: ``hessian_approximation``: the flagship then takes ~200 iterations instead of ~21).
+IPOPT_NO_OPTIONS_FILE = {"ipopt.option_file_name": ""}
+
 _WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ipopt.warm_start_bound_push": 1e-9,
          "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9}
 #: IPOPT options of the verification of a point refined by Newton steps on its KKT system (see
@@ -393,6 +398,7 @@ class GraspOptimizer:
             "ipopt.bound_relax_factor": 1e-10,
             # no residual check / iterative refinement of the KKT solves: 8-10 % faster, same iterates measured
             "ipopt.fast_step_computation": "yes",
+            **IPOPT_NO_OPTIONS_FILE,
         }
         self._opts = opts
         self._solver = self._make_solver(_IDENTITY_ORDER)

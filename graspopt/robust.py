@@ -200,7 +200,7 @@ class _LocalSearch:
         self.solver = ca.nlpsol("robust_worst", "ipopt", {"x": ca.vertcat(u, w), "p": ca.vertcat(
             ca.vec(V), load, L_c, scale), "f": f, "g": ca.dot(w, w)},
             {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "error_on_fail": False,
-             "ipopt.tol": 1e-12, "ipopt.max_iter": 200})
+             "ipopt.tol": 1e-12, "ipopt.max_iter": 200, **_opt.IPOPT_NO_OPTIONS_FILE})
         self.P = P
 
     def minimize(self, values, load, L_c, scale, u0, w0):

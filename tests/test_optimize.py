@@ -503,3 +503,18 @@ force = [-1.0, 0.0]
         with pytest.raises(ProblemFileError, match=r"constraints\.max_normal_force") as info:
             load_problem_file(path)
         assert reason in str(info.value)
+
+
+def test_an_ipopt_options_file_in_the_working_directory_changes_nothing(tmp_path, monkeypatch):
+    """IPOPT reads ``ipopt.opt`` from the working directory as a solver is made, unless told not to. graspopt tells
+    it not to: an optimizer built next to a file asking for a quasi-Newton Hessian (which takes the flagship from
+    ~21 iterations to ~200, measured) gives the iterations and the optimum of every start that one built in a
+    clean directory gives."""
+    problem = flagship_problem()
+    clean = GraspOptimizer(problem).solve(problem, multistart=3, method="ipopt", strategy="multistart")
+    (tmp_path / "ipopt.opt").write_text("hessian_approximation limited-memory\nmax_iter 3\n", encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    stray = GraspOptimizer(problem).solve(problem, multistart=3, method="ipopt", strategy="multistart")
+    assert stray.multistart.iterations == clean.multistart.iterations
+    assert stray.multistart.values == clean.multistart.values
+    assert stray.status == clean.status == "optimal"
