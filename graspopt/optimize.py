@@ -135,12 +135,11 @@ _TRI = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))
 _EYE3 = np.eye(3)
 _EYE3.setflags(write=False)
 _IDENTITY_ORDER = IDENTITY_ORDER
-#: IPOPT options of a warm start from a converged point of another method (see GraspOptimizer.warm_solver)
 #: IPOPT reads an options file ``ipopt.opt`` from the working directory as a solver is made, unless told not to: a
 #: stray file there would change graspopt's solves silently (an option graspopt does not set, such as
 #: ``hessian_approximation``: the flagship then takes ~200 iterations instead of ~21).
 IPOPT_NO_OPTIONS_FILE = {"ipopt.option_file_name": ""}
-
+#: IPOPT options of a warm start from a converged point of another method (see GraspOptimizer.warm_solver)
 _WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ipopt.warm_start_bound_push": 1e-9,
          "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9}
 #: IPOPT options of the verification of a point refined by Newton steps on its KKT system (see
