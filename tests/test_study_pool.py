@@ -1,6 +1,7 @@
 """The local pool's start and end around the store: on a new database the workers start while the store is made, a
 refusal of the store stops them, the result pipe holds a chunk's rows, and ``run_study`` returns only once the
-workers have exited (their exit overlapped with the store's close)."""
+workers have exited (their exit overlapped with the store's close). ``graspopt batch`` leaves no journal files, and
+the workers find the coordinator's main script imported by the fork server instead of running it again."""
 
 from __future__ import annotations
 
