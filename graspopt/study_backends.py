@@ -166,10 +166,11 @@ def _main_path_for_fork_server():
 
 
 def _widen_result_pipe(pool: cf.ProcessPoolExecutor) -> None:
-    """Give the pool's result pipe 1 MiB (Linux ``F_SETPIPE_SZ``; the default 64 KiB holds a fifth of a chunk's
-    rows). A worker then hands its chunk's rows over in one write and goes on with its next chunk, instead of
-    waiting for this process to read them 64 KiB at a time (measured: ~0.6 ms a chunk). Where the platform, or
-    the private attribute of the pool's queue, is not there: nothing changes."""
+    """Give the pool's result pipe 1 MiB (Linux ``F_SETPIPE_SZ``; the default 64 KiB holds about a fifth of a
+    32-case flagship chunk's rows, ~285 kB pickled). A worker then hands its chunk's rows over in one write and goes
+    on with its next chunk, instead of waiting for this process to read them 64 KiB at a time (the write: 0.14 ms
+    instead of 0.46, measured in isolation). Where the platform, or the private attribute of the pool's queue, is
+    not there: nothing changes."""
     set_size = getattr(fcntl, "F_SETPIPE_SZ", 1031) if fcntl is not None and sys.platform == "linux" else None
     if set_size is None:
         return
