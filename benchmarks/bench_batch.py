@@ -329,7 +329,8 @@ def main() -> None:
           f"{walls[1] / walls[2]:.2f}x, vs bare loop: {t_bare / walls[2]:.2f}x")
     ratios = [p[0] / r[0] for p, r in zip(pools, runs[2], strict=True)]
     print(f"  run_study (2 workers) vs bare Pool(2): {100 * statistics.median(ratios):.1f} % of its throughput "
-          f"(median of pairwise ratios: {', '.join(f'{100 * x:.0f}' for x in ratios)} %; target >= 95 %)")
+          f"(median of pairwise ratios: {', '.join(f'{100 * x:.0f}' for x in ratios)} %; target >= 95 %, reached "
+          f"by {sum(x >= 0.95 for x in ratios)} of {len(ratios)} pairs)")
     many = [p[0] / r[0] for p, r in zip(pools_many, runs[2], strict=True)]
     print(f"  run_study (2 workers) vs bare Pool(2) over solve_many: {100 * statistics.median(many):.1f} % (pairwise: "
           f"{', '.join(f'{100 * x:.0f}' for x in many)} %; the study layer's own cost, the phases alike)")
