@@ -25,6 +25,7 @@ import multiprocessing.popen_forkserver  # noqa: F401 - unpickling the pool's pi
 import multiprocessing.synchronize  # noqa: F401
 import os
 import sys
+import threading
 from multiprocessing import process, spawn
 
 import casadi as ca
@@ -51,11 +52,13 @@ def import_main() -> None:
     ``__main__`` itself. An import that fails (a script that starts processes at import time, a path that is no
     file) is left to the workers, which then fail as before. As in a worker, the script's code under
     ``if __name__ == "__main__":`` does not run; a script that starts threads as it is imported should start them
-    there (a thread in the server when it forks a worker is what the fork server is there to avoid)."""
+    there (a thread in the server when it forks a worker is what the fork server is there to avoid): the server
+    says so on stderr when the import leaves more Python threads than it found."""
     path = os.environ.get(study_worker.FORKSERVER_MAIN_VARIABLE)
     if not path or getattr(sys.modules.get("__main__"), "__file__", None) == path:
         return
     current = process.current_process()
+    threads = threading.active_count()
     current._inheriting = True  # noqa: SLF001 - starting a process while importing it is an error, as in a worker
     try:
         spawn.import_main_path(path)
@@ -63,6 +66,10 @@ def import_main() -> None:
         pass
     finally:
         del current._inheriting  # noqa: SLF001
+    if threading.active_count() > threads:
+        print(f"graspopt: warning: {path} started threads as it was imported; the study's worker processes are "
+              "forked from a process that runs them (a thread that holds a lock then can hang a worker): start them "
+              "under if __name__ == '__main__':", file=sys.stderr)
 
 
 load_plugins()

@@ -178,3 +178,29 @@ if __name__ == "__main__":
     workers = {int(w.rsplit(":", 1)[1]) for w, _ in rows}
     assert {e.rsplit(" ", 1)[1] for _, e in rows} <= {str(pid) for pid in workers}  # the script's function ran there
     assert not workers & {int(pid) for _, pid in entries}
+
+
+def test_a_main_script_that_starts_a_thread_as_it_is_imported_gets_a_warning(tmp_path):
+    """The fork server imports the main script; a thread the script starts at import time then runs in the process
+    that forks the workers: the run still completes, and stderr says what to change."""
+    import subprocess
+
+    script = tmp_path / "threads.py"
+    script.write_text(f'''
+import threading, time, tomllib
+threading.Thread(target=time.sleep, args=(0.2,), daemon=True).start()  # at import time: a bad habit
+
+from graspopt.study import plan_study
+from graspopt.study_runner import run_study
+
+if __name__ == "__main__":
+    raw = tomllib.loads(open({str(ROOT / "problems" / "flagship.toml")!r}, encoding="utf-8").read())
+    plan = plan_study(raw, study={{"multistart": 1, "parameters": [
+        {{"path": "constraints.stiffness_budget", "values": [2000.0, 3000.0]}}]}})
+    summary = run_study(plan, out={str(tmp_path / "out")!r}, workers=2, quiet=True)
+    print(summary.stored, summary.failed)
+''', encoding="utf-8")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["2", "0"]
+    assert "started threads as it was imported" in proc.stderr and "if __name__ == '__main__'" in proc.stderr
