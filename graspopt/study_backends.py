@@ -55,6 +55,7 @@ class LocalBackend:
             self._context.set_forkserver_preload(["__main__", "graspopt.study_preload"])
         self._pool: cf.ProcessPoolExecutor | None = None
         self._starting: list[cf.Future] = []
+        self._start_error: BaseException | None = None  # a worker died as the pool started: wait_ready raises it
         with _main_path_for_fork_server():
             self._start()
         if wait:
@@ -68,14 +69,20 @@ class LocalBackend:
         _widen_result_pipe(self._pool)
         try:
             self._starting = [self._pool.submit(study_worker.worker_ready) for _ in range(self.workers)]
-        except BrokenProcessPool as exc:
-            self._not_started(exc)
+        except (BrokenProcessPool, OSError, RuntimeError) as exc:  # reported by wait_ready, waited for or not
+            # A worker that died at once breaks the pool while the next one is still being started: its submit
+            # then raises BrokenProcessPool, or OSError("handle is closed") when the pool's manager thread has
+            # already closed the queues the new process is given, or RuntimeError once the pool is shut down.
+            self._start_error = exc
 
     def wait_ready(self) -> None:
         """Wait until every worker process has started. A worker that cannot even start (an unimportable __main__,
         e.g. ``python - < script``; a broken install) would otherwise fail every case one after the other: a
         :class:`BatchError` with a message instead (the pool is gone)."""
         starting, self._starting = self._starting, []
+        error, self._start_error = self._start_error, None
+        if error is not None:
+            self._not_started(error)
         try:
             for future in starting:
                 future.result(timeout=300)
