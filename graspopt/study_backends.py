@@ -155,21 +155,17 @@ def _main_path_for_fork_server():
     """While the pool starts (and with it the fork server, if this process has not started it yet): the main
     script's path in ``$GRASPOPT_FORKSERVER_MAIN``, for :func:`graspopt.study_preload.import_main`
     (multiprocessing's own preparation data, ``init_main_from_path``). The environment is restored afterwards."""
-    variable = study_worker.FORKSERVER_MAIN_VARIABLE
     try:
         path = spawn.get_preparation_data("graspopt").get("init_main_from_path")
     except Exception:  # noqa: BLE001 - no preparation data: the workers import the script themselves
         path = None
-    saved = os.environ.get(variable)
+    saved = dict(os.environ)
     if path:
-        os.environ[variable] = path
+        os.environ[study_worker.FORKSERVER_MAIN_VARIABLE] = path
     try:
         yield
     finally:
-        if saved is None:
-            os.environ.pop(variable, None)
-        else:
-            os.environ[variable] = saved
+        _restore_environ(saved)
 
 
 def _widen_result_pipe(pool: cf.ProcessPoolExecutor) -> None:
