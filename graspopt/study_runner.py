@@ -198,8 +198,9 @@ def run_study(plan: StudyPlan, *, out: str | os.PathLike | None = None, workers:
         if fresh:
             summary.moved_aside = move_aside(summary.database)
         # A new database means every case runs: the local pool's workers start while the store is made
-        early = (LocalBackend(workers or os.cpu_count() or 1, wait=False) if plan.cases and scheduler is None
-                 and dask_local is None and not summary.database.exists() else None)
+        early = (_backend(summary, workers=workers, scheduler=None, dask_local=None, wait=False)
+                 if plan.cases and scheduler is None and dask_local is None and not summary.database.exists()
+                 else None)
         try:
             with ResultStore(summary.database) as store:
                 store.prepare(plan)
@@ -224,9 +225,9 @@ def run_study(plan: StudyPlan, *, out: str | os.PathLike | None = None, workers:
     return summary
 
 
-def _backend(summary: BatchSummary, *, workers, scheduler, dask_local):
+def _backend(summary: BatchSummary, *, workers, scheduler, dask_local, wait: bool = True):
     if scheduler is None and dask_local is None:
-        return LocalBackend(workers or os.cpu_count() or 1)
+        return LocalBackend(workers or os.cpu_count() or 1, wait=wait)
     backend = DaskBackend(scheduler=scheduler, local_workers=dask_local)
     mine = process_versions()
     for name in ("graspopt", "casadi"):
@@ -331,7 +332,8 @@ def _run_cases(plan: StudyPlan, todo: list[Case], store: ResultStore, summary: B
                 if not queue and not checkpointed:
                     # every case sent: the journal is copied into the database while the last chunks run, not when
                     # the store closes after them (~4 ms of a flagship sweep's end)
-                    checkpointed = store.checkpoint()
+                    store.checkpoint()  # once (a failed one is left to the close)
+                    checkpointed = True
                 if broken:
                     backend.restart()
             if stop.stopped:
