@@ -42,6 +42,7 @@ from .conventions import (
     scaled_stiffness,
     scaling_matrix,
 )
+from .eigen import symmetric_eigen
 from .error_budget import _G_UNITS, _H_UNITS, DEFAULT_TOLERANCES, BudgetItem, ErrorBudget, _fmt, _vec, error_budget
 from .mechanics import contact_gradient_hessian, grasp_hessian_magnitude, load_gradient_hessian, sliding_margin
 from .model import Contact, GraspInputError, Load
@@ -275,7 +276,7 @@ class StabilityReport:
             lines.append("  [" + ", ".join(_fmt(float(self.scaled_H[i, j]), "N/m") for j in range(3)) + "]")
         lines.append("Eigenvalues of D H D and unit eigenvectors in (x, y, L_c zeta) (dimensionless):")
         for i in range(3):
-            v = self.eigenvectors[:, i]
+            v = [round(float(x), 4) + 0.0 for x in self.eigenvectors[:, i]]  # -1e-17 printed as +0.0000
             lines.append(f"  lambda_{i + 1} = {_fmt(float(self.eigenvalues[i]), 'N/m')}: v = "
                          f"({v[0]:+.4f}, {v[1]:+.4f}, {v[2]:+.4f})")
         lines.append("Fingers:")
@@ -377,7 +378,7 @@ def _grasp_checks(contacts, G, H, L, load, equilibrium_tolerance):
         DHD = 0.5 * (DHD + DHD.T)
     singular = [k for k, c in enumerate(contacts) if c.mode == "sliding" and not sliding_margin(c) != 0]
     if np.all(np.isfinite(DHD)):
-        w, V = np.linalg.eigh(DHD)
+        w, V = symmetric_eigen(DHD)
         pd = is_positive_definite(H, DEFINITENESS_TOLERANCE, magnitude=grasp_hessian_magnitude(contacts, load))
     else:  # H^fs = H^fr - X X^T / s'22 is undefined where s'22 = 0 (eq. (22))
         w, V, pd = np.full(3, np.nan), np.full((3, 3), np.nan), False

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .conventions import scaled_stiffness, scaling_matrix
+from .eigen import symmetric_eigen
 from .mechanics import friction_direction, grasp_gradient_hessian, sliding_margin
 from .model import SLIDING_FY_TOLERANCE, Contact, GraspInputError
 from .problem import Problem, characteristic_length
@@ -242,7 +243,7 @@ def _evaluate(contacts: list[Contact], load, L_c: float, model: str) -> ModelEva
     switched = [c.replace(mode=model, force=(c.force[0], 0.0) if model == "sliding" else c.force)
                 for c in contacts]
     _, H = grasp_gradient_hessian(switched, load)
-    w, v = np.linalg.eigh(_scaled(H, L_c))
+    w, v = symmetric_eigen(_scaled(H, L_c))
     feasible = model == "rolling" or all(m > 0 for m in margins)
     return ModelEvaluation(model, True, "", w, v, float(w[0]), margins, feasible)
 

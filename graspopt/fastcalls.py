@@ -3,8 +3,8 @@ wrappers that cost more than the work on 3x3 matrices and 40-entry vectors (meas
 "Python overhead per call"; each is checked bit for bit against its counterpart in tests/test_overhead.py and
 tests/test_buffers.py).
 
-- :func:`eigvalsh`, :func:`eigh`, :func:`cholesky`, :func:`lstsq`: numpy's LAPACK gufuncs called directly; any
-  failure goes through ``np.linalg`` for its error.
+- :func:`eigvalsh`, :func:`cholesky`, :func:`lstsq`: numpy's LAPACK gufuncs called directly; any failure goes
+  through ``np.linalg`` for its error. (The eigenvectors of ``D H D`` come from :mod:`graspopt.eigen`.)
 - :func:`dm_values`, :func:`dm_matrix`: a dense CasADi DM as a float array.
 - :class:`Buffered`: a CasADi Function evaluated on bound numpy arrays (``Function.buffer``).
 """
@@ -14,9 +14,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["eigvalsh", "eigh", "cholesky", "lstsq", "dm_values", "dm_matrix", "Buffered"]
+__all__ = ["eigvalsh", "cholesky", "lstsq", "dm_values", "dm_matrix", "Buffered"]
 
-try:  # numpy's LAPACK gufuncs, called by np.linalg.eigvalsh / eigh after argument checks that cost more than them
+try:  # numpy's LAPACK gufuncs, called by np.linalg.eigvalsh after argument checks that cost more than them
     from numpy.linalg import _umath_linalg as _LAPACK
 except ImportError:  # pragma: no cover - numpy without the private module: the public functions
     _LAPACK = None
@@ -33,18 +33,6 @@ def eigvalsh(M: np.ndarray) -> np.ndarray:
         if w is not None and np.isfinite(w).all():
             return w
     return np.linalg.eigvalsh(M)
-
-
-def eigh(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``np.linalg.eigh(M)`` of a finite symmetric float matrix (see :func:`eigvalsh`)."""
-    if _LAPACK is not None:
-        try:
-            w, v = _LAPACK.eigh_lo(M, signature="d->dd")
-        except (RuntimeWarning, TypeError, ValueError):
-            w = v = None
-        if w is not None and np.isfinite(w).all() and np.isfinite(v).all():
-            return w, v
-    return np.linalg.eigh(M)
 
 
 def cholesky(A: np.ndarray) -> np.ndarray:

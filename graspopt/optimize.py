@@ -53,11 +53,11 @@ from .checks import (  # noqa: F401 - ConstraintRow re-exported
     constraint_rows,
 )
 from .conventions import SUCCESS_STATUSES, Status, scaling_diagonal
+from .eigen import symmetric_eigen
 from .fastcalls import Buffered as _Buffered
 from .fastcalls import cholesky as _cholesky
 from .fastcalls import dm_matrix as _dm_matrix
 from .fastcalls import dm_values as _dm_values
-from .fastcalls import eigh as _eigh
 from .fastcalls import eigvalsh as _eigvalsh
 from .fastcalls import lstsq as _lstsq
 from .keypaths import format_path
@@ -1360,7 +1360,7 @@ class _Context:
             G, H = grasp_gradient_hessian(contacts, problem.load) if gh is None else gh
             SH = D @ H @ D
             SH = 0.5 * (SH + SH.T)
-            eigval, eigvec = _eigh(SH) if np.isfinite(SH).all() else np.linalg.eigh(SH)
+            eigval, eigvec = symmetric_eigen(SH)
             min_eig = float(eigval[0])
             g0, g1, g2 = G.tolist()
             eq_res = _max_abs((g0, g1, float(D[2, 2]) * g2))  # max |D G|

@@ -20,6 +20,7 @@ from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
 from .conventions import DEFINITENESS_RTOL, default_characteristic_length, scaled_stiffness
+from .eigen import symmetric_eigen
 from .model import Contact, GraspInputError, Load
 from .sensitivity import REPEATED_TOLERANCE
 from .style import (
@@ -169,7 +170,7 @@ def _scaled_eigen(data: GraspData) -> tuple[np.ndarray, np.ndarray]:
     from .mechanics import grasp_gradient_hessian
 
     _, H = grasp_gradient_hessian(data.contacts, data.load)
-    values, vectors = np.linalg.eigh(scaled_stiffness(H, data.characteristic_length))
+    values, vectors = symmetric_eigen(scaled_stiffness(H, data.characteristic_length))
     return values, vectors
 
 

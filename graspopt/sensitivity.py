@@ -65,6 +65,7 @@ import casadi as ca
 import numpy as np
 
 from .conventions import default_characteristic_length, scaling_matrix
+from .eigen import symmetric_eigen
 from .keypaths import format_path
 from .mechanics import contact_terms, is_symbolic, load_terms, sliding_margin_terms, to_casadi
 from .model import Contact, GraspInputError, Load
@@ -513,7 +514,7 @@ def grasp_sensitivities(contacts: Sequence[Contact], load: Load | None = None, *
     dG, dH = np.array(dG).reshape(-1, 3), np.array(dH).reshape(-1, 3, 3)
 
     D = scaling_matrix(L)
-    w, V = np.linalg.eigh(D @ H @ D)
+    w, V = symmetric_eigen(D @ H @ D)
     clusters = _eigen_clusters(w, repeated_tolerance)
     repeated = np.zeros(3, dtype=bool)
     for cl in clusters:
