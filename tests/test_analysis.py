@@ -57,6 +57,18 @@ def test_block_report_matches_hand_derivation():
     assert abs(abs(report.eigenvectors[1, 0]) - 1) <= 1e-12
 
 
+def test_report_text_prints_the_block_modes_as_unit_axes():
+    """H is diagonal up to rounding couplings (block, f_y = 0): the modes are the axes, each printed with its
+    largest entry positive and the rounding-level entries as +0.0000 (never -0.0000)."""
+    grasp, load = block()
+    txt = analyze(grasp, load).to_text()
+    # D H D = diag(2 s_x, 2 s_y, 2 s_y + 2 fn (r - w) / w^2) = (2400, 600, 600 + 8 * 0.02 / 9e-4 = 777.8) N/m
+    assert "lambda_1 = 600 N/m: v = (+0.0000, +1.0000, +0.0000)" in txt
+    assert "lambda_2 = 777.8 N/m: v = (+0.0000, +0.0000, +1.0000)" in txt
+    assert "lambda_3 = 2400 N/m: v = (+1.0000, +0.0000, +0.0000)" in txt
+    assert "-0.0000" not in txt
+
+
 def test_cutkosky_kao_tip_smaller_than_block_is_unstable():
     """r < w with little tangential stiffness: 2 s_y w^2 + 2 f (r - w) < 0 -> not positive definite."""
     grasp, load = block(w=0.03, r=0.01, sy=10.0)
