@@ -157,7 +157,8 @@ def energy_derivatives(contact: Contact) -> tuple[np.ndarray, np.ndarray, float]
 
     Returns:
         ``(G, H, U_ss)``: G (3,), H (3, 3), and d2U/ds2 at the contact (N/m, for the check of eq. (20):
-        ``U_ss = K^2 s'22``).
+        ``U_ss = K^2 s'22``). A sliding contact with U_ss = 0 has no finite H (eq. (22)): its entries are then
+        inf or nan, as the closed form's, without a warning.
     """
     _, derivs = _energy_functions()
     _, grad, hess = derivs(np.zeros(3), 0.0, _params(contact))
@@ -165,7 +166,8 @@ def energy_derivatives(contact: Contact) -> tuple[np.ndarray, np.ndarray, float]
     G, Uee, Ues, Uss = grad[:3], hess[:3, :3], hess[:3, 3], hess[3, 3]
     if contact.mode == "rolling":
         return G, Uee, float(Uss)
-    return G, Uee - np.outer(Ues, Ues) / Uss, float(Uss)
+    with np.errstate(divide="ignore", invalid="ignore"):  # U_ss = 0: H^fs undefined (eq. (22)), inf/nan entries
+        return G, Uee - np.outer(Ues, Ues) / Uss, float(Uss)
 
 
 @lru_cache(maxsize=1)

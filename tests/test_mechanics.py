@@ -250,3 +250,16 @@ def test_contact_parameters_define_the_call_order_of_contact_terms():
     by_name = contact_terms(px=0.02, py=-0.01, theta=1.0, kappa_o=12.0, kappa_f=45.0, sx=700.0, sy=250.0, phi=2.5,
                             fx=-3.0, fy=0.7)
     assert contact_terms(*v) == by_name
+
+
+def test_sliding_margin_zero_is_energy_curvature_zero_without_a_warning():
+    """s'22 = 0 exactly (found by Hypothesis): s_y = 50 N/m, phi = pi, f_x = -20 N, kappa_o = kappa_f = 5 1/m. By
+    eq. (20) s'22 = s_22 + f_x kappa_o kappa_f / K with K = 10 1/m and s_22 = 50 N/m (phi = pi):
+    50 - 20 * 25 / 10 = 0. The energy reference's U_ss = K^2 s'22 is then 0 and its H^fs (eq. (22)) has no finite
+    value: it is returned as inf/nan (as the closed form's), not raised as a division warning."""
+    contact = Contact(position=(0.0, 0.0), angle=0.0, object_curvature=5.0, finger_curvature=5.0,
+                      stiffness=(50.0, 50.0), force=(-20.0, 0.0), stiffness_angle=math.pi, mode="sliding")
+    assert graspopt.sliding_margin(contact) == pytest.approx(0.0, abs=1e-12)
+    _, H_ref, U_ss = energy_derivatives(contact)
+    assert abs(U_ss) <= 1e-10
+    assert not np.all(np.isfinite(H_ref))
