@@ -238,7 +238,7 @@ def test_equal_problems_solve_alike():
         a, b = opt.solve(fast, multistart=1), opt.solve(full, multistart=1)
         da, db = a.to_dict(), b.to_dict()
         for d in (da, db):  # the clock's readings differ, nothing else may
-            d.pop("timings", None)
+            d.pop("timings", None), d.pop("timestamp", None)
             d["multistart"].pop("solve_times", None)
         assert a.status == b.status and a.min_eigenvalue == b.min_eigenvalue and da == db
 
