@@ -8,7 +8,10 @@ Then one "adaptive" solve of ``--adaptive-starts`` (default 200) starts on ``--a
 problems/hard/superellipse_heavy.toml) per method, ``--adaptive-repeat`` times: the overhead per start of a long
 search. Medians printed in ms; ``--fresh`` solves a new (equal) problem object each call, as a study does, so that
 nothing keyed on the object can help; ``--many`` (default 20) adds per method the figures per problem of one
-``solve_many`` call on that many equal problems (each phase for every problem in turn); ``--profile`` prints the
+``solve_many`` call on that many equal problems (each phase for every problem in turn); ``--phases`` (default 300)
+one-start solves run in phases, per method: the set-up, the search's Python, the result's assembly and checks
+right after the search and repeated at once (hot), and a fixed probe right after an nlpsol call and repeated
+(what the solver's cache footprint costs the Python after it); ``--profile`` prints the
 functions that cost most (method ``--profile-method``, default "ipopt"; sorted by ``--profile-sort``).
 
 A/B against another tree (interleaved, same machine state): run this script alternately with that tree's
@@ -28,6 +31,8 @@ import pstats
 import statistics
 import time
 from pathlib import Path
+
+import numpy as np
 
 import graspopt
 from graspopt.optimize import GraspOptimizer
@@ -73,6 +78,53 @@ def measure_many(opt: GraspOptimizer, problem, method: str, n: int, repeat: int)
             "per_start": statistics.median(overhead), "starts": 1}
 
 
+def measure_phases(opt: GraspOptimizer, problem, method: str, repeat: int) -> dict[str, float]:
+    """Medians over ``repeat`` one-start solves run in phases (``begin``, ``search``, ``result``), in s: the set-up;
+    the search's Python (the search minus its nlpsol calls); the result's assembly and independent checks right
+    after the search (``cold``: the CPU caches hold the solver's code and data) and the same assembly repeated at
+    once on the same search outcome (``hot``); and a fixed probe (a 3x3 ``eigvalsh``, 50 float operations, a
+    20-entry dict) timed right after an nlpsol call and again at once. The difference cold - hot is what the
+    solver's cache footprint costs the Python code after it (docs/performance.md, round 5)."""
+    matrix = np.array([[2.0, 0.1, 0.0], [0.1, 3.0, 0.2], [0.0, 0.2, 4.0]])
+
+    def probe() -> float:
+        start = time.perf_counter()
+        np.linalg.eigvalsh(matrix)
+        v = 0.0
+        for i in range(50):
+            v = v * 0.5 + i
+        {f"k{i}": v for i in range(20)}
+        return time.perf_counter() - start
+
+    for _ in range(3):
+        opt.solve(problem, multistart=1, method=method, strategy="multistart")
+    rows: dict[str, list[float]] = {k: [] for k in ("setup", "search_python", "result_cold", "result_hot",
+                                                    "probe_cold", "probe_hot")}
+    for i in range(repeat):
+        start = time.perf_counter()
+        pending = opt.begin(problem, multistart=1, method=method, strategy="multistart")
+        rows["setup"].append(time.perf_counter() - start)
+        if i % 2:  # the probe's turn: right after the search's last nlpsol call, then again at once
+            pending.search()
+            rows["probe_cold"].append(probe())
+            rows["probe_hot"].append(probe())
+            pending.result()
+            continue
+        start = time.perf_counter()
+        pending.search()
+        searched = time.perf_counter() - start
+        context, starts, search = pending._parts
+        outcome = pending._outcome
+        rows["search_python"].append(searched - sum(outcome.solve_times or (r.time for r in outcome.runs)))
+        start = time.perf_counter()
+        opt._complete(context, starts, search, outcome)
+        rows["result_cold"].append(time.perf_counter() - start)
+        start = time.perf_counter()
+        opt._complete(context, starts, search, outcome)
+        rows["result_hot"].append(time.perf_counter() - start)
+    return {k: statistics.median(v) for k, v in rows.items()}
+
+
 def _row(label: str, m: dict[str, float]) -> str:
     return (f"| {label} | {m['starts']:.0f} | {m['total'] * 1e3:.3f} | {m['solver'] * 1e3:.3f} | "
             f"{m['overhead'] * 1e3:.3f} | {m['overhead_min'] * 1e3:.3f} | {m['per_start'] * 1e3:.3f} |")
@@ -89,6 +141,8 @@ def main(argv=None) -> int:
     ap.add_argument("--adaptive-starts", type=int, default=200, help="0: skip the adaptive case")
     ap.add_argument("--adaptive-repeat", type=int, default=3)
     ap.add_argument("--many", type=int, default=20, help="solve_many of this many problems, per problem (0: skip)")
+    ap.add_argument("--phases", type=int, default=300,
+                    help="one-start solves in phases: set-up, search, result cold and hot, the probe (0: skip)")
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--fresh", action="store_true", help="a new problem object per call")
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON object (s)")
@@ -118,8 +172,9 @@ def main(argv=None) -> int:
             figures[f"{method} adaptive x{args.adaptive_starts}"] = measure(
                 hard_opt, hard, method, args.adaptive_starts, args.adaptive_repeat, strategy="adaptive",
                 fresh=args.fresh, warmup=1)
+    phases = {method: measure_phases(opt, problem, method, args.phases) for method in methods} if args.phases else {}
     if args.json:
-        print(json.dumps(figures))
+        print(json.dumps({**figures, **{f"{m} phases": v for m, v in phases.items()}}))
     else:
         print(f"{args.problem} (multistart strategy) and {args.adaptive_problem} (adaptive), medians (ms)"
               + (", a new problem object per call" if args.fresh else ""))
@@ -128,6 +183,14 @@ def main(argv=None) -> int:
         print("| --- | --- | --- | --- | --- | --- | --- |")
         for label, m in figures.items():
             print(_row(label, m))
+        if phases:
+            print(f"\none-start solves in phases ({args.phases} each; the probe every other solve), medians (us)")
+            print("| method | set-up | search's Python | result, right after the search | result repeated (hot) | "
+                  "probe after the nlpsol call | probe repeated |")
+            print("| --- | --- | --- | --- | --- | --- | --- |")
+            for method, m in phases.items():
+                print(f"| {method} | " + " | ".join(f"{m[k] * 1e6:.0f}" for k in (
+                    "setup", "search_python", "result_cold", "result_hot", "probe_cold", "probe_hot")) + " |")
     if args.profile:
         profile = cProfile.Profile()
         profile.enable()
