@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-__all__ = ["symmetric_eigen", "symmetric_eigenvalues"]
+__all__ = ["symmetric_eigen"]
 
 _EPS = 2.220446049250313e-16  # 2^-52
 _MAX_SWEEPS = 60  # cyclic Jacobi converges quadratically: 3-6 sweeps for a 3x3 matrix, 1-2 when nearly diagonal
@@ -37,7 +37,7 @@ def symmetric_eigen(A) -> tuple[np.ndarray, np.ndarray]:
     a = _matrix(A)
     if a is None:
         return np.linalg.eigh(A)
-    result = _jacobi(a, vectors=True)
+    result = _jacobi(a)
     if result is None:  # pragma: no cover - no convergence in 60 sweeps: never seen; LAPACK's answer then
         return np.linalg.eigh(np.asarray(A, dtype=float))
     w, v = result
@@ -50,17 +50,6 @@ def symmetric_eigen(A) -> tuple[np.ndarray, np.ndarray]:
             col = [-x for x in col]
         columns.append(col)
     return np.array([w[i] for i in order]), np.ascontiguousarray(np.array(columns).T)
-
-
-def symmetric_eigenvalues(A) -> np.ndarray:
-    """The eigenvalues of :func:`symmetric_eigen` alone (ascending, units of ``A``): the same numbers."""
-    a = _matrix(A)
-    if a is None:
-        return np.linalg.eigvalsh(A)
-    result = _jacobi(a, vectors=False)
-    if result is None:  # pragma: no cover - see symmetric_eigen
-        return np.linalg.eigvalsh(np.asarray(A, dtype=float))
-    return np.array(sorted(result[0]))
 
 
 def _matrix(A) -> list[list[float]] | None:
@@ -82,10 +71,10 @@ def _matrix(A) -> list[list[float]] | None:
     return a
 
 
-def _jacobi(a: list[list[float]], vectors: bool):
-    """Cyclic Jacobi on the symmetric 3x3 ``a`` (changed in place): (diagonal, V as nested lists or None), or None
-    without convergence. The eigenvalues do not depend on ``vectors``: V only accumulates the same rotations."""
-    v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] if vectors else None
+def _jacobi(a: list[list[float]]):
+    """Cyclic Jacobi on the symmetric 3x3 ``a`` (changed in place): (diagonal, V as nested lists), or None without
+    convergence."""
+    v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     for _ in range(_MAX_SWEEPS):
         rotated = False
         for p, q, r in _PAIRS:
@@ -110,11 +99,10 @@ def _jacobi(a: list[list[float]], vectors: bool):
             a[p][p] = app - t * apq
             a[q][q] = aqq + t * apq
             a[p][q] = a[q][p] = 0.0
-            if v is not None:
-                for row in v:
-                    vp, vq = row[p], row[q]
-                    row[p] = c * vp - s * vq
-                    row[q] = s * vp + c * vq
+            for row in v:
+                vp, vq = row[p], row[q]
+                row[p] = c * vp - s * vq
+                row[q] = s * vp + c * vq
         if not rotated:
             return [a[0][0], a[1][1], a[2][2]], v
     return None  # pragma: no cover

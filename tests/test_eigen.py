@@ -11,7 +11,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from graspopt.eigen import symmetric_eigen, symmetric_eigenvalues
+from graspopt.eigen import symmetric_eigen
 
 EPS = 2.0**-52
 
@@ -60,7 +60,6 @@ def test_the_flat_tip_block_gives_800_N_per_m_to_the_last_bits():
     w, V = symmetric_eigen(A)
     assert w.tolist() == [800.0, 2400.0, 8.8888888894222227e12]
     assert np.abs(V - np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])).max() < 1e-15
-    assert symmetric_eigenvalues(A).tolist() == w.tolist()
 
 
 def test_a_diagonal_matrix_is_its_own_decomposition():
@@ -119,7 +118,7 @@ def test_graded_matrices_keep_every_eigenvalue_to_relative_accuracy(couplings, e
     s = 10.0 ** np.array(exponents)
     A = B * s[:, None] * s[None, :]
     A = 0.5 * (A + A.T)
-    w = symmetric_eigenvalues(A)
+    w = symmetric_eigen(A)[0]
     assert np.all(w > 0)
     _check_relative(A, w, 1e-13)
 
@@ -127,7 +126,7 @@ def test_graded_matrices_keep_every_eigenvalue_to_relative_accuracy(couplings, e
 def test_other_shapes_and_non_finite_entries_go_to_numpy():
     w, V = symmetric_eigen(np.array([[2.0, 1.0], [1.0, 2.0]]))
     assert w == pytest.approx([1.0, 3.0])
-    assert symmetric_eigenvalues(np.eye(4)).tolist() == [1.0] * 4
+    assert symmetric_eigen(np.eye(4))[0].tolist() == [1.0] * 4
     with pytest.raises(np.linalg.LinAlgError):
         symmetric_eigen(np.full((3, 3), np.nan))
 
@@ -140,5 +139,5 @@ def test_entries_near_overflow_and_underflow(scale):
     A = np.array([[0.0761402304, 1.10910305, 0.226635934],
                   [1.10910305, 0.119354026, 0.0603946590],
                   [0.226635934, 0.0603946590, -1.19928890]])
-    w = symmetric_eigenvalues(A * scale)
+    w = symmetric_eigen(A * scale)[0]
     assert np.abs(w / scale - np.linalg.eigvalsh(A)).max() <= 16 * EPS * np.abs(A).sum()
